@@ -1,0 +1,12 @@
+"""jaxgrow: differentiable finite-element mechanics in JAX for growing soft tissue.
+
+Importing jaxgrow changes no JAX setting. Solves need float64: enable it at your entry point
+with ``jax.config.update("jax_enable_x64", True)`` (the CLI, tests and notebooks do).
+"""
+
+__version__ = "0.1.0"
+
+from . import theory  # noqa: F401
+from .mesh import AnnulusMesh, annulus_mesh  # noqa: F401
+from .model import ConfinedTube, Growth, GrowthPath, SolveFailed, TubeParams  # noqa: F401
+from .solvers.newton import NewtonOptions, NewtonStatus  # noqa: F401

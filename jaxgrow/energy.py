@@ -1,0 +1,167 @@
+"""P1 triangle energy: kinematics, one-element energy, and sparse block assembly.
+
+A P1 triangle has a constant deformation gradient F = Ds·Dm⁻¹, where Dm = [X1−X0, X2−X0]
+and Ds = [x1−x0, x2−x0] (2×2, columns are edge vectors). One-point quadrature is exact:
+
+    E_e = |T_e| · det(G_e) · W(F_e G_e⁻¹),
+
+with |T_e| the reference area and G_e evaluated in the local polar frame of the element's
+reference centroid. The one-element energy is written for a single triangle and ``vmap``-ped
+over elements; its 6×6 Hessian comes from ``jax.hessian`` and is scattered into a sparse
+matrix with a pattern fixed at set-up (:class:`BlockPattern`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .material import grown_energy_density
+
+__all__ = [
+    "ElementGeometry",
+    "element_geometry",
+    "deformation_gradients",
+    "element_energy",
+    "element_energies",
+    "BlockPattern",
+    "block_pattern",
+]
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ElementGeometry:
+    """Reference geometry of P1 triangles (a pytree of arrays).
+
+    Attributes:
+        dm_inv: (E, 2, 2) inverse reference edge matrices Dm⁻¹.
+        area: (E,) reference areas |T_e| (units of B²).
+        e_r: (E, 2) unit radial direction at each reference centroid (growth frame).
+        radius: (E,) reference radius of each centroid.
+    """
+
+    dm_inv: jax.Array
+    area: jax.Array
+    e_r: jax.Array
+    radius: jax.Array
+
+
+def element_geometry(X, triangles) -> ElementGeometry:
+    """Geometry of the triangles ``triangles`` (E, 3) over reference nodes ``X`` (N, 2)."""
+    Xe = X[triangles]
+    dm = jnp.stack([Xe[:, 1] - Xe[:, 0], Xe[:, 2] - Xe[:, 0]], axis=-1)
+    det = dm[:, 0, 0] * dm[:, 1, 1] - dm[:, 0, 1] * dm[:, 1, 0]
+    dm_inv = jnp.stack(
+        [jnp.stack([dm[:, 1, 1], -dm[:, 0, 1]], -1), jnp.stack([-dm[:, 1, 0], dm[:, 0, 0]], -1)],
+        -2,
+    ) / det[:, None, None]
+    centroid = Xe.mean(axis=1)
+    radius = jnp.linalg.norm(centroid, axis=1)
+    return ElementGeometry(dm_inv=dm_inv, area=0.5 * det, e_r=centroid / radius[:, None], radius=radius)
+
+
+def deformation_gradients(x, triangles, geom: ElementGeometry):
+    """(E, 2, 2) deformation gradients of the current nodes ``x`` (N, 2)."""
+    xe = x[triangles]
+    ds = jnp.stack([xe[:, 1] - xe[:, 0], xe[:, 2] - xe[:, 0]], axis=-1)
+    return ds @ geom.dm_inv
+
+
+def element_energy(xe, dm_inv, area, e_r, g_r, g_theta, mu, kappa):
+    """Energy of one triangle (scalar), xe (3, 2) current node positions."""
+    ds = jnp.stack([xe[1] - xe[0], xe[2] - xe[0]], axis=-1)
+    F = ds @ dm_inv
+    return area * grown_energy_density(F, g_r, g_theta, e_r, mu, kappa)
+
+
+def element_energies(x, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
+    """(E,) element energies; g_r, g_theta are (E,) per-element growth ratios."""
+    return jax.vmap(element_energy, in_axes=(0, 0, 0, 0, 0, 0, None, None))(
+        x[triangles], geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa
+    )
+
+
+def element_hessians(x, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
+    """(E, 6, 6) element Hessians by autodiff, local dof order (node a, component d) → 2a + d."""
+
+    def flat_energy(xe_flat, *args):
+        return element_energy(xe_flat.reshape(3, 2), *args)
+
+    hess = jax.hessian(flat_energy)
+    return jax.vmap(hess, in_axes=(0, 0, 0, 0, 0, 0, None, None))(
+        x[triangles].reshape(-1, 6), geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class BlockPattern:
+    """Fixed sparsity pattern of a sum of dense nodal blocks (static NumPy data).
+
+    Attributes:
+        rows, cols: (nnz,) int32 unique COO coordinates (row-major sorted), 2 dofs per node.
+        block_maps: one (n_b, 2k, 2k) int array per block family, mapping each local
+            Hessian entry to its position in ``rows``/``cols``.
+        diag: (n_dofs,) position of each diagonal entry.
+        n_dofs: matrix size.
+    """
+
+    rows: np.ndarray
+    cols: np.ndarray
+    block_maps: tuple
+    diag: np.ndarray
+    n_dofs: int
+
+    @property
+    def nnz(self) -> int:
+        return int(self.rows.shape[0])
+
+    def assemble(self, blocks, diagonal_shift=0.0):
+        """Sum local blocks (list of (n_b, 2k, 2k) arrays) into (nnz,) values."""
+        vals = [b.reshape(-1) for b in blocks]
+        idx = [jnp.asarray(m.reshape(-1)) for m in self.block_maps]
+        out = jax.ops.segment_sum(jnp.concatenate(vals), jnp.concatenate(idx), self.nnz)
+        return out.at[jnp.asarray(self.diag)].add(diagonal_shift)
+
+    def to_scipy(self, values):
+        """The assembled matrix as a ``scipy.sparse.csc_matrix`` (for tests and benchmarks)."""
+        import scipy.sparse as sp
+
+        return sp.csc_matrix(
+            (np.asarray(values), (self.rows, self.cols)), shape=(self.n_dofs, self.n_dofs)
+        )
+
+
+def block_pattern(connectivities, n_nodes: int) -> BlockPattern:
+    """Build the pattern for block families given as (n_b, k) node-index arrays."""
+    all_r, all_c, sizes = [], [], []
+    for conn in connectivities:
+        conn = np.asarray(conn)
+        dofs = (2 * conn[:, :, None] + np.arange(2)).reshape(conn.shape[0], -1)  # (n_b, 2k)
+        r = np.broadcast_to(dofs[:, :, None], dofs.shape + dofs.shape[-1:])
+        c = np.broadcast_to(dofs[:, None, :], dofs.shape + dofs.shape[-1:])
+        all_r.append(r.reshape(-1))
+        all_c.append(c.reshape(-1))
+        sizes.append(r.shape)
+    n_dofs = 2 * n_nodes
+    diag_dofs = np.arange(n_dofs)
+    keys = np.concatenate(all_r + [diag_dofs]).astype(np.int64) * n_dofs + np.concatenate(
+        all_c + [diag_dofs]
+    )
+    uniq, inverse = np.unique(keys, return_inverse=True)
+    maps, start = [], 0
+    for shape in sizes:
+        n = int(np.prod(shape))
+        maps.append(inverse[start : start + n].reshape(shape).astype(np.int32))
+        start += n
+    diag = inverse[start:].astype(np.int32)
+    return BlockPattern(
+        rows=(uniq // n_dofs).astype(np.int32),
+        cols=(uniq % n_dofs).astype(np.int32),
+        block_maps=tuple(maps),
+        diag=diag,
+        n_dofs=n_dofs,
+    )

@@ -1,0 +1,225 @@
+"""Structured P1 triangle meshes of an annulus A ≤ R ≤ B.
+
+The connectivity of :func:`annulus_mesh` depends only on the resolution
+``(n_theta, n_r, pattern)``; the geometry (A/B, grading, imperfection) only moves node
+coordinates. Two meshes of equal resolution therefore share every integer array, which is
+what lets a geometry sweep be ``jax.vmap``-ed over node coordinates.
+
+Node numbering. Ring nodes first: node ``j*n_theta + i`` sits at radius index j (0 = inner
+surface, n_r = outer surface) and angle index i. With ``pattern="crossed"`` a centre node per
+quad follows, numbered ``n_theta*(n_r+1) + j*n_theta + i``.
+
+Patterns (why they matter for nearly incompressible P1 elements):
+
+- ``"crossed"`` (default): each quad is cut by both diagonals into 4 triangles around a
+  centre node. Its discrete divergence-free space is rich enough that P1 does not lock as
+  κ/μ → ∞; the pressure mode that alternates within a quad averages out over a ring.
+- ``"alternating"``: one diagonal per quad, direction alternating like a chequerboard
+  ("union jack"); no extra nodes, much less locking than a one-way split.
+- ``"one-way"``: every quad split along the same diagonal. It locks at high κ/μ and is kept
+  only to demonstrate that (tests compare it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+__all__ = ["AnnulusMesh", "annulus_mesh", "PATTERNS", "MIN_N_THETA", "MIN_N_R"]
+
+PATTERNS = ("crossed", "alternating", "one-way")
+#: Coarsest resolution accepted: below it the mesh does not resolve the base state.
+MIN_N_THETA = 16
+MIN_N_R = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class AnnulusMesh:
+    """A P1 triangulation of the reference annulus (NumPy arrays, lengths in units of B).
+
+    Attributes:
+        nodes: (N, 2) float64, reference coordinates X.
+        triangles: (E, 3) int, counter-clockwise node indices.
+        inner_edges: (n_theta, 2) int, inner boundary loop as consecutive node pairs, oriented
+            so that the material lies to the left (clockwise around the origin).
+        outer_edges: (n_theta, 2) int, outer boundary loop, counter-clockwise.
+        inner_nodes, outer_nodes: (n_theta,) int, boundary nodes in loop order.
+        element_layer: (E,) int, radial layer 0..n_r-1 of each element (for ring averages).
+        ab: inner/outer radius ratio A/B.
+        n_theta, n_r: resolution; pattern: triangulation pattern; grading: radial grading.
+    """
+
+    nodes: np.ndarray
+    triangles: np.ndarray
+    inner_edges: np.ndarray
+    outer_edges: np.ndarray
+    inner_nodes: np.ndarray
+    outer_nodes: np.ndarray
+    element_layer: np.ndarray
+    ab: float
+    n_theta: int
+    n_r: int
+    pattern: str
+    grading: float
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.nodes.shape[0])
+
+    @property
+    def n_dofs(self) -> int:
+        return 2 * self.n_nodes
+
+    @property
+    def n_elements(self) -> int:
+        return int(self.triangles.shape[0])
+
+    def element_areas(self) -> np.ndarray:
+        """(E,) signed reference areas; all positive for a valid mesh."""
+        x = self.nodes[self.triangles]
+        d1, d2 = x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]
+        return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+
+    def layer_radii(self) -> np.ndarray:
+        """(n_r + 1,) reference radii of the node rings (without imperfection)."""
+        return radial_positions(self.ab, self.n_r, self.grading)
+
+    def with_imperfection(self, amplitude: float, mode: int | None = None, seed: int = 0):
+        """Return a copy whose inner surface is perturbed radially.
+
+        The reference radius of inner-surface nodes becomes A + amplitude·h·f(θ), where
+        f = cos(mode·θ) for a single Fourier mode, or i.i.d. uniform on [−1, 1] per node from
+        ``numpy.random.default_rng(seed)`` when ``mode`` is None. The perturbation decays
+        linearly to zero at the outer surface, so no element is sheared near the wall.
+        Connectivity is unchanged.
+        """
+        if not np.isfinite(amplitude) or abs(amplitude) >= 0.5:
+            raise ValueError(f"imperfection amplitude must be finite with |amp| < 0.5 h; got {amplitude}")
+        theta = np.arctan2(self.nodes[:, 1], self.nodes[:, 0])
+        R = np.linalg.norm(self.nodes, axis=1)
+        h = 1.0 - self.ab
+        if mode is None:
+            rng = np.random.default_rng(seed)
+            f_inner = rng.uniform(-1.0, 1.0, size=self.n_theta)
+            f = np.tile(f_inner, self.n_r + 1)
+            if self.pattern == "crossed":
+                f_c = 0.5 * (f_inner + np.roll(f_inner, -1))
+                f = np.concatenate([f, np.tile(f_c, self.n_r)])
+        else:
+            if int(mode) < 0:
+                raise ValueError(f"imperfection mode must be ≥ 0; got {mode}")
+            f = np.cos(int(mode) * theta)
+        weight = np.clip((1.0 - R) / h, 0.0, 1.0)
+        R_new = R + amplitude * h * f * weight
+        nodes = np.stack([R_new * np.cos(theta), R_new * np.sin(theta)], axis=1)
+        return dataclasses.replace(self, nodes=nodes)
+
+
+def radial_positions(ab: float, n_r: int, grading: float = 1.0) -> np.ndarray:
+    """Reference radii R_j = A + h·s_j, s_j = (j/n_r)^grading (grading ≥ 1 refines at R = A)."""
+    s = (np.arange(n_r + 1) / n_r) ** grading
+    return ab + (1.0 - ab) * s
+
+
+def annulus_mesh(
+    ab: float,
+    n_theta: int = 128,
+    n_r: int = 16,
+    pattern: str = "crossed",
+    grading: float = 1.5,
+) -> AnnulusMesh:
+    """Structured annulus mesh with outer radius B = 1 and inner radius A = ab.
+
+    Args:
+        ab: A/B in (0, 1).
+        n_theta: cells around the circumference (≥ 16).
+        n_r: cells through the wall (≥ 2).
+        pattern: "crossed", "alternating" (n_theta even) or "one-way"; see the module doc.
+        grading: radial grading exponent in [1, 4]; 1 is uniform, larger refines toward R = A
+            (default 1.5: the inner layer is n_r^(1 − grading) times a uniform one).
+
+    Returns:
+        An :class:`AnnulusMesh`. Element count: 4·n_theta·n_r (crossed) or 2·n_theta·n_r.
+    """
+    if not (np.isfinite(ab) and 0.0 < ab < 1.0):
+        raise ValueError(f"A/B must lie in (0, 1); got {ab}")
+    if pattern not in PATTERNS:
+        raise ValueError(f"pattern must be one of {PATTERNS}; got {pattern!r}")
+    if int(n_theta) != n_theta or n_theta < MIN_N_THETA:
+        raise ValueError(f"n_theta must be an integer ≥ {MIN_N_THETA}; got {n_theta}")
+    if int(n_r) != n_r or n_r < MIN_N_R:
+        raise ValueError(f"n_r must be an integer ≥ {MIN_N_R}; got {n_r}")
+    if pattern == "alternating" and n_theta % 2:
+        raise ValueError(f"pattern 'alternating' needs an even n_theta; got {n_theta}")
+    if not (np.isfinite(grading) and 1.0 <= grading <= 4.0):
+        raise ValueError(f"grading must lie in [1, 4]; got {grading}")
+    n_theta, n_r = int(n_theta), int(n_r)
+
+    R = radial_positions(ab, n_r, grading)
+    theta = 2.0 * np.pi * np.arange(n_theta) / n_theta
+    ring = np.stack(
+        [np.outer(R, np.cos(theta)).ravel(), np.outer(R, np.sin(theta)).ravel()], axis=1
+    )
+
+    j, i = np.meshgrid(np.arange(n_r), np.arange(n_theta), indexing="ij")
+    j, i = j.ravel(), i.ravel()
+    ip = (i + 1) % n_theta
+    # quad corners n00=(i,j), n10=(i+1,j), n11=(i+1,j+1), n01=(i,j+1) in (angle, radius) index
+    # space; that space is left-handed in the plane, so triangles are listed (a, c, b) below.
+    n00 = j * n_theta + i
+    n10 = j * n_theta + ip
+    n11 = (j + 1) * n_theta + ip
+    n01 = (j + 1) * n_theta + i
+
+    if pattern == "crossed":
+        Rm = 0.5 * (R[:-1] + R[1:])
+        tm = theta + np.pi / n_theta
+        centre = np.stack(
+            [np.outer(Rm, np.cos(tm)).ravel(), np.outer(Rm, np.sin(tm)).ravel()], axis=1
+        )
+        nodes = np.concatenate([ring, centre])
+        c = n_theta * (n_r + 1) + j * n_theta + i
+        tris = np.concatenate(
+            [
+                np.stack([n00, n10, c], 1),
+                np.stack([n10, n11, c], 1),
+                np.stack([n11, n01, c], 1),
+                np.stack([n01, n00, c], 1),
+            ]
+        )
+        layer = np.tile(j, 4)
+    else:
+        nodes = ring
+        if pattern == "one-way":
+            flip = np.zeros_like(i, dtype=bool)
+        else:
+            flip = (i + j) % 2 == 1
+        t1 = np.where(flip[:, None], np.stack([n00, n10, n01], 1), np.stack([n00, n10, n11], 1))
+        t2 = np.where(flip[:, None], np.stack([n10, n11, n01], 1), np.stack([n00, n11, n01], 1))
+        tris = np.concatenate([t1, t2])
+        layer = np.tile(j, 2)
+
+    tris = tris[:, [0, 2, 1]]  # counter-clockwise in the (x, y) plane
+
+    inner_nodes = np.arange(n_theta)
+    outer_nodes = n_r * n_theta + np.arange(n_theta)
+    outer_edges = np.stack([outer_nodes, np.roll(outer_nodes, -1)], 1)
+    inner_edges = np.stack([np.roll(inner_nodes, -1), inner_nodes], 1)
+    mesh = AnnulusMesh(
+        nodes=nodes,
+        triangles=tris.astype(np.int64),
+        inner_edges=inner_edges,
+        outer_edges=outer_edges,
+        inner_nodes=inner_nodes,
+        outer_nodes=outer_nodes,
+        element_layer=layer.astype(np.int64),
+        ab=float(ab),
+        n_theta=n_theta,
+        n_r=n_r,
+        pattern=pattern,
+        grading=float(grading),
+    )
+    if np.any(mesh.element_areas() <= 0):
+        raise AssertionError("internal error: a mesh triangle is not counter-clockwise")
+    return mesh

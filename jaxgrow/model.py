@@ -1,0 +1,425 @@
+"""A grown tube in a rigid circular confinement: mesh + material + wall contact → one energy.
+
+The unknown is the nodal displacement u (N, 2), flattened to y = u.ravel() (dof 2n + d).
+The total energy (per unit depth, units μ·B²) is
+
+    E(u) = Σ_e |T_e| det(G_e) W(F_e G_e⁻¹)  +  κ_b Σ_{i ∈ outer} w_i b(Rc − |X_i + u_i|; d̂),
+
+minimised by :mod:`jaxgrow.solvers.newton` with the sparse autodiff Hessian.
+
+Rigid motions. Rotation about the wall centre is an exact symmetry (frictionless circular
+wall, frame-invariant material); before contact translations are too. The Hessian is then
+singular. Each Newton step (i) is solved with a tiny diagonal shift ε = 1e-10·κ (it changes
+the step, never the equations ∇E = 0 being solved, so the equilibrium is unbiased) and
+(ii) has its component along the current rotation generator (−y_i, x_i) removed. Because E
+is rotation invariant, ∇E is orthogonal to that generator, so the projection does not change
+the first-order decrease either: the iterates simply stay on the un-rotated member of the
+orbit of solutions.
+
+Parameters are split as the house style asks: :class:`ConfinedTube` holds what is static
+(topology, sparsity pattern, solver options); :class:`TubeParams` and :class:`Growth` are
+pytrees of arrays that may be batched with ``jax.vmap`` (a geometry sweep) or differentiated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import theory
+from .contact import inversion_max_step, wall_barrier_parameters, wall_energy, wall_max_step
+from .energy import (
+    ElementGeometry,
+    block_pattern,
+    deformation_gradients,
+    element_energies,
+    element_geometry,
+    element_hessians,
+)
+from .material import cauchy_stress, von_mises
+from .mesh import AnnulusMesh
+from .solvers.linear import SparseMatrix, require_float64, sparse_solve
+from .solvers.newton import NewtonOptions, NewtonProblem, NewtonState, NewtonStatus, newton_solve
+
+__all__ = ["TubeParams", "Growth", "ConfinedTube", "GrowthPath", "SolveFailed"]
+
+DEFAULT_KAPPA = 3.0e4  # κ/μ; see README "Model choices": error from compressibility ≲ 1e-3
+
+
+class SolveFailed(RuntimeError):
+    """Raised when a growth path cannot continue; ``.path`` holds what was accepted so far."""
+
+    def __init__(self, message, path=None):
+        super().__init__(message)
+        self.path = path
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class TubeParams:
+    """Geometry, material and contact parameters (a pytree of arrays; vmappable).
+
+    Attributes:
+        X: (N, 2) reference node coordinates (units of B).
+        geom: per-element reference geometry.
+        wall_radius: () Rc/B.
+        wall_weights: (n_theta,) reference outer boundary length per outer node.
+        dhat: () barrier activation distance d̂ (units of B).
+        wall_stiffness: () barrier stiffness κ_b (units of μ/B).
+        mu, kappa: () shear modulus and bulk-like modulus (units of μ, so mu = 1 by default).
+        force_scale: () μ·sqrt(|Ω₀|), the scale of the relative residual.
+    """
+
+    X: jax.Array
+    geom: ElementGeometry
+    wall_radius: jax.Array
+    wall_weights: jax.Array
+    dhat: jax.Array
+    wall_stiffness: jax.Array
+    mu: jax.Array
+    kappa: jax.Array
+    force_scale: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Growth:
+    """Per-element growth ratios in the local polar frame: g_r (E,), g_theta (E,)."""
+
+    g_r: jax.Array
+    g_theta: jax.Array
+
+
+@dataclasses.dataclass
+class GrowthPath:
+    """Accepted states of a growth path (NumPy), one entry per accepted step.
+
+    ``u`` holds the (N, 2) displacement of every accepted state; the other lists are
+    per-step scalars: see :meth:`ConfinedTube.observables` for their definitions.
+    """
+
+    g: list = dataclasses.field(default_factory=list)
+    u: list = dataclasses.field(default_factory=list)
+    inner_radius: list = dataclasses.field(default_factory=list)
+    outer_radius: list = dataclasses.field(default_factory=list)
+    inner_radius_theory: list = dataclasses.field(default_factory=list)
+    min_J: list = dataclasses.field(default_factory=list)
+    min_Je: list = dataclasses.field(default_factory=list)
+    max_Je: list = dataclasses.field(default_factory=list)
+    min_wall_gap: list = dataclasses.field(default_factory=list)
+    newton_iterations: list = dataclasses.field(default_factory=list)
+    residual: list = dataclasses.field(default_factory=list)
+    cutbacks: int = 0
+    status: str = "running"
+    message: str = ""
+    wall_time_s: float = 0.0
+
+    def as_dict(self) -> dict:
+        d = {k: v for k, v in dataclasses.asdict(self).items() if k != "u"}
+        return d
+
+
+class ConfinedTube:
+    """The confined growing tube on one mesh topology.
+
+    Args:
+        mesh: the reference mesh (fixes topology and the default geometry).
+        gap: δ/h, initial gap between tube and wall (≥ 0).
+        kappa: κ/μ of the nearly incompressible neo-Hookean model (default 3e4).
+        mu: shear modulus (default 1: stresses are then in units of μ).
+        dhat_rel, stiffness_rel: wall barrier scaling, see :mod:`jaxgrow.contact`.
+        options: Newton options (tolerance, iteration caps).
+    """
+
+    def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
+                 mu: float = 1.0, dhat_rel: float = 1e-3, stiffness_rel: float = 0.1,
+                 options: NewtonOptions = NewtonOptions()):
+        require_float64()
+        theory.validate_geometry(mesh.ab, gap)
+        if not (math.isfinite(kappa) and kappa > 0):
+            raise ValueError(f"kappa (κ/μ) must be finite and > 0; got {kappa}")
+        if not (math.isfinite(mu) and mu > 0):
+            raise ValueError(f"mu must be finite and > 0; got {mu}")
+        self.mesh = mesh
+        self.gap = float(gap)
+        self.kappa_rel = float(kappa)
+        self.mu = float(mu)
+        self.dhat_rel = float(dhat_rel)
+        self.stiffness_rel = float(stiffness_rel)
+        self.options = options
+        self.triangles = jnp.asarray(mesh.triangles, dtype=jnp.int32)
+        self.outer_nodes = jnp.asarray(mesh.outer_nodes, dtype=jnp.int32)
+        self.inner_nodes = jnp.asarray(mesh.inner_nodes, dtype=jnp.int32)
+        self.pattern = block_pattern([mesh.triangles, mesh.outer_nodes[:, None]], mesh.n_nodes)
+        self._rows = jnp.asarray(self.pattern.rows)
+        self._cols = jnp.asarray(self.pattern.cols)
+        self.params = self.make_params(mesh)
+        self.problem = self._newton_problem()
+        self._solve = jax.jit(self._solve_impl)
+
+    # ------------------------------------------------------------------ parameters
+    def make_params(self, mesh: AnnulusMesh | None = None, gap: float | None = None) -> TubeParams:
+        """Parameters for ``mesh`` (same topology as this tube's mesh) and gap δ/h."""
+        mesh = self.mesh if mesh is None else mesh
+        gap = self.gap if gap is None else float(gap)
+        if mesh.triangles.shape != self.mesh.triangles.shape or not np.array_equal(
+            mesh.triangles, self.mesh.triangles
+        ):
+            raise ValueError("make_params needs a mesh with the same topology as the tube's mesh")
+        theory.validate_geometry(mesh.ab, gap)
+        X = jnp.asarray(mesh.nodes)
+        geom = element_geometry(X, self.triangles)
+        R = mesh.layer_radii()
+        layer_size = float(R[-1] - R[-2])
+        dhat, k_b = wall_barrier_parameters(self.mu, layer_size, self.dhat_rel, self.stiffness_rel)
+        xo = mesh.nodes[mesh.outer_nodes]
+        seg = np.linalg.norm(xo - np.roll(xo, -1, axis=0), axis=1)
+        weights = 0.5 * (seg + np.roll(seg, 1))
+        f = lambda v: jnp.asarray(v, dtype=jnp.float64)  # noqa: E731
+        return TubeParams(
+            X=X, geom=geom, wall_radius=f(theory.confinement_radius(mesh.ab, gap)),
+            wall_weights=f(weights), dhat=f(dhat), wall_stiffness=f(k_b), mu=f(self.mu),
+            kappa=f(self.kappa_rel * self.mu),
+            force_scale=f(self.mu * math.sqrt(float(np.sum(mesh.element_areas())))),
+        )
+
+    def growth(self, g_r, g_theta=None) -> Growth:
+        """Growth field: scalars (uniform) or (E,) arrays; isotropic when g_theta is None."""
+        g_theta = g_r if g_theta is None else g_theta
+        n = self.mesh.n_elements
+        return Growth(g_r=jnp.broadcast_to(jnp.asarray(g_r, jnp.float64), (n,)),
+                      g_theta=jnp.broadcast_to(jnp.asarray(g_theta, jnp.float64), (n,)))
+
+    # ------------------------------------------------------------------ energy
+    def energy(self, y, params: TubeParams, growth: Growth):
+        """Total energy E(y) (scalar); +inf for an inverted element or a node beyond the wall."""
+        x = params.X + y.reshape(-1, 2)
+        e_el = element_energies(x, self.triangles, params.geom, growth.g_r, growth.g_theta,
+                                params.mu, params.kappa)
+        e_wall = wall_energy(x[self.outer_nodes], params.wall_weights, params.wall_radius,
+                             params.dhat, params.wall_stiffness)
+        return jnp.sum(e_el) + e_wall
+
+    def hessian(self, y, params: TubeParams, growth: Growth) -> SparseMatrix:
+        """Sparse Hessian of :meth:`energy` (plus the diagonal shift ε = 1e-10 κ)."""
+        x = params.X + y.reshape(-1, 2)
+        h_el = element_hessians(x, self.triangles, params.geom, growth.g_r, growth.g_theta,
+                                params.mu, params.kappa)
+
+        def node_wall(xi, wi):
+            return wall_energy(xi[None], wi[None], params.wall_radius, params.dhat,
+                               params.wall_stiffness)
+
+        h_wall = jax.vmap(jax.hessian(node_wall))(x[self.outer_nodes], params.wall_weights)
+        vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=1e-10 * params.kappa)
+        return SparseMatrix(self._rows, self._cols, vals)
+
+    def max_step(self, y, p, params: TubeParams):
+        """Largest step along p that keeps every element un-inverted and every node inside."""
+        x = params.X + y.reshape(-1, 2)
+        dx = p.reshape(-1, 2)
+        a_wall = wall_max_step(x[self.outer_nodes], dx[self.outer_nodes], params.wall_radius)
+        a_inv = inversion_max_step(x, dx, self.triangles)
+        return jnp.minimum(a_wall, a_inv)
+
+    def _project_rotation(self, y, p, params: TubeParams):
+        x = params.X + y.reshape(-1, 2)
+        t = jnp.stack([-x[:, 1], x[:, 0]], axis=1).ravel()
+        return p - (jnp.vdot(p, t) / jnp.vdot(t, t)) * t
+
+    def _newton_problem(self) -> NewtonProblem:
+        return NewtonProblem(
+            value=lambda y, a: self.energy(y, *a),
+            value_and_grad=lambda y, a: jax.value_and_grad(self.energy)(y, *a),
+            hessian=lambda y, a: self.hessian(y, *a),
+            linear_solve=sparse_solve,
+            residual_scale=lambda a: a[0].force_scale,
+            max_step=lambda y, p, a: self.max_step(y, p, a[0]),
+            project=lambda y, p, a: self._project_rotation(y, p, a[0]),
+        )
+
+    def _solve_impl(self, y0, params, growth) -> NewtonState:
+        return newton_solve(self.problem, y0, (params, growth), self.options)
+
+    def solve(self, y0, params: TubeParams | None = None, growth: Growth | None = None,
+              g: float | None = None) -> NewtonState:
+        """Newton solve from y0 (jit-compiled; vmappable via ``jax.vmap(tube.solve_fn)``)."""
+        params = self.params if params is None else params
+        if growth is None:
+            if g is None:
+                raise ValueError("solve needs growth= or g=")
+            growth = self.growth(g)
+        return self._solve(jnp.asarray(y0, jnp.float64), params, growth)
+
+    @property
+    def solve_fn(self) -> Callable:
+        """The pure, jitted solve (y0, params, growth) -> NewtonState, for jax.vmap/jit."""
+        return self._solve
+
+    def initial_displacement(self, params: TubeParams | None = None):
+        """Start point at g = 1: u = 0, shrunk uniformly if needed so that every outer node
+        lies at least d̂/2 inside the wall (the barrier is infinite on the wall itself)."""
+        params = self.params if params is None else params
+        r_out = jnp.max(jnp.linalg.norm(params.X[self.outer_nodes], axis=1))
+        target = params.wall_radius - 0.5 * params.dhat
+        s = jnp.minimum(1.0, target / r_out)
+        return ((s - 1.0) * params.X).ravel()
+
+    # ------------------------------------------------------------------ post-processing
+    def observables(self, y, params: TubeParams | None = None, growth: Growth | None = None):
+        """Scalars of a state (floats):
+
+        inner_radius / outer_radius: mean |x| of the inner / outer surface nodes (units of B);
+        min_J: smallest det F (total, must stay > 0); min_Je / max_Je: extreme elastic volume
+        ratios det Fe (≈ 1 for a nearly incompressible solid); min_wall_gap: smallest
+        Rc − |x_i| over the outer nodes (> 0 always).
+        """
+        params = self.params if params is None else params
+        growth = self.growth(1.0) if growth is None else growth
+        x = params.X + jnp.asarray(y).reshape(-1, 2)
+        F = deformation_gradients(x, self.triangles, params.geom)
+        J = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
+        Je = J / (growth.g_r * growth.g_theta)
+        r_in = jnp.linalg.norm(x[self.inner_nodes], axis=1)
+        r_out = jnp.linalg.norm(x[self.outer_nodes], axis=1)
+        return {
+            "inner_radius": float(jnp.mean(r_in)),
+            "outer_radius": float(jnp.mean(r_out)),
+            "min_J": float(jnp.min(J)),
+            "min_Je": float(jnp.min(Je)),
+            "max_Je": float(jnp.max(Je)),
+            "min_wall_gap": float(jnp.min(params.wall_radius - r_out)),
+        }
+
+    def element_fields(self, y, params: TubeParams | None = None, growth: Growth | None = None):
+        """Per-element fields (NumPy, (E,)): J, Je, sigma_rr, sigma_tt, sigma_rt, sigma_zz,
+        von_mises (units of μ; polar components in the frame of the current centroid), and
+        r (current centroid radius)."""
+        params = self.params if params is None else params
+        growth = self.growth(1.0) if growth is None else growth
+        x = params.X + jnp.asarray(y).reshape(-1, 2)
+        F = deformation_gradients(x, self.triangles, params.geom)
+        sig, szz = cauchy_stress(F, growth.g_r, growth.g_theta, params.geom.e_r, params.mu,
+                                 params.kappa)
+        xc = x[self.triangles].mean(axis=1)
+        r = jnp.linalg.norm(xc, axis=1)
+        er = xc / r[:, None]
+        et = jnp.stack([-er[:, 1], er[:, 0]], 1)
+        srr = jnp.einsum("ei,eij,ej->e", er, sig, er)
+        stt = jnp.einsum("ei,eij,ej->e", et, sig, et)
+        srt = jnp.einsum("ei,eij,ej->e", er, sig, et)
+        J = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
+        out = dict(J=J, Je=J / (growth.g_r * growth.g_theta), sigma_rr=srr, sigma_tt=stt,
+                   sigma_rt=srt, sigma_zz=szz, von_mises=von_mises(sig, szz), r=r)
+        return {k: np.asarray(v) for k, v in out.items()}
+
+    def ring_averages(self, y, params: TubeParams | None = None, growth: Growth | None = None):
+        """Area-weighted averages of the element fields over each radial element layer.
+
+        Returns a dict of (n_r,) arrays, including ``r`` (mean current centroid radius).
+        Averaging over a layer also removes the pressure mode that alternates inside a quad.
+        """
+        params = self.params if params is None else params
+        fields = self.element_fields(y, params, growth)
+        w = np.asarray(params.geom.area)
+        layer = self.mesh.element_layer
+        n = self.mesh.n_r
+        tot = np.bincount(layer, weights=w, minlength=n)
+        return {k: np.bincount(layer, weights=w * v, minlength=n) / tot for k, v in fields.items()}
+
+    # ------------------------------------------------------------------ growth path
+    def grow(self, g_max: float, dg: float = 0.01, g_start: float = 1.0,
+             params: TubeParams | None = None, min_dg: float = 1e-5,
+             progress: Callable[[str], None] | None = None, raise_on_failure: bool = False,
+             keep_states: bool = True) -> GrowthPath:
+        """Increase uniform isotropic g from g_start to g_max in steps dg (cut back on failure).
+
+        Each step starts from a secant extrapolation of the last two accepted states, pulled
+        back inside the feasible set if needed, and is solved by Newton. A failed step is
+        retried with half the increment (``cutbacks`` counts these); once the increment
+        would fall below ``min_dg`` the path stops with ``status`` "failed" and a message.
+        The increment grows back (×2, up to dg) after each success.
+
+        ``progress`` receives one line per accepted step (the CLI passes a stderr printer).
+        """
+        params = self.params if params is None else params
+        if not (math.isfinite(g_max) and g_max > g_start):
+            raise ValueError(f"g_max must be finite and > g_start={g_start}; got {g_max}")
+        if not (math.isfinite(dg) and dg > 0):
+            raise ValueError(f"dg must be finite and > 0; got {dg}")
+        ab, rc = self.mesh.ab, float(params.wall_radius)
+        t0 = time.perf_counter()
+        path = GrowthPath()
+
+        def record(g, state):
+            y = np.asarray(state.y)
+            obs = self.observables(y, params, self.growth(g))
+            path.g.append(float(g))
+            if keep_states or not path.u:
+                path.u.append(y.reshape(-1, 2))
+            else:
+                path.u[-1] = y.reshape(-1, 2)
+            for k, v in obs.items():
+                getattr(path, k).append(v)
+            gap_now = (rc - 1.0) / (1.0 - ab)
+            path.inner_radius_theory.append(float(theory.inner_radius(g, ab, gap_now)))
+            path.newton_iterations.append(int(state.iteration))
+            path.residual.append(float(state.residual))
+            if progress is not None:
+                progress(
+                    f"g={g:.5f}  newton={int(state.iteration):2d}  residual={float(state.residual):.1e}"
+                    f"  a/B={obs['inner_radius']:.6f} (closed form {path.inner_radius_theory[-1]:.6f})"
+                )
+
+        def fail(msg):
+            path.status, path.message = "failed", msg
+            path.wall_time_s = time.perf_counter() - t0
+            if raise_on_failure:
+                raise SolveFailed(msg, path)
+            return path
+
+        y0 = self.initial_displacement(params)
+        state = self._solve(y0, params, self.growth(g_start))
+        if int(state.status) != NewtonStatus.CONVERGED:
+            from .solvers.newton import status_message
+
+            return fail(f"initial solve at g={g_start}: {status_message(state.status)}")
+        record(g_start, state)
+        g, step = g_start, dg
+        y_prev, g_prev = None, None
+        y_cur = state.y
+        while g < g_max - 1e-12:
+            g_try = min(g + step, g_max)
+            if y_prev is None:
+                y_pred = y_cur
+            else:
+                dy = (y_cur - y_prev) * ((g_try - g) / (g - g_prev))
+                a = float(self.max_step(y_cur, dy, params))
+                y_pred = y_cur + min(1.0, 0.9 * a) * dy
+            state = self._solve(y_pred, params, self.growth(g_try))
+            if int(state.status) == NewtonStatus.CONVERGED:
+                y_prev, g_prev, y_cur, g = y_cur, g, state.y, g_try
+                record(g, state)
+                step = min(dg, 2.0 * step)
+                continue
+            path.cutbacks += 1
+            step *= 0.5
+            if step < min_dg:
+                from .solvers.newton import status_message
+
+                return fail(f"step to g={g_try:.6f} failed and the increment fell below "
+                            f"min_dg={min_dg}: {status_message(state.status)}")
+        path.status, path.message = "converged", "reached g_max"
+        path.wall_time_s = time.perf_counter() - t0
+        return path
+
+
+def default_progress(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)

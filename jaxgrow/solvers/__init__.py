@@ -1,0 +1,13 @@
+"""Generic solvers: they see energies, gradients and linear solves, never meshes."""
+
+from .newton import (  # noqa: F401
+    NewtonOptions,
+    NewtonProblem,
+    NewtonState,
+    NewtonStatus,
+    newton_init,
+    newton_solve,
+    newton_step,
+    newton_terminate,
+    status_message,
+)

@@ -1,0 +1,67 @@
+"""Sparse direct linear solves callable from JAX (jit, vmap, grad), float64.
+
+The backend is KLU through ``klujax`` (an XLA custom call on the CPU). ``klujax`` switches
+on float64 and selects the CPU platform when it is imported, so it is imported lazily, the
+first time a solve is traced, never by ``import jaxgrow``.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+__all__ = ["SparseMatrix", "sparse_solve", "sparse_matvec", "require_float64"]
+
+
+class SparseMatrix(tuple):
+    """(rows, cols, values) of a COO matrix with unique coordinates; rows/cols int32."""
+
+    __slots__ = ()
+
+    def __new__(cls, rows, cols, values):
+        return super().__new__(cls, (rows, cols, values))
+
+    @property
+    def rows(self):
+        return self[0]
+
+    @property
+    def cols(self):
+        return self[1]
+
+    @property
+    def values(self):
+        return self[2]
+
+
+jax.tree_util.register_pytree_node(
+    SparseMatrix, lambda m: (tuple(m), None), lambda _, c: SparseMatrix(*c)
+)
+
+
+@functools.cache
+def _klujax():
+    import klujax  # noqa: PLC0415  (lazy on purpose, see module doc)
+
+    return klujax
+
+
+def require_float64() -> None:
+    """Raise unless JAX runs in float64 (``jax.config.update('jax_enable_x64', True)``)."""
+    if jnp.zeros(()).dtype != jnp.float64:
+        raise RuntimeError(
+            "jaxgrow solves in float64 only: call jax.config.update('jax_enable_x64', True) "
+            "before building a model (the jaxgrow CLI and tests do this for you)"
+        )
+
+
+def sparse_solve(matrix: SparseMatrix, rhs):
+    """x = A⁻¹ rhs with KLU (LU with partial pivoting; fresh factorisation each call)."""
+    return _klujax().solve(matrix.rows, matrix.cols, matrix.values, rhs)
+
+
+def sparse_matvec(matrix: SparseMatrix, x):
+    """A @ x."""
+    return _klujax().dot(matrix.rows, matrix.cols, matrix.values, x)

@@ -1,0 +1,202 @@
+"""Damped Newton minimisation with a feasibility-capped backtracking line search.
+
+Generic: the solver sees an objective through the callables of :class:`NewtonProblem` and
+knows nothing of meshes. It is written as ``init / step / terminate`` over a
+:class:`NewtonState` pytree, with one driver (:func:`newton_solve`) around ``lax.while_loop``,
+so a solve jit-compiles, vmaps (the loop runs until every batch member has stopped), and can be
+stepped by hand for debugging.
+
+One iteration:
+
+1. H = hessian(y); Newton direction p = linear_solve(H, −∇f); p = project(y, p).
+   If p is not a descent direction (∇f·p ≥ 0 or non-finite), p = −∇f scaled to |p|
+   (counted in ``state.n_fallback``).
+2. Step bound α_max = max_step(y, p) (e.g. the exact time of first contact or inversion);
+   the line search starts at α = min(1, safety·α_max), so no trial point leaves the feasible
+   set whatever the size of p.
+3. Backtracking (halving) until Armijo f(y + αp) ≤ f(y) + c₁α∇f·p holds, or the decrease is
+   below the round-off of f (then the step is taken if f did not grow beyond round-off).
+4. Converged when ‖∇f‖₂ ≤ rtol·scale(args).
+"""
+
+from __future__ import annotations
+
+import enum
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+__all__ = ["NewtonStatus", "NewtonProblem", "NewtonOptions", "NewtonState", "newton_init",
+           "newton_step", "newton_terminate", "newton_solve", "status_message"]
+
+
+class NewtonStatus(enum.IntEnum):
+    RUNNING = -1
+    CONVERGED = 0
+    MAX_ITERATIONS = 1
+    LINE_SEARCH_FAILED = 2
+    NONFINITE = 3
+
+
+_MESSAGES = {
+    NewtonStatus.RUNNING: "still running",
+    NewtonStatus.CONVERGED: "converged",
+    NewtonStatus.MAX_ITERATIONS: (
+        "Newton reached max_iterations without converging: take a smaller load step or raise "
+        "max_iterations"
+    ),
+    NewtonStatus.LINE_SEARCH_FAILED: (
+        "the line search found no acceptable step: the state may be at an instability or the "
+        "load step too large; take a smaller step"
+    ),
+    NewtonStatus.NONFINITE: (
+        "a non-finite energy or gradient appeared: the start point is infeasible (inverted "
+        "element or node beyond a barrier) or a parameter is NaN"
+    ),
+}
+
+
+def status_message(status) -> str:
+    """Human-readable message for a status code."""
+    return _MESSAGES[NewtonStatus(int(status))]
+
+
+class NewtonProblem(NamedTuple):
+    """The objective as callables of (y, args); y is a 1-D array.
+
+    Attributes:
+        value: f(y, args) -> scalar (+inf outside the feasible set).
+        value_and_grad: (f, ∇f)(y, args).
+        hessian: H(y, args) -> any pytree understood by ``linear_solve``.
+        linear_solve: (H, rhs) -> H⁻¹ rhs.
+        residual_scale: args -> scalar; convergence is ‖∇f‖₂ ≤ rtol·scale.
+        max_step: (y, p, args) -> α_max (largest feasible step along p); None for +inf.
+        project: (y, p, args) -> p with directions of exact symmetry removed; None: identity.
+    """
+
+    value: Callable
+    value_and_grad: Callable
+    hessian: Callable
+    linear_solve: Callable
+    residual_scale: Callable
+    max_step: Callable | None = None
+    project: Callable | None = None
+
+
+class NewtonOptions(NamedTuple):
+    rtol: float = 1e-9
+    max_iterations: int = 50
+    max_backtracks: int = 40
+    armijo: float = 1e-4
+    safety: float = 0.9
+
+
+class NewtonState(NamedTuple):
+    """Iteration state (a pytree; every leaf is an array, so it batches under vmap)."""
+
+    y: jax.Array
+    f: jax.Array
+    grad: jax.Array
+    residual: jax.Array  # ‖∇f‖₂ / scale
+    iteration: jax.Array
+    status: jax.Array
+    n_backtracks: jax.Array  # total halvings so far
+    n_fallback: jax.Array  # iterations that used −∇f instead of the Newton direction
+    last_alpha: jax.Array
+
+
+def _scaled_norm(problem, grad, args):
+    return jnp.linalg.norm(grad) / problem.residual_scale(args)
+
+
+def newton_init(problem: NewtonProblem, y0, args, options: NewtonOptions = NewtonOptions()):
+    f, g = problem.value_and_grad(y0, args)
+    res = _scaled_norm(problem, g, args)
+    finite = jnp.isfinite(f) & jnp.all(jnp.isfinite(g))
+    status = jnp.where(
+        ~finite,
+        NewtonStatus.NONFINITE,
+        jnp.where(res <= options.rtol, NewtonStatus.CONVERGED, NewtonStatus.RUNNING),
+    ).astype(jnp.int32)
+    zero = jnp.zeros((), jnp.int32)
+    return NewtonState(y0, f, g, res, zero, status, zero, zero, jnp.ones((), y0.dtype))
+
+
+def newton_step(problem: NewtonProblem, state: NewtonState, args,
+                options: NewtonOptions = NewtonOptions()) -> NewtonState:
+    y, f, g = state.y, state.f, state.grad
+    H = problem.hessian(y, args)
+    p = problem.linear_solve(H, -g)
+    if problem.project is not None:
+        p = problem.project(y, p, args)
+    slope = jnp.vdot(g, p)
+    good = (slope < 0) & jnp.all(jnp.isfinite(p))
+    p_norm = jnp.where(jnp.isfinite(jnp.linalg.norm(p)), jnp.linalg.norm(p), 1.0)
+    g_norm = jnp.maximum(jnp.linalg.norm(g), jnp.finfo(g.dtype).tiny)
+    p = jnp.where(good, p, -g * (p_norm / g_norm))
+    if problem.project is not None:
+        p = jnp.where(good, p, problem.project(y, p, args))
+    slope = jnp.vdot(g, p)
+
+    alpha_max = jnp.inf if problem.max_step is None else problem.max_step(y, p, args)
+    alpha0 = jnp.minimum(1.0, options.safety * alpha_max)
+    roundoff = 64.0 * jnp.finfo(y.dtype).eps * (jnp.abs(f) + 1.0)
+
+    def accept(alpha, f_new):
+        armijo = f_new <= f + options.armijo * alpha * slope
+        flat = (f_new <= f + roundoff) & (jnp.abs(alpha * slope) <= roundoff)
+        return jnp.isfinite(f_new) & (armijo | flat)
+
+    def ls_cond(carry):
+        alpha, f_new, k = carry
+        return (~accept(alpha, f_new)) & (k < options.max_backtracks)
+
+    def ls_body(carry):
+        alpha, _, k = carry
+        alpha = 0.5 * alpha
+        return alpha, problem.value(y + alpha * p, args), k + 1
+
+    f0 = problem.value(y + alpha0 * p, args)
+    alpha, f_trial, k = jax.lax.while_loop(ls_cond, ls_body, (alpha0, f0, jnp.zeros((), jnp.int32)))
+    ok = accept(alpha, f_trial)
+
+    y_new = jnp.where(ok, y + alpha * p, y)
+    f_new, g_new = problem.value_and_grad(y_new, args)
+    res = _scaled_norm(problem, g_new, args)
+    it = state.iteration + 1
+    finite = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(g_new))
+    status = jnp.where(
+        ~finite,
+        NewtonStatus.NONFINITE,
+        jnp.where(
+            ~ok,
+            NewtonStatus.LINE_SEARCH_FAILED,
+            jnp.where(
+                res <= options.rtol,
+                NewtonStatus.CONVERGED,
+                jnp.where(it >= options.max_iterations, NewtonStatus.MAX_ITERATIONS,
+                          NewtonStatus.RUNNING),
+            ),
+        ),
+    ).astype(jnp.int32)
+    return NewtonState(
+        y=y_new, f=f_new, grad=g_new, residual=res, iteration=it, status=status,
+        n_backtracks=state.n_backtracks + k, n_fallback=state.n_fallback + (~good).astype(jnp.int32),
+        last_alpha=jnp.where(ok, alpha, 0.0).astype(y.dtype),
+    )
+
+
+def newton_terminate(state: NewtonState):
+    return state.status != NewtonStatus.RUNNING
+
+
+def newton_solve(problem: NewtonProblem, y0, args: Any,
+                 options: NewtonOptions = NewtonOptions()) -> NewtonState:
+    """Run Newton to termination (jit/vmap-compatible). Inspect ``state.status``."""
+    state = newton_init(problem, y0, args, options)
+    return jax.lax.while_loop(
+        lambda s: ~newton_terminate(s),
+        lambda s: newton_step(problem, s, args, options),
+        state,
+    )
