@@ -59,7 +59,10 @@ def wall_barrier_parameters(mu, layer_size, dhat_rel=1e-3, stiffness_rel=0.1):
 def _smallest_positive_root(a, b, c):
     """Smallest root t > 0 of a t² + b t + c = 0 (elementwise); +inf if none.
 
-    Uses the cancellation-free form of the quadratic formula; handles a ≈ 0.
+    Uses the cancellation-free form of the quadratic formula, which stays accurate for a ≈ 0
+    (c/q is then the near-linear root and q/a the far one); only a = 0 exactly takes the
+    linear branch. (A tolerance like |a| ≤ ε(|b| + |c|) is not scale-invariant: it dropped
+    the quadratic term for small steps and returned wrong or infinite crossing times.)
     """
     disc = b * b - 4.0 * a * c
     sq = jnp.sqrt(jnp.maximum(disc, 0.0))
@@ -69,7 +72,7 @@ def _smallest_positive_root(a, b, c):
     r1 = jnp.where(a == 0, jnp.inf, q / a_safe)
     r2 = jnp.where(q == 0, jnp.inf, c / q_safe)
     lin = jnp.where(b == 0, jnp.inf, -c / jnp.where(b == 0, 1.0, b))
-    small_a = jnp.abs(a) <= 1e-14 * (jnp.abs(b) + jnp.abs(c))
+    small_a = a == 0
     r1 = jnp.where(small_a, lin, r1)
     r2 = jnp.where(small_a, jnp.inf, r2)
     r1 = jnp.where((disc >= 0) & (r1 > 0), r1, jnp.inf)

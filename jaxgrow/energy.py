@@ -78,6 +78,36 @@ def element_energy(xe, dm_inv, area, e_r, g_r, g_theta, mu, kappa):
     return area * grown_energy_density(F, g_r, g_theta, e_r, mu, kappa)
 
 
+def element_energy_u(ue, dm_inv, area, e_r, g_r, g_theta, mu, kappa):
+    """Energy of one triangle from its nodal displacements ue (3, 2).
+
+    F = I + Du·Dm⁻¹ with Du = [u1 − u0, u2 − u0]. This equals Ds·Dm⁻¹ exactly, but its round-off
+    is ε|u|/ℓ instead of ε|x|/ℓ (ℓ the element size): with |x| ~ B and ℓ ~ 1e-3 B that is what
+    lets the residual reach 1e-9 on thin, finely meshed walls.
+    """
+    du = jnp.stack([ue[1] - ue[0], ue[2] - ue[0]], axis=-1)
+    F = jnp.eye(2, dtype=ue.dtype) + du @ dm_inv
+    return area * grown_energy_density(F, g_r, g_theta, e_r, mu, kappa)
+
+
+def element_energies_u(u, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
+    """(E,) element energies from nodal displacements u (N, 2); g_r, g_theta (E,)."""
+    return jax.vmap(element_energy_u, in_axes=(0, 0, 0, 0, 0, 0, None, None))(
+        u[triangles], geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa
+    )
+
+
+def element_hessians_u(u, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
+    """(E, 6, 6) element Hessians (autodiff) from displacements; local dof 2a + d."""
+
+    def flat_energy(ue_flat, *args):
+        return element_energy_u(ue_flat.reshape(3, 2), *args)
+
+    return jax.vmap(jax.hessian(flat_energy), in_axes=(0, 0, 0, 0, 0, 0, None, None))(
+        u[triangles].reshape(-1, 6), geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa
+    )
+
+
 def element_energies(x, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
     """(E,) element energies; g_r, g_theta are (E,) per-element growth ratios."""
     return jax.vmap(element_energy, in_axes=(0, 0, 0, 0, 0, 0, None, None))(

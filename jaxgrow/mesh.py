@@ -173,11 +173,16 @@ def annulus_mesh(
     n01 = (j + 1) * n_theta + i
 
     if pattern == "crossed":
-        Rm = 0.5 * (R[:-1] + R[1:])
-        tm = theta + np.pi / n_theta
-        centre = np.stack(
-            [np.outer(Rm, np.cos(tm)).ravel(), np.outer(Rm, np.sin(tm)).ravel()], axis=1
-        )
+        # The centre node sits where the two straight diagonals cross: always inside the
+        # (convex, trapezoidal) quad, and a "singular vertex" (Scott–Vogelius): the divergence of
+        # P1 fields on the four triangles obeys one alternating relation, so the crossed macro
+        # does not lock, and its one spurious pressure mode, ±1/|T_k| around the centre,
+        # cancels in area-weighted averages over the quad.
+        p00, p10, p11, p01 = ring[n00], ring[n10], ring[n11], ring[n01]
+        d1, d2, rhs = p11 - p00, p01 - p10, p10 - p00
+        det = -d1[:, 0] * d2[:, 1] + d1[:, 1] * d2[:, 0]
+        s_cross = (-rhs[:, 0] * d2[:, 1] + rhs[:, 1] * d2[:, 0]) / det
+        centre = p00 + s_cross[:, None] * d1
         nodes = np.concatenate([ring, centre])
         c = n_theta * (n_r + 1) + j * n_theta + i
         tris = np.concatenate(
@@ -205,7 +210,8 @@ def annulus_mesh(
     inner_nodes = np.arange(n_theta)
     outer_nodes = n_r * n_theta + np.arange(n_theta)
     outer_edges = np.stack([outer_nodes, np.roll(outer_nodes, -1)], 1)
-    inner_edges = np.stack([np.roll(inner_nodes, -1), inner_nodes], 1)
+    # clockwise loop listed in traversal order: (0, n−1), (n−1, n−2), …, (1, 0)
+    inner_edges = np.stack([np.roll(inner_nodes, -1), inner_nodes], 1)[::-1].copy()
     mesh = AnnulusMesh(
         nodes=nodes,
         triangles=tris.astype(np.int64),

@@ -39,9 +39,9 @@ from .energy import (
     ElementGeometry,
     block_pattern,
     deformation_gradients,
-    element_energies,
+    element_energies_u,
     element_geometry,
-    element_hessians,
+    element_hessians_u,
 )
 from .material import cauchy_stress, von_mises
 from .mesh import AnnulusMesh
@@ -200,18 +200,20 @@ class ConfinedTube:
     # ------------------------------------------------------------------ energy
     def energy(self, y, params: TubeParams, growth: Growth):
         """Total energy E(y) (scalar); +inf for an inverted element or a node beyond the wall."""
-        x = params.X + y.reshape(-1, 2)
-        e_el = element_energies(x, self.triangles, params.geom, growth.g_r, growth.g_theta,
-                                params.mu, params.kappa)
+        u = y.reshape(-1, 2)
+        x = params.X + u
+        e_el = element_energies_u(u, self.triangles, params.geom, growth.g_r, growth.g_theta,
+                                  params.mu, params.kappa)
         e_wall = wall_energy(x[self.outer_nodes], params.wall_weights, params.wall_radius,
                              params.dhat, params.wall_stiffness)
         return jnp.sum(e_el) + e_wall
 
     def hessian(self, y, params: TubeParams, growth: Growth) -> SparseMatrix:
         """Sparse Hessian of :meth:`energy` (plus the diagonal shift ε = 1e-10 κ)."""
-        x = params.X + y.reshape(-1, 2)
-        h_el = element_hessians(x, self.triangles, params.geom, growth.g_r, growth.g_theta,
-                                params.mu, params.kappa)
+        u = y.reshape(-1, 2)
+        x = params.X + u
+        h_el = element_hessians_u(u, self.triangles, params.geom, growth.g_r, growth.g_theta,
+                                  params.mu, params.kappa)
 
         def node_wall(xi, wi):
             return wall_energy(xi[None], wi[None], params.wall_radius, params.dhat,

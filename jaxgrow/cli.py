@@ -1,0 +1,246 @@
+"""The ``jaxgrow`` command line (also ``python -m jaxgrow``).
+
+This is an entry point, so it is the one place that configures JAX: float64 on.
+Bad input gives a one-line error naming the argument and its allowed range, exit code 2,
+and nothing is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+
+__all__ = ["main", "build_parser"]
+
+#: Coarsest mesh the CLI accepts: below it the base-state error exceeds a few per cent.
+CLI_MIN_N_THETA, CLI_MAX_N_THETA = 32, 4096
+CLI_MIN_N_R, CLI_MAX_N_R = 4, 256
+KAPPA_RANGE = (10.0, 1e7)
+
+
+class UsageError(Exception):
+    """Bad command-line input (exit code 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage block
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _number(kind=float):
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a {'number' if kind is float else 'whole number'}: {text!r}") from None
+        if kind is float and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be a finite number; got {text!r}")
+        return value
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="jaxgrow", description="Growth of a neo-Hookean tube in a rigid circular "
+                "confinement: closed forms and finite-element solves (lengths in units of the "
+                "outer radius B, stresses in units of the shear modulus μ).")
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"jaxgrow {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    t = sub.add_parser("theory", help="closed-form base state and critical growth ratios")
+    t.add_argument("--ab", type=_number(), required=True, help="A/B, inner/outer radius, in (0, 1)")
+    t.add_argument("--gap", type=_number(), default=0.0, help="initial gap δ/h ≥ 0 (default 0)")
+    t.add_argument("--g", type=_number(), help="growth ratio at which to evaluate the base state")
+    t.add_argument("--json", action="store_true", help="print one JSON object")
+    t.set_defaults(func=_cmd_theory)
+
+    g = sub.add_parser("grow", help="finite-element growth path, writes summary.json and final.vtu")
+    g.add_argument("--ab", type=_number(), required=True, help="A/B in (0, 1)")
+    g.add_argument("--gap", type=_number(), default=0.0, help="initial gap δ/h ≥ 0 (default 0)")
+    g.add_argument("--g-max", type=_number(), required=True, help="final growth ratio, in (1, g_close)")
+    g.add_argument("--steps", type=_number(int), help="growth steps from g=1 (default: increments of 0.01)")
+    g.add_argument("--n-theta", type=_number(int), default=128, help="cells around (default 128)")
+    g.add_argument("--n-r", type=_number(int), default=16, help="cells through the wall (default 16)")
+    g.add_argument("--grading", type=_number(), default=1.5, help="radial grading toward the inner surface, in [1, 4] (default 1.5)")
+    g.add_argument("--pattern", choices=("crossed", "alternating", "one-way"), default="crossed",
+                   help="triangulation of each quad (default crossed)")
+    g.add_argument("--kappa", type=_number(), default=3e4, help="κ/μ, bulk-like modulus (default 3e4)")
+    g.add_argument("--out", required=True, help="output folder (created)")
+    g.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    g.set_defaults(func=_cmd_grow)
+
+    f = sub.add_parser("figures", help="reproduce the paper's figures")
+    f.add_argument("which", choices=("base",), help="base: Figs 2, 3, 4 and 6 (axisymmetric state)")
+    f.add_argument("--out", required=True, help="output folder (created)")
+    f.add_argument("--quick", action="store_true", help="coarser meshes (for a smoke test)")
+    f.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    f.set_defaults(func=_cmd_figures)
+    return p
+
+
+# ---------------------------------------------------------------------- validation
+def _check_geometry(args):
+    if not 0.0 < args.ab < 1.0:
+        raise UsageError(f"--ab must lie in the open interval (0, 1); got {args.ab}")
+    if args.gap < 0.0:
+        raise UsageError(f"--gap (δ/h) must be ≥ 0; got {args.gap}")
+
+
+def _check_out(path):
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise UsageError(f"--out must be a folder; {path!r} is a file")
+
+
+def _validate_grow(args):
+    from . import theory
+
+    _check_geometry(args)
+    g_close = float(theory.g_close(args.ab, args.gap))
+    if not 1.0 < args.g_max < g_close:
+        raise UsageError(f"--g-max must lie in (1, g_close={g_close:.5f}) for --ab {args.ab} "
+                         f"--gap {args.gap}; got {args.g_max}")
+    if args.steps is None:
+        args.steps = max(1, math.ceil(round((args.g_max - 1.0) / 0.01, 9)))
+    if not 1 <= args.steps <= 100000:
+        raise UsageError(f"--steps must lie in [1, 100000]; got {args.steps}")
+    if not CLI_MIN_N_THETA <= args.n_theta <= CLI_MAX_N_THETA:
+        raise UsageError(f"--n-theta must lie in [{CLI_MIN_N_THETA}, {CLI_MAX_N_THETA}] (a coarser "
+                         f"mesh does not resolve the tube); got {args.n_theta}")
+    if not CLI_MIN_N_R <= args.n_r <= CLI_MAX_N_R:
+        raise UsageError(f"--n-r must lie in [{CLI_MIN_N_R}, {CLI_MAX_N_R}] (a coarser mesh does "
+                         f"not resolve the wall); got {args.n_r}")
+    if args.pattern == "alternating" and args.n_theta % 2:
+        raise UsageError(f"--n-theta must be even with --pattern alternating; got {args.n_theta}")
+    if not 1.0 <= args.grading <= 4.0:
+        raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
+    if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
+        raise UsageError(f"--kappa (κ/μ) must lie in [{KAPPA_RANGE[0]:g}, {KAPPA_RANGE[1]:g}]; "
+                         f"got {args.kappa}")
+    _check_out(args.out)
+
+
+# ---------------------------------------------------------------------- commands
+def _cmd_theory(args) -> int:
+    from . import theory
+
+    _check_geometry(args)
+    out = {
+        "ab": args.ab,
+        "gap": args.gap,
+        "g_contact": float(theory.g_contact(args.ab, args.gap)),
+        "g_crease": float(theory.g_crease(args.ab, args.gap)),
+        "g_close": float(theory.g_close(args.ab, args.gap)),
+    }
+    if args.g is not None:
+        if not 0.0 < args.g < out["g_close"]:
+            raise UsageError(f"--g must lie in (0, g_close={out['g_close']:.5f}); got {args.g}")
+        out.update(
+            g=args.g,
+            inner_radius=float(theory.inner_radius(args.g, args.ab, args.gap)),
+            stretch_ratio_inner=float(theory.stretch_ratio_inner(args.g, args.ab, args.gap)),
+            sigma_tt_inner=float(theory.sigma_tt_inner(args.g, args.ab, args.gap)),
+            sigma_rr_outer=float(theory.sigma_rr_outer(args.g, args.ab, args.gap)),
+        )
+    if args.json:
+        print(json.dumps(out))
+    else:
+        units = {"inner_radius": "B", "sigma_tt_inner": "μ", "sigma_rr_outer": "μ"}
+        for k, v in out.items():
+            print(f"{k:>20s} = {v:.6g} {units.get(k, '')}".rstrip())
+    return 0
+
+
+def _progress(quiet):
+    if quiet:
+        return None
+    return lambda line: print(line, file=sys.stderr, flush=True)
+
+
+def _cmd_grow(args) -> int:
+    _validate_grow(args)
+    from . import theory
+    from .io import provenance, write_json, write_vtu
+    from .mesh import annulus_mesh
+    from .model import ConfinedTube
+
+    mesh = annulus_mesh(args.ab, args.n_theta, args.n_r, pattern=args.pattern, grading=args.grading)
+    tube = ConfinedTube(mesh, gap=args.gap, kappa=args.kappa)
+    dg = (args.g_max - 1.0) / args.steps
+    progress = _progress(args.quiet)
+    if progress:
+        progress(f"jaxgrow grow: A/B={args.ab} δ/h={args.gap} g 1 → {args.g_max} in {args.steps} "
+                 f"steps, {mesh.n_dofs} dofs (first step includes compilation)")
+    path = tube.grow(args.g_max, dg=dg, progress=progress)
+    os.makedirs(args.out, exist_ok=True)
+    g_last = path.g[-1] if path.g else 1.0
+    y_last = path.u[-1] if path.u else tube.initial_displacement()
+    growth = tube.growth(g_last)
+    fields = tube.element_fields(y_last, growth=growth)
+    write_vtu(os.path.join(args.out, "final.vtu"), mesh, y_last,
+              {k: fields[k] for k in ("J", "Je", "von_mises", "sigma_tt", "sigma_rr", "sigma_rt", "sigma_zz")})
+    p = tube.params
+    summary = path.as_dict()
+    summary.update(
+        theory={k: float(getattr(theory, k)(args.ab, args.gap)) for k in ("g_contact", "g_crease", "g_close")},
+        parameters={
+            "ab": args.ab, "gap": args.gap, "g_max": args.g_max, "steps": args.steps, "dg": dg,
+            "mesh": {"n_theta": mesh.n_theta, "n_r": mesh.n_r, "pattern": mesh.pattern,
+                     "grading": mesh.grading, "n_nodes": mesh.n_nodes, "n_elements": mesh.n_elements,
+                     "n_dofs": mesh.n_dofs},
+            "kappa_over_mu": args.kappa, "mu": 1.0, "wall_radius": float(p.wall_radius),
+            "barrier_dhat": float(p.dhat), "barrier_stiffness": float(p.wall_stiffness),
+            "newton_rtol": tube.options.rtol,
+        },
+        definitions={
+            "units": "lengths in units of B, stresses in units of μ",
+            "g": "accepted growth ratios, g = 1 first",
+            "inner_radius": "mean |x| of the inner-surface nodes",
+            "outer_radius": "mean |x| of the outer-surface nodes",
+            "inner_radius_theory": "closed form a(g) of MODEL.md (incompressible)",
+            "min_J": "smallest det F over elements (validity: > 0)",
+            "min_Je/max_Je": "extreme elastic volume ratios det Fe",
+            "min_wall_gap": "smallest Rc - |x| over outer nodes (validity: > 0)",
+            "residual": "‖∇E‖₂ / (μ sqrt(|Ω₀|)) at convergence",
+        },
+        provenance=provenance(),
+    )
+    write_json(os.path.join(args.out, "summary.json"), summary)
+    if path.status != "converged":
+        print(f"jaxgrow grow: failed: {path.message} (summary written to {args.out})", file=sys.stderr)
+        return 1
+    if progress:
+        progress(f"jaxgrow grow: done in {path.wall_time_s:.1f} s; wrote {args.out}/summary.json, final.vtu")
+    return 0
+
+
+def _cmd_figures(args) -> int:
+    _check_out(args.out)
+    from .figures import base_figures
+
+    files = base_figures(args.out, quick=args.quick, progress=_progress(args.quiet))
+    for f in files:
+        print(f)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    try:
+        return args.func(args)
+    except UsageError as exc:
+        print(f"jaxgrow {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,138 @@
+"""The paper's figures, from closed forms and real finite-element solves.
+
+``base_figures`` writes Figs 2, 3, 4 and 6 of the reference paper (the axisymmetric state)
+and ``figures_base.json`` with every number plotted and how it was made.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from . import theory
+from .io import provenance, write_json
+from .mesh import annulus_mesh
+from .model import ConfinedTube
+from .plotting import new_figure, save
+
+__all__ = ["base_figures", "inner_hoop_stress"]
+
+
+def inner_hoop_stress(rings, inner_radius):
+    """σθθ at the inner surface, extrapolated from the three innermost ring averages.
+
+    A quadratic in r through (r_j, σθθ_j), j = 0, 1, 2, evaluated at r = a (the FE mean inner
+    radius). Returns a float (units of μ).
+    """
+    r, s = rings["r"][:3], rings["sigma_tt"][:3]
+    return float(np.polyval(np.polyfit(r, s, 2), inner_radius))
+
+
+def _path(ab, g_max, dg, n_theta, n_r, progress, label):
+    tube = ConfinedTube(annulus_mesh(ab, n_theta, n_r))
+    if progress:
+        progress(f"[figures] {label}: A/B={ab}, g 1 → {g_max}, {tube.mesh.n_dofs} dofs")
+    path = tube.grow(g_max, dg=dg)
+    if path.status != "converged":
+        raise RuntimeError(f"{label}: growth path failed: {path.message}")
+    return tube, path
+
+
+def base_figures(out_dir, quick=False, progress=None):
+    """Write fig2/3/4/6 PNGs and figures_base.json into ``out_dir``; returns the file paths."""
+    os.makedirs(out_dir, exist_ok=True)
+    n_theta, n_r = (64, 8) if quick else (128, 16)
+    data = {"mesh": {"n_theta": n_theta, "n_r": n_r, "pattern": "crossed", "grading": 1.5},
+            "provenance": provenance()}
+    files = []
+
+    # ---- Fig 6 and Fig 2: A/B = 0.6 path to g = 1.2 (steps of 0.01, g = 1.15 on the path)
+    tube, path = _path(0.6, 1.2, 0.01, n_theta, n_r, progress, "Fig 2/6")
+    g = np.asarray(path.g)
+    gg = np.linspace(1.0, 1.2, 201)
+    fig, ax = new_figure()
+    ax.plot(gg, theory.inner_radius(gg, 0.6), "k-", label="closed form (incompressible)")
+    ax.plot(g, path.inner_radius, "o", ms=4, mfc="none", color="C0", label="FE (jaxgrow)")
+    ax.set_xlabel("growth ratio g")
+    ax.set_ylabel("inner radius a / B")
+    ax.set_title("Fig 6: inner radius vs g, A/B = 0.6")
+    ax.legend()
+    err = np.abs(np.asarray(path.inner_radius) / np.asarray(path.inner_radius_theory) - 1)
+    f6 = os.path.join(out_dir, "fig6_inner_radius.png")
+    save(fig, f6, caption=f"FE mesh {n_theta}x{n_r} crossed; max |rel. error| {err[g <= 1.15 + 1e-9].max():.1e} "
+         f"for g ≤ 1.15, {err[-1]:.1e} at g = 1.2")
+    files.append(f6)
+    data["fig6"] = {"g": g, "inner_radius_fe": path.inner_radius,
+                    "inner_radius_theory": path.inner_radius_theory, "rel_error": err}
+
+    k = int(np.argmin(np.abs(g - 1.15)))
+    rings = tube.ring_averages(path.u[k], growth=tube.growth(g[k]))
+    a = theory.inner_radius(1.15, 0.6)
+    rr = np.linspace(a, 1.0, 200)
+    fig, ax = new_figure()
+    ax.plot(rr, theory.sigma_rr(rr, 1.15, 0.6), "k-", label="σrr/μ closed form")
+    ax.plot(rr, theory.sigma_tt(rr, 1.15, 0.6), "k--", label="σθθ/μ closed form")
+    ax.plot(rings["r"], rings["sigma_rr"], "o", ms=4, mfc="none", color="C0", label="σrr/μ FE ring average")
+    ax.plot(rings["r"], rings["sigma_tt"], "s", ms=4, mfc="none", color="C3", label="σθθ/μ FE ring average")
+    ax.set_xlabel("deformed radius r / B")
+    ax.set_ylabel("stress / μ")
+    ax.set_title("Fig 2: stresses through the wall, g = 1.15, A/B = 0.6")
+    ax.legend(fontsize=8)
+    f2 = os.path.join(out_dir, "fig2_stresses.png")
+    save(fig, f2, caption=f"FE: area-weighted averages over each element layer, mesh {n_theta}x{n_r}")
+    files.append(f2)
+    data["fig2"] = {"g": float(g[k]), "r_fe": rings["r"], "sigma_rr_fe": rings["sigma_rr"],
+                    "sigma_tt_fe": rings["sigma_tt"],
+                    "sigma_rr_theory": theory.sigma_rr(rings["r"], g[k], 0.6),
+                    "sigma_tt_theory": theory.sigma_tt(rings["r"], g[k], 0.6)}
+
+    # ---- Fig 3: σθθ(a) vs g for three A/B
+    fig, ax = new_figure()
+    data["fig3"] = {}
+    for i, ab in enumerate((0.6, 0.75, 0.9)):
+        g_top = 1.2 if ab == 0.6 else min(1.3, 0.97 * float(theory.g_close(ab)))
+        gg = np.linspace(1.0, g_top, 201)
+        ax.plot(gg, theory.sigma_tt_inner(gg, ab), "-", color=f"C{i}", label=f"A/B = {ab} closed form")
+        if ab == 0.6:
+            t_ab, p_ab = tube, path
+        else:
+            t_ab, p_ab = _path(ab, g_top, 0.02, n_theta, n_r, progress, "Fig 3")
+        gs, sfe = [], []
+        for gk, uk, ak in zip(p_ab.g, p_ab.u, p_ab.inner_radius):
+            if gk <= 1.0 + 1e-9:
+                continue
+            rk = t_ab.ring_averages(uk, growth=t_ab.growth(gk))
+            gs.append(gk)
+            sfe.append(inner_hoop_stress(rk, ak))
+        ax.plot(gs, sfe, "o", ms=3.5, mfc="none", color=f"C{i}")
+        data["fig3"][str(ab)] = {"g": gs, "sigma_tt_inner_fe": sfe,
+                                 "sigma_tt_inner_theory": theory.sigma_tt_inner(np.asarray(gs), ab)}
+    ax.plot([], [], "ko", mfc="none", ms=3.5, label="FE (extrapolated to r = a)")
+    ax.set_xlabel("growth ratio g")
+    ax.set_ylabel("σθθ(a) / μ")
+    ax.set_title("Fig 3: hoop stress at the inner surface")
+    ax.legend(fontsize=8)
+    f3 = os.path.join(out_dir, "fig3_inner_hoop_stress.png")
+    save(fig, f3, caption="FE: quadratic extrapolation of the three innermost ring averages to the FE inner radius")
+    files.append(f3)
+
+    # ---- Fig 4: crease onset vs A/B (closed form; FE creasing is the Contact stage)
+    ab = np.linspace(0.3, 0.95, 200)
+    fig, ax = new_figure()
+    ax.plot(ab, theory.g_crease(ab), "k-", label="g_c: λr/λθ = 2.4 at R = A (Eq. 22)")
+    ax.plot(ab, theory.g_close(ab), "k:", label="g_close: lumen closes (Eq. 15)")
+    ax.set_xlabel("A / B")
+    ax.set_ylabel("critical growth ratio")
+    ax.set_ylim(1.0, 2.0)
+    ax.set_title("Fig 4: crease onset (Hong criterion)")
+    ax.legend(fontsize=8)
+    f4 = os.path.join(out_dir, "fig4_crease_onset.png")
+    save(fig, f4, caption="Closed forms of MODEL.md; δ = 0")
+    files.append(f4)
+    data["fig4"] = {"ab": ab, "g_crease": theory.g_crease(ab), "g_close": theory.g_close(ab)}
+
+    fj = os.path.join(out_dir, "figures_base.json")
+    write_json(fj, data)
+    files.append(fj)
+    return files

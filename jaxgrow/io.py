@@ -1,0 +1,112 @@
+"""Results files: VTU snapshots (meshio) and JSON summaries that say how they were made.
+
+Every file is written atomically (a temporary file in the same folder, then ``os.replace``),
+so an interrupted run never leaves a half-written result behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import json
+import math
+import os
+import platform
+import sys
+import tempfile
+
+import numpy as np
+
+__all__ = ["atomic_write", "write_json", "write_vtu", "read_vtu", "provenance"]
+
+
+@contextlib.contextmanager
+def atomic_write(path, mode="w", suffix=""):
+    """Yield a file handle (``mode`` "w"/"wb") or, with mode="path", a temporary path next to
+    ``path``; on success the temporary file is renamed over ``path``, on error removed."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=suffix or os.path.splitext(path)[1])
+    try:
+        if mode == "path":
+            os.close(fd)
+            yield tmp
+        else:
+            with os.fdopen(fd, mode) as fh:
+                yield fh
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(tmp)
+        raise
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None  # JSON has no NaN/inf: null, never silent NaN
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    return obj
+
+
+def write_json(path, obj) -> None:
+    """Write ``obj`` as indented JSON atomically; NaN/inf become null."""
+    with atomic_write(path, "w") as fh:
+        json.dump(_jsonable(obj), fh, indent=2, allow_nan=False)
+        fh.write("\n")
+
+
+def provenance(argv=None) -> dict:
+    """What made a result: package versions, command line, machine, time (UTC)."""
+    import jax
+
+    from . import __version__
+
+    versions = {"jaxgrow": __version__, "jax": jax.__version__, "numpy": np.__version__,
+                "python": sys.version.split()[0]}
+    for mod in ("jaxlib", "klujax", "meshio"):
+        with contextlib.suppress(Exception):
+            versions[mod] = __import__(mod).__version__
+    return {
+        "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "command": " ".join(sys.argv if argv is None else argv),
+        "versions": versions,
+        "machine": {"platform": platform.platform(), "processor": platform.machine(),
+                    "cpus": os.cpu_count(), "jax_backend": jax.default_backend()},
+        "float64": bool(jax.config.jax_enable_x64),
+    }
+
+
+def write_vtu(path, mesh, u, cell_fields: dict) -> None:
+    """Write a VTU: reference points, point field ``displacement`` (3 components), and cell
+    fields (one value per triangle). Deformed positions are points + displacement
+    (ParaView: "Warp By Vector")."""
+    import meshio
+
+    pts = np.zeros((mesh.n_nodes, 3))
+    pts[:, :2] = mesh.nodes
+    disp = np.zeros_like(pts)
+    disp[:, :2] = np.asarray(u).reshape(-1, 2)
+    cells = [("triangle", np.asarray(mesh.triangles))]
+    cell_data = {k: [np.asarray(v, dtype=float)] for k, v in cell_fields.items()}
+    out = meshio.Mesh(pts, cells, point_data={"displacement": disp}, cell_data=cell_data)
+    with atomic_write(path, "path", suffix=".vtu") as tmp:
+        meshio.write(tmp, out, file_format="vtu")
+
+
+def read_vtu(path):
+    """(reference points (N, 2), displacement (N, 2), triangles (E, 3), cell fields dict)."""
+    import meshio
+
+    m = meshio.read(path)
+    tri = m.cells_dict["triangle"]
+    disp = m.point_data.get("displacement", np.zeros_like(m.points))[:, :2]
+    cd = {k: v[0] for k, v in m.cell_data.items()}
+    return m.points[:, :2], disp, tri, cd

@@ -1,0 +1,54 @@
+"""Matplotlib figures (imported lazily; the Agg backend, so no display is needed)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["new_figure", "save", "plot_mesh"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def new_figure(width=5.0, height=3.6):
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(width, height), dpi=120)
+    return fig, ax
+
+
+def save(fig, path, caption=None):
+    """Save a figure as PNG (atomically), with an optional caption under the axes."""
+    from .io import atomic_write
+
+    if caption:
+        fig.text(0.01, 0.005, caption, fontsize=7, ha="left", va="bottom", wrap=True)
+    fig.tight_layout(rect=(0, 0.05 if caption else 0, 1, 1))
+    with atomic_write(path, "path", suffix=".png") as tmp:
+        fig.savefig(tmp, format="png")
+    _plt().close(fig)
+
+
+def plot_mesh(ax, nodes, triangles, u=None, values=None, wall_radius=None, cmap="viridis",
+              label=None):
+    """Deformed mesh, optionally coloured by per-element ``values``, with the wall drawn."""
+    x = np.asarray(nodes) + (0.0 if u is None else np.asarray(u).reshape(-1, 2))
+    if values is None:
+        ax.triplot(x[:, 0], x[:, 1], triangles, lw=0.2, color="k")
+        art = None
+    else:
+        art = ax.tripcolor(x[:, 0], x[:, 1], triangles, facecolors=np.asarray(values), cmap=cmap,
+                           shading="flat")
+        if label:
+            ax.figure.colorbar(art, ax=ax, label=label, shrink=0.8)
+    if wall_radius is not None:
+        t = np.linspace(0, 2 * np.pi, 400)
+        ax.plot(wall_radius * np.cos(t), wall_radius * np.sin(t), color="0.3", lw=1.5)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    return art
