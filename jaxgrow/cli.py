@@ -183,7 +183,8 @@ def _cmd_grow(args) -> int:
     growth = tube.growth(g_last)
     fields = tube.element_fields(y_last, growth=growth)
     write_vtu(os.path.join(args.out, "final.vtu"), mesh, y_last,
-              {k: fields[k] for k in ("J", "Je", "von_mises", "sigma_tt", "sigma_rr", "sigma_rt", "sigma_zz")})
+              {**{k: fields[k] for k in ("J", "Je", "von_mises", "sigma_tt", "sigma_rr", "sigma_rt",
+                                         "sigma_zz")}, "layer": mesh.element_layer})
     p = tube.params
     summary = path.as_dict()
     summary.update(

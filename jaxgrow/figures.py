@@ -42,7 +42,7 @@ def _path(ab, g_max, dg, n_theta, n_r, progress, label):
 def base_figures(out_dir, quick=False, progress=None):
     """Write fig2/3/4/6 PNGs and figures_base.json into ``out_dir``; returns the file paths."""
     os.makedirs(out_dir, exist_ok=True)
-    n_theta, n_r = (64, 8) if quick else (128, 16)
+    n_theta, n_r = (96, 12) if quick else (128, 16)
     data = {"mesh": {"n_theta": n_theta, "n_r": n_r, "pattern": "crossed", "grading": 1.5},
             "provenance": provenance()}
     files = []

@@ -1,0 +1,133 @@
+"""The command line: reference values, bad input (exit 2, one line, nothing written), grow."""
+
+import json
+import os
+import subprocess
+import sys
+
+import meshio
+import numpy as np
+import pytest
+
+from jaxgrow import theory
+from jaxgrow.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize(
+    "g, a, stt, srr",
+    [(1.05, 0.542586, -0.606417, -0.223415), (1.10, 0.474974, -1.412945, -0.594096),
+     (1.15, 0.391918, -2.776988, -1.314431), (1.20, 0.280000, -6.461010, -3.348263)],
+)
+def test_theory_reproduces_model_table(capsys, g, a, stt, srr):
+    code, out, _ = run(capsys, "theory", "--ab", "0.6", "--g", str(g), "--json")
+    assert code == 0
+    d = json.loads(out)
+    assert abs(d["g_crease"] - 1.12509) < 1e-5 and abs(d["g_close"] - 1.25) < 1e-5
+    assert abs(d["inner_radius"] - a) < 1e-5
+    assert abs(d["sigma_tt_inner"] - stt) < 1e-5
+    assert abs(d["sigma_rr_outer"] - srr) < 1e-5
+    assert abs(d["stretch_ratio_inner"] - (g * 0.6 / a) ** 2) < 1e-4
+
+
+@pytest.mark.parametrize("ab, gc, gclose", [(0.5, 1.08200, 1.15470), (0.7, 1.18331, 1.40028),
+                                            (0.75, 1.21999, 1.51186), (0.8, 1.26323, 1.66667),
+                                            (0.9, 1.37686, 2.29416)])
+def test_theory_critical_values(capsys, ab, gc, gclose):
+    d = json.loads(run(capsys, "theory", "--ab", str(ab), "--json")[1])
+    assert abs(d["g_crease"] - gc) < 1e-5 and abs(d["g_close"] - gclose) < 1e-5
+    assert d["g_contact"] == 1.0
+
+
+def test_theory_with_gap(capsys):
+    d = json.loads(run(capsys, "theory", "--ab", "0.6", "--gap", "0.8", "--json")[1])
+    assert abs(d["g_contact"] - 1.32) < 1e-9
+    assert abs(d["g_crease"] - 1.48512) < 1e-5
+    assert abs(d["g_close"] - 1.65) < 1e-9
+    d = json.loads(run(capsys, "theory", "--ab", "0.6", "--gap", "0.2", "--json")[1])
+    assert abs(d["g_contact"] - 1.08) < 1e-9 and abs(d["g_crease"] - 1.21509) < 1e-5
+
+
+GROW = ["grow", "--ab", "0.6", "--g-max", "1.05", "--steps", "5", "--n-theta", "48", "--n-r", "6"]
+
+
+@pytest.mark.parametrize(
+    "change, word",
+    [
+        (("--ab", "1.5"), "--ab"),
+        (("--ab", "0"), "--ab"),
+        (("--ab", "nan"), "--ab"),
+        (("--gap", "-0.1"), "--gap"),
+        (("--g-max", "1.0"), "--g-max"),
+        (("--g-max", "1.3"), "--g-max"),  # beyond g_close = 1.25
+        (("--g-max", "inf"), "--g-max"),
+        (("--n-theta", "8"), "--n-theta"),
+        (("--n-r", "1"), "--n-r"),
+        (("--kappa", "1"), "--kappa"),
+        (("--steps", "0"), "--steps"),
+        (("--steps", "2.5"), "--steps"),
+        (("--bogus", "3"), "--bogus"),
+    ],
+)
+def test_grow_bad_input(tmp_path, change, word):
+    out = tmp_path / "run"
+    argv = list(GROW)
+    if change[0] in argv:
+        argv[argv.index(change[0]) + 1] = change[1]
+    else:
+        argv += list(change)
+    proc = subprocess.run([sys.executable, "-m", "jaxgrow", *argv, "--out", str(out)],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert word in lines[0]
+    assert not out.exists()
+
+
+def test_theory_bad_g(capsys):
+    code, _, err = run(capsys, "theory", "--ab", "0.6", "--g", "1.3")
+    assert code == 2 and "--g" in err and "1.25" in err
+
+
+def test_grow_writes_summary_and_vtu(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, _, err = run(capsys, *GROW, "--out", str(out))
+    assert code == 0
+    assert "g=1.05000" in err  # progress on stderr
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("g", "inner_radius", "outer_radius", "inner_radius_theory", "min_J",
+                "newton_iterations", "status", "provenance", "parameters"):
+        assert key in s
+    assert s["status"] == "converged"
+    assert len(s["g"]) == 6 and abs(s["g"][-1] - 1.05) < 1e-12
+    rel = np.abs(np.array(s["inner_radius"]) / np.array(s["inner_radius_theory"]) - 1)
+    assert rel.max() < 2e-3
+    np.testing.assert_allclose(s["inner_radius_theory"], theory.inner_radius(np.array(s["g"]), 0.6))
+    m = meshio.read(out / "final.vtu")
+    for field in ("J", "von_mises", "sigma_tt", "sigma_rr"):
+        assert field in m.cell_data
+    # the VTU's J equals det F recomputed from its own points and displacement
+    x = m.points[:, :2] + m.point_data["displacement"][:, :2]
+    t = m.cells_dict["triangle"]
+    def area(p):
+        return 0.5 * ((p[t[:, 1], 0] - p[t[:, 0], 0]) * (p[t[:, 2], 1] - p[t[:, 0], 1])
+                      - (p[t[:, 1], 1] - p[t[:, 0], 1]) * (p[t[:, 2], 0] - p[t[:, 0], 0]))
+    np.testing.assert_allclose(m.cell_data["J"][0], area(x) / area(m.points[:, :2]), rtol=1e-10)
+    # σθθ of the inner-most element layer matches the closed form at its radius (g = 1.05)
+    ring0 = m.cell_data["layer"][0] == 0
+    r0 = np.linalg.norm(x[t[ring0]].mean(axis=1), axis=1).mean()
+    inner = m.cell_data["sigma_tt"][0][ring0].mean()
+    assert abs(inner / theory.sigma_tt(r0, 1.05, 0.6) - 1) < 0.03
+    assert not any(n.startswith(".tmp-") for n in os.listdir(out))
+
+
+def test_module_entry_point_version():
+    proc = subprocess.run([sys.executable, "-m", "jaxgrow", "--version"], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.startswith("jaxgrow ")

@@ -1,0 +1,267 @@
+"""P1 element energy and sparse block assembly (jaxgrow.energy)."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxgrow.energy import (
+    block_pattern,
+    deformation_gradients,
+    element_energies,
+    element_energies_u,
+    element_energy,
+    element_energy_u,
+    element_geometry,
+    element_hessians,
+    element_hessians_u,
+)
+from jaxgrow.material import grown_energy_density
+from jaxgrow.mesh import annulus_mesh
+
+MU, KAPPA = 1.0, 50.0
+
+# jitted once (eager autodiff of vmapped code dispatches op by op and is slow on the CPU)
+energies_jit = jax.jit(element_energies)
+hessians_jit = jax.jit(element_hessians)
+energies_u_jit = jax.jit(element_energies_u)
+hessians_u_jit = jax.jit(element_hessians_u)
+
+
+def rot(phi):
+    c, s = np.cos(phi), np.sin(phi)
+    return np.array([[c, -s], [s, c]])
+
+
+def random_triangle_cases(seed, n):
+    """n random non-degenerate CCW reference triangles in the annulus, a mildly deformed current
+    configuration, anisotropic growth (g_r ≠ g_θ)."""
+    rng = np.random.default_rng(seed)
+    cases = []
+    while len(cases) < n:
+        c = rng.uniform(0.4, 0.9) * np.array([np.cos(t := rng.uniform(0, 2 * np.pi)), np.sin(t)])
+        X = c + 0.1 * rng.standard_normal((3, 2))
+        d1, d2 = X[1] - X[0], X[2] - X[0]
+        det = d1[0] * d2[1] - d1[1] * d2[0]
+        if abs(det) < 2e-3:
+            continue
+        if det < 0:
+            X = X[[0, 2, 1]]
+        x = X @ (np.eye(2) + 0.15 * rng.standard_normal((2, 2))).T + 0.01 * rng.standard_normal((3, 2))
+        dx1, dx2 = x[1] - x[0], x[2] - x[0]
+        if dx1[0] * dx2[1] - dx1[1] * dx2[0] < 0.3 * abs(det):
+            continue
+        g_r, g_t = rng.uniform(0.9, 1.3, 2)
+        cases.append((X, x, g_r, g_t))
+    return cases
+
+
+def one_element(X, x, g_r, g_t):
+    geom = element_geometry(jnp.asarray(X), jnp.array([[0, 1, 2]]))
+    args = (geom.dm_inv[0], geom.area[0], geom.e_r[0], jnp.asarray(g_r), jnp.asarray(g_t), MU, KAPPA)
+    f = jax.jit(lambda v: element_energy(v.reshape(3, 2), *args))
+    return f, geom
+
+
+CASES = random_triangle_cases(0, 4)
+
+
+def test_element_geometry_matches_direct_formulas():
+    for X, _, _, _ in CASES:
+        geom = element_geometry(jnp.asarray(X), jnp.array([[0, 1, 2]]))
+        dm = np.stack([X[1] - X[0], X[2] - X[0]], axis=-1)
+        np.testing.assert_allclose(geom.dm_inv[0], np.linalg.inv(dm), rtol=1e-12)
+        assert float(geom.area[0]) == pytest.approx(0.5 * np.linalg.det(dm), rel=1e-12)
+        cen = X.mean(0)
+        assert float(geom.radius[0]) == pytest.approx(np.hypot(*cen), rel=1e-14)
+        np.testing.assert_allclose(geom.e_r[0], cen / np.hypot(*cen), rtol=1e-14)
+
+
+def test_element_energy_matches_definition():
+    """|T|·det G·W(F G⁻¹) with F from NumPy (Ds Dm⁻¹) and growth in the centroid polar frame."""
+    for X, x, g_r, g_t in CASES:
+        f, geom = one_element(X, x, g_r, g_t)
+        F = np.stack([x[1] - x[0], x[2] - x[0]], -1) @ np.linalg.inv(np.stack([X[1] - X[0], X[2] - X[0]], -1))
+        cen = X.mean(0)
+        e_r = cen / np.hypot(*cen)
+        psi = grown_energy_density(jnp.asarray(F), jnp.asarray(g_r), jnp.asarray(g_t), jnp.asarray(e_r), MU, KAPPA)
+        area = 0.5 * np.linalg.det(np.stack([X[1] - X[0], X[2] - X[0]], -1))
+        assert float(f(jnp.asarray(x.ravel()))) == pytest.approx(area * float(psi), rel=1e-12)
+
+
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_gradient_and_hessian_by_finite_differences(case):
+    X, x, g_r, g_t = CASES[case]
+    f, geom = one_element(X, x, g_r, g_t)
+    grad = jax.jit(jax.grad(f))
+    v = jnp.asarray(x.ravel())
+    h = 1e-6
+    eye = np.eye(6)
+    fd_g = np.array([(f(v + h * eye[k]) - f(v - h * eye[k])) / (2 * h) for k in range(6)])
+    g = np.asarray(grad(v))
+    np.testing.assert_allclose(g, fd_g, rtol=1e-6, atol=1e-6 * np.abs(g).max())
+    fd_h = np.stack([(grad(v + h * eye[k]) - grad(v - h * eye[k])) / (2 * h) for k in range(6)], axis=1)
+    H = np.asarray(hessians_jit(jnp.asarray(x), jnp.array([[0, 1, 2]]), geom,
+                                    jnp.array([g_r]), jnp.array([g_t]), MU, KAPPA)[0])
+    np.testing.assert_allclose(H, fd_h, rtol=1e-6, atol=1e-6 * np.abs(H).max())
+    np.testing.assert_allclose(H, H.T, atol=1e-10 * np.abs(H).max())
+    # second-order FD of the energy alone (independent of jax.grad) for a few entries
+    h2 = 1e-4
+    for a, b in [(0, 0), (1, 4), (5, 2)]:
+        ea, eb = h2 * eye[a], h2 * eye[b]
+        fd = (f(v + ea + eb) - f(v + ea - eb) - f(v - ea + eb) + f(v - ea - eb)) / (4 * h2 * h2)
+        assert float(fd) == pytest.approx(H[a, b], rel=1e-4, abs=1e-5 * np.abs(H).max())
+
+
+def mesh_setup(pattern="crossed", ab=0.6):
+    m = annulus_mesh(ab, 16, 2, pattern=pattern, grading=1.0)
+    X = jnp.asarray(m.nodes)
+    tris = jnp.asarray(m.triangles)
+    return m, X, tris, element_geometry(X, tris)
+
+
+def test_affine_map_gives_uniform_deformation_gradient():
+    m, X, tris, geom = mesh_setup()
+    M = np.array([[1.2, 0.3], [-0.1, 0.9]])
+    x = X @ M.T + jnp.array([0.2, -0.5])
+    F = deformation_gradients(x, tris, geom)
+    np.testing.assert_allclose(F, np.broadcast_to(M, F.shape), atol=1e-12)
+    np.testing.assert_allclose(geom.area, m.element_areas(), rtol=1e-12)
+
+
+@pytest.mark.parametrize("g", [1.0, 1.17, 0.85])
+def test_free_isotropic_growth_is_stress_free(g):
+    m, X, tris, geom = mesh_setup()
+    E = m.n_elements
+    ones = jnp.ones(E)
+    e = energies_jit(g * X, tris, geom, g * ones, g * ones, MU, KAPPA)
+    assert float(jnp.max(jnp.abs(e))) < 1e-14
+    # a rigid motion on top of free growth stays stress free
+    Q = jnp.asarray(rot(0.4))
+    e2 = energies_jit(g * X @ Q.T + 0.3, tris, geom, g * ones, g * ones, MU, KAPPA)
+    assert float(jnp.max(jnp.abs(e2))) < 1e-13
+    # but the undeformed body under growth g ≠ 1 is not
+    if g != 1.0:
+        assert float(jnp.sum(energies_jit(X, tris, geom, g * ones, g * ones, MU, KAPPA))) > 1e-3
+
+
+def test_uniform_stretch_energy_closed_form():
+    """x = diag(λ, 1/λ) X, no growth: total energy = π-polygon area · μ/2 (λ² + λ⁻² − 2)."""
+    m, X, tris, geom = mesh_setup()
+    lam = 1.15
+    ones = jnp.ones(m.n_elements)
+    e = energies_jit(X * jnp.array([lam, 1 / lam]), tris, geom, ones, ones, MU, KAPPA)
+    area = m.element_areas().sum()
+    assert float(jnp.sum(e)) == pytest.approx(area * 0.5 * MU * (lam**2 + lam**-2 - 2), rel=1e-12)
+
+
+def test_rigid_rotation_invariance_of_total_energy():
+    m, X, tris, geom = mesh_setup()
+    rng = np.random.default_rng(11)
+    x = X + 0.01 * jnp.asarray(rng.standard_normal(X.shape))
+    g_r = jnp.asarray(rng.uniform(1.0, 1.2, m.n_elements))
+    g_t = jnp.asarray(rng.uniform(0.9, 1.1, m.n_elements))
+    e0 = energies_jit(x, tris, geom, g_r, g_t, MU, KAPPA)
+    assert float(jnp.sum(e0)) > 1e-4
+    for phi in (0.3, 2.5):
+        xq = x @ jnp.asarray(rot(phi)).T + jnp.array([0.7, -0.2])
+        eq = energies_jit(xq, tris, geom, g_r, g_t, MU, KAPPA)
+        np.testing.assert_allclose(eq, e0, rtol=1e-10, atol=1e-15)
+
+
+def dense_assembly(n_dofs, families, blocks, shift):
+    K = np.zeros((n_dofs, n_dofs))
+    for conn, blk in zip(families, blocks):
+        for nodes, b in zip(np.asarray(conn), np.asarray(blk)):
+            dofs = [2 * n + d for n in nodes for d in range(2)]
+            for a, ia in enumerate(dofs):
+                for c, ic in enumerate(dofs):
+                    K[ia, ic] += b[a, c]
+    K[np.diag_indices(n_dofs)] += shift
+    return K
+
+
+@pytest.mark.parametrize("pattern", ["crossed", "alternating"])
+def test_block_pattern_matches_dense_numpy_loop(pattern):
+    m, X, tris, geom = mesh_setup(pattern)
+    rng = np.random.default_rng(12)
+    x = X + 0.01 * jnp.asarray(rng.standard_normal(X.shape))
+    ones = jnp.ones(m.n_elements)
+    H_el = hessians_jit(x, tris, geom, 1.1 * ones, 1.05 * ones, MU, KAPPA)
+    # a second block family: 2×2 nodal blocks on the outer nodes (as a wall term would give)
+    wall_conn = m.outer_nodes[:, None]
+    H_wall = jnp.asarray(rng.standard_normal((len(wall_conn), 2, 2)))
+    pat = block_pattern([m.triangles, wall_conn], m.n_nodes)
+    assert pat.n_dofs == m.n_dofs
+    vals = pat.assemble([H_el, H_wall], diagonal_shift=0.25)
+    K = pat.to_scipy(vals).toarray()
+    Kd = dense_assembly(m.n_dofs, [m.triangles, wall_conn], [H_el, H_wall], 0.25)
+    np.testing.assert_allclose(K, Kd, rtol=1e-13, atol=1e-12 * np.abs(Kd).max())
+    # element Hessians alone assemble to the Hessian of the total energy (autodiff, dense)
+    total = lambda v: jnp.sum(element_energies(v.reshape(-1, 2), tris, geom, 1.1 * ones, 1.05 * ones, MU, KAPPA))  # noqa: E731
+    Hd = jax.jit(jax.hessian(total))(x.ravel())
+    K1 = pat.to_scipy(pat.assemble([H_el, jnp.zeros_like(H_wall)])).toarray()
+    np.testing.assert_allclose(K1, Hd, rtol=1e-10, atol=1e-10 * np.abs(Hd).max())
+    # pattern: unique, row-major sorted coordinates; nnz equals the structural nonzeros
+    keys = pat.rows.astype(np.int64) * pat.n_dofs + pat.cols
+    assert np.all(np.diff(keys) > 0)
+    struct = (dense_assembly(m.n_dofs, [m.triangles, wall_conn],
+                             [np.ones((m.n_elements, 6, 6)), np.ones((len(wall_conn), 2, 2))], 1.0) != 0)
+    assert pat.nnz == int(struct.sum())
+    assert np.all(struct[pat.rows, pat.cols])
+
+
+def test_block_pattern_diagonal_map():
+    m, X, tris, geom = mesh_setup("alternating")
+    pat = block_pattern([m.triangles], m.n_nodes)
+    assert pat.diag.shape == (m.n_dofs,)
+    np.testing.assert_array_equal(pat.rows[pat.diag], np.arange(m.n_dofs))
+    np.testing.assert_array_equal(pat.cols[pat.diag], np.arange(m.n_dofs))
+    # a pure diagonal shift assembles to shift·I
+    zero = jnp.zeros((m.n_elements, 6, 6))
+    K = pat.to_scipy(pat.assemble([zero], diagonal_shift=3.0)).toarray()
+    np.testing.assert_array_equal(K, 3.0 * np.eye(m.n_dofs))
+    # every diagonal entry is present even for a node no block touches
+    pat2 = block_pattern([np.array([[0, 1, 2]])], 5)
+    np.testing.assert_array_equal(pat2.rows[pat2.diag], np.arange(10))
+    np.testing.assert_array_equal(pat2.cols[pat2.diag], np.arange(10))
+    assert pat2.nnz == 36 + 4
+
+
+def test_displacement_form_equals_position_form():
+    """element_*_u(u) ≡ element_*(X + u): same energies and Hessians (mesh, anisotropic growth)."""
+    m, X, tris, geom = mesh_setup()
+    rng = np.random.default_rng(13)
+    u = 0.02 * jnp.asarray(rng.standard_normal(X.shape))
+    g_r = jnp.asarray(rng.uniform(1.0, 1.2, m.n_elements))
+    g_t = jnp.asarray(rng.uniform(0.9, 1.1, m.n_elements))
+    e_x = energies_jit(X + u, tris, geom, g_r, g_t, MU, KAPPA)
+    e_u = energies_u_jit(u, tris, geom, g_r, g_t, MU, KAPPA)
+    np.testing.assert_allclose(e_u, e_x, rtol=1e-10, atol=1e-15)
+    H_x = hessians_jit(X + u, tris, geom, g_r, g_t, MU, KAPPA)
+    H_u = hessians_u_jit(u, tris, geom, g_r, g_t, MU, KAPPA)
+    np.testing.assert_allclose(H_u, H_x, rtol=1e-9, atol=1e-9 * float(jnp.abs(H_x).max()))
+    # zero displacement under g = 1 is stress free
+    ones = jnp.ones(m.n_elements)
+    assert float(jnp.max(jnp.abs(energies_u_jit(jnp.zeros_like(X), tris, geom, ones, ones, MU, KAPPA)))) < 1e-15
+
+
+def test_displacement_form_gradient_is_accurate_for_small_elements():
+    """Nodal forces of a tiny element (ℓ = 1e-5) far from the origin under a tiny strain
+    (F = I + 1e-6 M) against the closed form f = |T| P Dm⁻ᵀ, P = μ(F − F⁻ᵀ) + κ ln J F⁻ᵀ.
+    The displacement form is accurate to round-off; the position form loses ~ε|x|/ℓ (≈1e-5
+    relative here), which this tolerance would reject."""
+    ell, eps = 1e-5, 1e-6
+    X = np.array([[0.8, 0.5], [0.8 + ell, 0.5], [0.8 + 0.3 * ell, 0.5 + ell]])
+    M = np.array([[0.3, -0.7], [0.2, 0.5]])
+    u = eps * X @ M.T
+    geom = element_geometry(jnp.asarray(X), jnp.array([[0, 1, 2]]))
+    args = (geom.dm_inv[0], geom.area[0], geom.e_r[0], jnp.asarray(1.0), jnp.asarray(1.0), MU, KAPPA)
+    g_u = jax.grad(lambda v: element_energy_u(v.reshape(3, 2), *args))(jnp.asarray(u.ravel()))
+    F = np.eye(2) + eps * M
+    FiT = np.linalg.inv(F).T
+    P = MU * (F - FiT) + KAPPA * np.log(np.linalg.det(F)) * FiT
+    dm = np.stack([X[1] - X[0], X[2] - X[0]], -1)
+    G = 0.5 * np.linalg.det(dm) * P @ np.linalg.inv(dm).T
+    ref = np.concatenate([-(G[:, 0] + G[:, 1]), G[:, 0], G[:, 1]])
+    assert np.abs(np.asarray(g_u) - ref).max() <= 1e-8 * np.abs(ref).max()

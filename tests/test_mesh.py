@@ -1,0 +1,234 @@
+"""Structured annulus meshes (jaxgrow.mesh): counts, exact polygon areas, topology, boundaries."""
+
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from jaxgrow.mesh import PATTERNS, annulus_mesh, radial_positions
+
+N_THETA, N_R = 24, 4
+
+
+def polygon_ring_area(n, r_in, r_out):
+    """Exact area between two concentric regular n-gons with circumradii r_in < r_out."""
+    return 0.5 * n * np.sin(2 * np.pi / n) * (r_out**2 - r_in**2)
+
+
+def shoelace(points):
+    x, y = points[:, 0], points[:, 1]
+    return 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+
+
+@pytest.mark.parametrize(
+    "pattern, n_nodes, n_elems",
+    [
+        ("crossed", N_THETA * (N_R + 1) + N_THETA * N_R, 4 * N_THETA * N_R),
+        ("alternating", N_THETA * (N_R + 1), 2 * N_THETA * N_R),
+        ("one-way", N_THETA * (N_R + 1), 2 * N_THETA * N_R),
+    ],
+)
+def test_counts(pattern, n_nodes, n_elems):
+    m = annulus_mesh(0.6, N_THETA, N_R, pattern=pattern)
+    assert m.n_nodes == n_nodes
+    assert m.n_dofs == 2 * n_nodes
+    assert m.n_elements == n_elems
+    assert m.triangles.shape == (n_elems, 3)
+    assert m.element_layer.shape == (n_elems,)
+    assert m.inner_edges.shape == m.outer_edges.shape == (N_THETA, 2)
+    # every node is used by some triangle
+    assert np.array_equal(np.unique(m.triangles), np.arange(n_nodes))
+    # Euler characteristic of an annulus: V − E + F = 0
+    edges = {tuple(sorted(e)) for t in m.triangles for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
+    assert n_nodes - len(edges) + n_elems == 0
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+@pytest.mark.parametrize("ab, grading", [(0.6, 1.0), (0.75, 1.5), (0.3, 3.0)])
+def test_areas_positive_and_sum_to_polygon_area(pattern, ab, grading):
+    m = annulus_mesh(ab, N_THETA, N_R, pattern=pattern, grading=grading)
+    areas = m.element_areas()
+    assert np.all(areas > 0)
+    exact = polygon_ring_area(N_THETA, ab, 1.0)
+    assert abs(areas.sum() - exact) < 1e-13
+    # the polygonal defect relative to the true annulus is positive and has the closed form
+    assert np.pi * (1 - ab**2) - areas.sum() > 0
+    # per radial layer: exact area between consecutive ring polygons
+    R = m.layer_radii()
+    per_layer = np.bincount(m.element_layer, weights=areas, minlength=N_R)
+    np.testing.assert_allclose(per_layer, polygon_ring_area(N_THETA, R[:-1], R[1:]), rtol=1e-12)
+    # independent area computation from node coordinates (shoelace of each triangle)
+    tri_pts = m.nodes[m.triangles]
+    direct = np.array([shoelace(p) for p in tri_pts])
+    np.testing.assert_allclose(areas, direct, rtol=1e-12, atol=1e-16)
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_connectivity_independent_of_geometry(pattern):
+    m1 = annulus_mesh(0.5, N_THETA, N_R, pattern=pattern, grading=1.0)
+    m2 = annulus_mesh(0.85, N_THETA, N_R, pattern=pattern, grading=2.5)
+    for name in ("triangles", "inner_edges", "outer_edges", "inner_nodes", "outer_nodes", "element_layer"):
+        assert np.array_equal(getattr(m1, name), getattr(m2, name)), name
+    assert not np.allclose(m1.nodes, m2.nodes)
+    # an imperfection moves nodes but keeps the connectivity too
+    m3 = m1.with_imperfection(0.1, mode=4)
+    assert np.array_equal(m3.triangles, m1.triangles)
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+@pytest.mark.parametrize("ab", [0.6, 0.9])
+def test_boundary_loops(pattern, ab):
+    m = annulus_mesh(ab, N_THETA, N_R, pattern=pattern)
+    for edges, nodes in ((m.inner_edges, m.inner_nodes), (m.outer_edges, m.outer_nodes)):
+        # closed and consecutive
+        assert np.array_equal(edges[:, 1], np.roll(edges[:, 0], -1))
+        assert set(edges.ravel()) == set(nodes)
+        assert len(set(nodes)) == N_THETA
+    np.testing.assert_allclose(np.linalg.norm(m.nodes[m.outer_nodes], axis=1), 1.0, rtol=1e-15)
+    np.testing.assert_allclose(np.linalg.norm(m.nodes[m.inner_nodes], axis=1), ab, rtol=1e-15)
+    # outer loop counter-clockwise, inner clockwise (shoelace sign) with the exact polygon areas
+    outer_loop = m.nodes[m.outer_edges[:, 0]]
+    inner_loop = m.nodes[m.inner_edges[:, 0]]
+    assert shoelace(outer_loop) == pytest.approx(polygon_ring_area(N_THETA, 0, 1), rel=1e-13)
+    assert shoelace(inner_loop) == pytest.approx(-polygon_ring_area(N_THETA, 0, ab), rel=1e-13)
+    # the boundary is exactly the set of half-edges of CCW triangles without a twin, with the
+    # material on their left: it must equal inner_edges ∪ outer_edges as directed edges
+    half = Counter()
+    for t in m.triangles:
+        for a, b in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0])):
+            half[(int(a), int(b))] += 1
+    assert max(half.values()) == 1  # consistent orientation, no duplicate triangles
+    boundary = {e for e in half if (e[1], e[0]) not in half}
+    expected = {tuple(map(int, e)) for e in np.concatenate([m.inner_edges, m.outer_edges])}
+    assert boundary == expected
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_element_layers_match_radii(pattern):
+    m = annulus_mesh(0.6, N_THETA, N_R, pattern=pattern, grading=2.0)
+    R = m.layer_radii()
+    rad = np.linalg.norm(m.nodes[m.triangles], axis=2)  # (E, 3)
+    lay = m.element_layer
+    assert np.all(rad.min(axis=1) >= R[lay] - 1e-14)
+    assert np.all(rad.max(axis=1) <= R[lay + 1] + 1e-14)
+    assert np.array_equal(np.bincount(lay), np.full(N_R, m.n_elements // N_R))
+
+
+@pytest.mark.parametrize("grading", [1.0, 1.5, 2.0, 4.0])
+@pytest.mark.parametrize("ab, n_r", [(0.6, 4), (0.75, 8)])
+def test_grading(grading, ab, n_r):
+    m = annulus_mesh(ab, N_THETA, n_r, pattern="alternating", grading=grading)
+    h = 1 - ab
+    ring1 = m.nodes[N_THETA : 2 * N_THETA]
+    np.testing.assert_allclose(np.linalg.norm(ring1, axis=1), ab + h * (1 / n_r) ** grading, rtol=1e-14)
+    R = radial_positions(ab, n_r, grading)
+    assert R[0] == pytest.approx(ab, abs=1e-15) and R[-1] == pytest.approx(1.0, abs=1e-15)
+    assert np.all(np.diff(R) > 0)
+    if grading > 1:
+        assert np.all(np.diff(np.diff(R)) > 0)  # layers thicken outward
+    else:
+        np.testing.assert_allclose(np.diff(R), h / n_r, rtol=1e-12)
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+@pytest.mark.parametrize("mode", [0, 3, 8])
+def test_mode_imperfection(pattern, mode):
+    ab, amp = 0.6, 0.05
+    h = 1 - ab
+    m = annulus_mesh(ab, N_THETA, N_R, pattern=pattern)
+    p = m.with_imperfection(amp, mode=mode)
+    theta = 2 * np.pi * np.arange(N_THETA) / N_THETA
+    r_in = np.linalg.norm(p.nodes[p.inner_nodes], axis=1)
+    np.testing.assert_allclose(r_in - ab, amp * h * np.cos(mode * theta), atol=1e-14)
+    # zero at the outer surface
+    np.testing.assert_allclose(np.linalg.norm(p.nodes[p.outer_nodes], axis=1), 1.0, atol=1e-15)
+    # purely radial: every node keeps its polar angle
+    ang = lambda x: np.arctan2(x[:, 1], x[:, 0])  # noqa: E731
+    np.testing.assert_allclose(np.cos(ang(p.nodes) - ang(m.nodes)), 1.0, atol=1e-13)
+    # linear decay with the reference radius: δR = amp·h·cos(mθ)·(1 − R)/h
+    R = np.linalg.norm(m.nodes, axis=1)
+    dR = np.linalg.norm(p.nodes, axis=1) - R
+    np.testing.assert_allclose(dR, amp * np.cos(mode * ang(m.nodes)) * (1 - R), atol=1e-14)
+    assert np.all(p.element_areas() > 0)
+    # the unperturbed mesh is untouched (frozen copy)
+    np.testing.assert_allclose(np.linalg.norm(m.nodes[m.inner_nodes], axis=1), ab, rtol=1e-15)
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_random_imperfection_seeds(pattern):
+    ab, amp = 0.6, 0.05
+    h = 1 - ab
+    m = annulus_mesh(ab, N_THETA, N_R, pattern=pattern)
+    a1 = m.with_imperfection(amp, seed=3)
+    a2 = m.with_imperfection(amp, seed=3)
+    b = m.with_imperfection(amp, seed=4)
+    assert np.array_equal(a1.nodes, a2.nodes)
+    assert not np.allclose(a1.nodes, b.nodes)
+    d_in = np.linalg.norm(a1.nodes[a1.inner_nodes], axis=1) - ab
+    expected = amp * h * np.random.default_rng(3).uniform(-1, 1, N_THETA)
+    np.testing.assert_allclose(d_in, expected, atol=1e-14)
+    assert np.all(np.abs(d_in) <= amp * h)
+    np.testing.assert_allclose(np.linalg.norm(a1.nodes[a1.outer_nodes], axis=1), 1.0, atol=1e-15)
+    assert np.all(a1.element_areas() > 0)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        dict(ab=0.6, n_theta=8),
+        dict(ab=0.6, n_theta=15),
+        dict(ab=0.6, n_theta=24.5),
+        dict(ab=0.6, n_r=1),
+        dict(ab=0.6, pattern="diagonal"),
+        dict(ab=0.6, n_theta=25, pattern="alternating"),
+        dict(ab=0.0),
+        dict(ab=1.0),
+        dict(ab=-0.3),
+        dict(ab=1.2),
+        dict(ab=float("nan")),
+        dict(ab=0.6, grading=0.5),
+        dict(ab=0.6, grading=5.0),
+        dict(ab=0.6, grading=float("nan")),
+    ],
+)
+def test_bad_inputs_raise(kwargs):
+    with pytest.raises(ValueError):
+        annulus_mesh(**kwargs)
+
+
+def test_odd_n_theta_allowed_for_other_patterns():
+    for pattern in ("crossed", "one-way"):
+        m = annulus_mesh(0.6, 25, 2, pattern=pattern)
+        assert np.all(m.element_areas() > 0)
+        assert abs(m.element_areas().sum() - polygon_ring_area(25, 0.6, 1.0)) < 1e-13
+
+
+@pytest.mark.parametrize("kwargs", [dict(amplitude=0.5, mode=2), dict(amplitude=np.nan, mode=2),
+                                    dict(amplitude=0.1, mode=-1)])
+def test_bad_imperfection_raises(kwargs):
+    m = annulus_mesh(0.6, N_THETA, N_R)
+    with pytest.raises(ValueError):
+        m.with_imperfection(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "ab, n_theta, n_r, grading",
+    [(0.9, 64, 16, 2.0), (0.6, 128, 16, 4.0), (0.9, 128, 16, 3.0), (0.95, 16, 2, 1.0)],
+)
+def test_crossed_thin_layers_valid(ab, n_theta, n_r, grading):
+    """Regression: crossed meshes with layers thin compared with the cell width used to put
+    the centre node (then at the mid-radius of the arc) outside the quad, so valid inputs raised
+    an internal AssertionError; every documented input (n_theta ≥ 16, grading ≤ 4) must give a
+    valid mesh with the exact polygon area."""
+    m = annulus_mesh(ab, n_theta, n_r, pattern="crossed", grading=grading)
+    areas = m.element_areas()
+    assert np.all(areas > 0)
+    assert abs(areas.sum() - polygon_ring_area(n_theta, ab, 1.0)) < 1e-13
+    # the centre node is where the two diagonals of its quad cross (module doc)
+    corners = m.nodes[:n_theta * (n_r + 1)].reshape(n_r + 1, n_theta, 2)
+    p00, p01 = corners[:-1], corners[1:]
+    p10, p11 = np.roll(p00, -1, axis=1), np.roll(p01, -1, axis=1)
+    c = m.nodes[n_theta * (n_r + 1):].reshape(n_r, n_theta, 2)
+    cross = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
+    np.testing.assert_allclose(cross(p11 - p00, c - p00), 0.0, atol=1e-15)
+    np.testing.assert_allclose(cross(p01 - p10, c - p10), 0.0, atol=1e-15)

@@ -1,0 +1,156 @@
+"""The confined tube against the closed-form base state (MODEL.md), validity of every state,
+convergence in mesh and κ/μ, the gap, and vmap over geometries."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgrow as jg
+from jaxgrow import theory
+from jaxgrow.solvers.newton import NewtonStatus
+
+
+def independent_validity(mesh, u, wall_radius):
+    """Plain-NumPy check of a state: (min signed area ratio, max |x_outer| − Rc)."""
+    x = mesh.nodes + np.asarray(u).reshape(-1, 2)
+    t = mesh.triangles
+    def signed(p):
+        a, b, c = p[t[:, 0]], p[t[:, 1]], p[t[:, 2]]
+        return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    ratio = signed(x) / signed(mesh.nodes)
+    beyond = np.max(np.linalg.norm(x[mesh.outer_nodes], axis=1)) - wall_radius
+    return ratio.min(), beyond
+
+
+@pytest.fixture(scope="module")
+def default_path():
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6))  # the default mesh: 128 x 16, crossed, graded
+    path = tube.grow(1.2, dg=0.01)
+    assert path.status == "converged", path.message
+    return tube, path
+
+
+def test_inner_radius_matches_closed_form(default_path):
+    tube, path = default_path
+    g = np.asarray(path.g)
+    err = np.abs(np.asarray(path.inner_radius) / theory.inner_radius(g, 0.6) - 1.0)
+    assert np.isclose(g[-1], 1.2)
+    assert err[g <= 1.15 + 1e-12].max() <= 3e-3
+    assert err[-1] <= 1e-2
+    # the outer surface is held on the wall (within the barrier's small gap)
+    assert np.all(np.abs(np.asarray(path.outer_radius) - 1.0) < 5e-4)
+
+
+def test_newton_convergence_and_validity(default_path):
+    tube, path = default_path
+    assert max(path.residual) <= 1e-9
+    assert np.mean(path.newton_iterations[1:]) <= 10  # steps of 0.01 in g
+    assert path.cutbacks == 0
+    rc = float(tube.params.wall_radius)
+    for u, g in zip(path.u, path.g):
+        min_ratio, beyond = independent_validity(tube.mesh, u, rc)
+        assert min_ratio > 0, f"inverted element at g={g}"
+        assert beyond < 0, f"node at or beyond the wall at g={g}"
+    # the residual reported is the full gradient (rigid-mode handling does not bias it)
+    y, g = path.u[-1].ravel(), path.g[-1]
+    grad = jax.grad(tube.energy)(jnp.asarray(y), tube.params, tube.growth(g))
+    assert float(jnp.linalg.norm(grad) / tube.params.force_scale) <= 1e-9
+
+
+def test_ring_stresses_match_closed_form(default_path):
+    tube, path = default_path
+    k = int(np.argmin(np.abs(np.asarray(path.g) - 1.1)))
+    g = path.g[k]
+    assert abs(g - 1.1) < 1e-12
+    rings = tube.ring_averages(path.u[k], growth=tube.growth(g))
+    r = rings["r"]
+    for name, exact in (("sigma_rr", theory.sigma_rr(r, g, 0.6)), ("sigma_tt", theory.sigma_tt(r, g, 0.6))):
+        rel = np.abs(rings[name] / exact - 1.0)[1:]  # inner-most ring excepted
+        assert rel.max() <= 0.03, (name, rel)
+    # shear stress vanishes in the axisymmetric state
+    assert np.abs(rings["sigma_rt"]).max() < 1e-3
+
+
+def _inner_radius_error(n_theta, n_r, kappa, g_max, dg):
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, n_theta, n_r), kappa=kappa)
+    path = tube.grow(g_max, dg=dg)
+    assert path.status == "converged", path.message
+    return abs(path.inner_radius[-1] / path.inner_radius_theory[-1] - 1.0)
+
+
+def test_error_falls_with_kappa():
+    errors = [_inner_radius_error(128, 16, k, 1.15, 0.05) for k in (1e3, 1e4, 1e5)]
+    assert errors[0] > 3 * errors[1] > 3 * errors[2], errors
+
+
+def test_error_falls_with_mesh_refinement():
+    # κ/μ = 1e5 so that compressibility does not mask the discretisation error at g = 1.2
+    errors = [_inner_radius_error(n, m, 1e5, 1.2, 0.025) for n, m in ((96, 12), (128, 16))]
+    assert errors[1] < 0.85 * errors[0], errors
+
+
+def test_gap_free_growth_then_closed_form():
+    gap, ab, dg = 0.5, 0.6, 0.01
+    g0 = float(theory.g_contact(ab, gap))  # 1.2
+    tube = jg.ConfinedTube(jg.annulus_mesh(ab, 96, 12), gap=gap)
+    path = tube.grow(1.35, dg=dg)
+    assert path.status == "converged", path.message
+    g = np.asarray(path.g)
+    a = np.asarray(path.inner_radius)
+    dhat = float(tube.params.dhat)
+    free = g < g0 - dg
+    # stress-free growth r = gR before contact
+    np.testing.assert_allclose(a[free], g[free] * ab, rtol=1e-7)
+    np.testing.assert_allclose(np.asarray(path.outer_radius)[free], g[free], rtol=1e-7)
+    # contact (barrier active) begins within one step of g0
+    touching = np.asarray(path.min_wall_gap) < dhat
+    g_touch = g[np.argmax(touching)]
+    assert abs(g_touch - g0) <= dg + 1e-9
+    # after contact the closed form with the gap (Rc = 1.2)
+    after = g >= g0 + dg
+    assert after.sum() >= 10
+    err = np.abs(a[after] / theory.inner_radius(g[after], ab, gap) - 1.0)
+    assert err.max() <= 3e-3, err
+
+
+def test_vmap_over_geometries_equals_single_solves():
+    abs_ = [0.55, 0.6, 0.65, 0.7]
+    meshes = [jg.annulus_mesh(ab, 48, 6) for ab in abs_]
+    tube = jg.ConfinedTube(meshes[0])
+    params = [tube.make_params(m) for m in meshes]
+    y0 = [tube.initial_displacement(p) for p in params]
+    growth = tube.growth(1.05)
+    batched = jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *params)
+    states = jax.vmap(tube.solve_fn, in_axes=(0, 0, None))(jnp.stack(y0), batched, growth)
+    for i, (p, y) in enumerate(zip(params, y0)):
+        single = tube.solve(y, p, growth)
+        assert int(single.status) == NewtonStatus.CONVERGED
+        assert int(states.status[i]) == NewtonStatus.CONVERGED
+        np.testing.assert_allclose(states.y[i], single.y, rtol=0, atol=1e-12)
+        # and each equals its own closed form
+        a = float(jnp.mean(jnp.linalg.norm((p.X + states.y[i].reshape(-1, 2))[tube.inner_nodes], axis=1)))
+        assert abs(a / theory.inner_radius(1.05, abs_[i]) - 1) < 2e-3
+
+
+def test_infeasible_start_is_flagged_not_nan():
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6))
+    y = (0.01 * tube.params.X).ravel()  # every outer node beyond the wall
+    state = tube.solve(y, g=1.02)
+    assert int(state.status) == NewtonStatus.NONFINITE
+    assert "infeasible" in jg.solvers.status_message(state.status)
+
+
+def test_make_params_rejects_other_topology():
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6))
+    with pytest.raises(ValueError, match="topology"):
+        tube.make_params(jg.annulus_mesh(0.6, 64, 6))
+
+
+def test_requires_float64():
+    jax.config.update("jax_enable_x64", False)
+    try:
+        with pytest.raises(RuntimeError, match="float64"):
+            jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6))
+    finally:
+        jax.config.update("jax_enable_x64", True)

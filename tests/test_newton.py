@@ -1,0 +1,355 @@
+"""Generic damped Newton (jaxgrow.solvers.newton) on problems with known minimisers, and the
+sparse linear solves (jaxgrow.solvers.linear) against SciPy and dense JAX."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from jaxgrow.solvers.linear import SparseMatrix, require_float64, sparse_matvec, sparse_solve
+from jaxgrow.solvers.newton import (
+    NewtonOptions,
+    NewtonProblem,
+    NewtonStatus,
+    newton_init,
+    newton_solve,
+    newton_step,
+    status_message,
+)
+
+
+def make_problem(f, max_step=None, value_and_grad=None, hessian=None):
+    return NewtonProblem(
+        value=f,
+        value_and_grad=value_and_grad or jax.value_and_grad(f),
+        hessian=hessian or jax.hessian(f),
+        linear_solve=jnp.linalg.solve,
+        residual_scale=lambda args: 1.0,
+        max_step=max_step,
+    )
+
+
+# options travel as a pytree of traced scalars, so changing them does not recompile
+_solve_jit = jax.jit(newton_solve, static_argnums=0)
+_step_jit = jax.jit(newton_step, static_argnums=0)
+
+
+def solve(problem, y0, args, options=NewtonOptions()):
+    return _solve_jit(problem, jnp.asarray(y0, dtype=float), args, options)
+
+
+# --- strictly convex quadratic: one exact Newton step ----------------------------------------
+
+def quadratic(y, args):
+    A, b = args
+    return 0.5 * y @ A @ y - b @ y
+
+
+QUAD = make_problem(quadratic)
+
+
+def test_quadratic_one_iteration_exact():
+    rng = np.random.default_rng(0)
+    M = rng.standard_normal((5, 5))
+    A = jnp.asarray(M @ M.T + 5 * np.eye(5))
+    b = jnp.asarray(rng.standard_normal(5))
+    st = solve(QUAD, np.full(5, 3.0), (A, b))
+    assert int(st.status) == NewtonStatus.CONVERGED
+    assert int(st.iteration) == 1
+    assert float(st.last_alpha) == 1.0
+    assert int(st.n_backtracks) == 0 and int(st.n_fallback) == 0
+    y_exact = np.linalg.solve(np.asarray(A), np.asarray(b))
+    np.testing.assert_allclose(st.y, y_exact, rtol=1e-12)
+    # the minimum value −½ bᵀA⁻¹b
+    assert float(st.f) == pytest.approx(-0.5 * float(b @ y_exact), rel=1e-12)
+    assert float(st.residual) == pytest.approx(float(jnp.linalg.norm(A @ st.y - b)), abs=1e-14)
+
+
+def test_converged_start_takes_no_iteration():
+    A, b = 2.0 * jnp.eye(5), jnp.arange(1.0, 6.0)
+    st = solve(QUAD, b / 2, (A, b))  # starts at the minimiser A⁻¹b
+    assert int(st.status) == NewtonStatus.CONVERGED and int(st.iteration) == 0
+    np.testing.assert_array_equal(st.y, b / 2)
+    assert float(st.residual) == 0.0
+
+
+# --- Rosenbrock ------------------------------------------------------------------------------
+
+def rosenbrock(y, args):
+    a, b = args
+    return (a - y[0]) ** 2 + b * (y[1] - y[0] ** 2) ** 2
+
+
+ROSEN = make_problem(rosenbrock)
+
+
+@pytest.mark.parametrize("a, y0", [(1.0, (-1.2, 1.0)), (1.0, (2.0, -1.0)), (-0.5, (1.5, 2.0))])
+def test_rosenbrock_converges_to_known_minimiser(a, y0):
+    st = solve(ROSEN, y0, (a, 100.0))
+    assert int(st.status) == NewtonStatus.CONVERGED, status_message(st.status)
+    np.testing.assert_allclose(st.y, [a, a * a], rtol=1e-8, atol=1e-10)
+    assert float(st.f) < 1e-16
+    assert 1 < int(st.iteration) < 50
+    # Armijo backtracking was needed from the classic start
+    if y0 == (-1.2, 1.0):
+        assert int(st.n_backtracks) > 0
+
+
+def test_max_iterations_status():
+    st = solve(ROSEN, (-1.2, 1.0), (1.0, 100.0), NewtonOptions(max_iterations=1))
+    assert int(st.status) == NewtonStatus.MAX_ITERATIONS
+    assert int(st.iteration) == 1
+    # the one step taken still decreased f (Armijo)
+    assert float(st.f) < float(rosenbrock(jnp.array([-1.2, 1.0]), (1.0, 100.0)))
+
+
+def test_manual_stepping_matches_driver():
+    opts = NewtonOptions()
+    args = (1.0, 100.0)
+    st = newton_init(ROSEN, jnp.array([-1.2, 1.0]), args, opts)
+    step = jax.jit(lambda s: newton_step(ROSEN, s, args, opts))
+    fs = [float(st.f)]
+    while int(st.status) == NewtonStatus.RUNNING:
+        st = step(st)
+        fs.append(float(st.f))
+    ref = solve(ROSEN, (-1.2, 1.0), args, opts)
+    assert int(st.iteration) == int(ref.iteration) and int(st.status) == int(ref.status)
+    np.testing.assert_allclose(st.y, ref.y, rtol=1e-14)
+    assert np.all(np.diff(fs) <= 0)  # monotone decrease
+
+
+# --- non-convex: fallback to steepest descent -------------------------------------------------
+
+def double_well(y, args):
+    return jnp.sum(y**4 - y**2)
+
+
+def test_negative_curvature_uses_gradient_fallback():
+    """Hessian −2 + 12y² < 0 at y = 0.1: the Newton direction ascends, so −∇f is used.
+    Minimiser of y⁴ − y² for y > 0 is 1/√2."""
+    st = solve(make_problem(double_well), [0.1], None)
+    assert int(st.status) == NewtonStatus.CONVERGED
+    assert int(st.n_fallback) >= 1
+    np.testing.assert_allclose(st.y, [1 / np.sqrt(2)], rtol=1e-10)
+
+
+# --- 1-D log barrier with a feasibility step bound --------------------------------------------
+
+def barrier_value(y, c, outside):
+    inside = y[0] > 0
+    return jnp.where(inside, c * y[0] - jnp.log(jnp.where(inside, y[0], 1.0)), outside)
+
+
+def barrier_max_step(y, p, c):
+    return jnp.where(p[0] < 0, -y[0] / p[0], jnp.inf)
+
+
+def barrier_inf(y, c):
+    return barrier_value(y, c, jnp.inf)
+
+
+def barrier_poisoned(y, c):
+    return barrier_value(y, c, -1e10)
+
+
+BARRIER = make_problem(barrier_inf, max_step=barrier_max_step)
+POISONED = make_problem(barrier_poisoned, max_step=barrier_max_step)
+POISONED_UNCAPPED = make_problem(barrier_poisoned)
+TIGHT = NewtonOptions(rtol=1e-12)
+
+
+@pytest.mark.parametrize("c, y0", [(1.0, 3.0), (4.0, 2.0), (0.5, 9.0)])
+def test_log_barrier_with_max_step(c, y0):
+    """f = c y − ln y (+inf for y ≤ 0), minimiser 1/c. From y0 > 2/c the undamped Newton step
+    y − f'/f'' = 2y − c y² is infeasible; max_step must keep every iterate feasible."""
+    assert 2 * y0 - c * y0**2 < 0
+    problem = BARRIER
+    st = solve(problem, [y0], c, TIGHT)
+    assert int(st.status) == NewtonStatus.CONVERGED
+    np.testing.assert_allclose(st.y, [1 / c], rtol=1e-12)
+    assert float(st.f) == pytest.approx(1 + np.log(c), rel=1e-12, abs=1e-14)
+    # by hand: every accepted iterate is feasible and the first step is capped at 0.9·α_max
+    opts = NewtonOptions()
+    s = newton_init(problem, jnp.array([y0]), c, opts)
+    s1 = _step_jit(problem, s, c, opts)
+    p = -(c - 1 / y0) * y0**2
+    assert float(s1.last_alpha) <= 0.9 * (-y0 / p) + 1e-15
+    while int(s.status) == NewtonStatus.RUNNING:
+        s = _step_jit(problem, s, c, opts)
+        assert float(s.y[0]) > 0
+
+
+@pytest.mark.parametrize("c, y0", [(1.0, 3.0), (4.0, 2.0)])
+def test_no_trial_point_leaves_feasible_set(c, y0):
+    """Side-effect-free check: outside the feasible set the objective is a huge *negative*
+    constant, so any infeasible trial point would pass Armijo, be accepted, and end the solve
+    (zero gradient) at y < 0. With max_step the exact minimiser 1/c is found; without it, the
+    same problem ends infeasible (the control shows the check can fail)."""
+    st = solve(POISONED, [y0], c, TIGHT)
+    assert int(st.status) == NewtonStatus.CONVERGED
+    np.testing.assert_allclose(st.y, [1 / c], rtol=1e-12)
+    control = solve(POISONED_UNCAPPED, [y0], c, TIGHT)
+    assert float(control.y[0]) < 0
+
+
+def test_nonfinite_from_infeasible_start():
+    st = solve(BARRIER, [-1.0], 1.0, TIGHT)
+    assert int(st.status) == NewtonStatus.NONFINITE
+    assert int(st.iteration) == 0
+    np.testing.assert_array_equal(st.y, [-1.0])
+    # a NaN parameter too
+    st = solve(ROSEN, (0.0, 0.0), (jnp.nan, 100.0))
+    assert int(st.status) == NewtonStatus.NONFINITE
+
+
+# --- line-search failure ---------------------------------------------------------------------
+
+def hyperbola(y, args):
+    return jnp.sum(jnp.sqrt(1.0 + y**2))
+
+
+def test_line_search_failed_on_overshoot():
+    """f = √(1 + y²): the Newton step from y is to −y³, so from y = 2 the full step lands at −8
+    (f grows). With no backtracking allowed the line search fails; with it, Newton converges to 0."""
+    problem = make_problem(hyperbola)
+    st = solve(problem, [2.0], None, NewtonOptions(max_backtracks=0))
+    assert int(st.status) == NewtonStatus.LINE_SEARCH_FAILED
+    np.testing.assert_array_equal(st.y, [2.0])  # the failed step is not taken
+    assert float(st.last_alpha) == 0.0 and int(st.iteration) == 1
+    ok = solve(problem, [2.0], None)
+    assert int(ok.status) == NewtonStatus.CONVERGED
+    np.testing.assert_allclose(ok.y, [0.0], atol=1e-10)
+
+
+def test_line_search_failed_with_wrong_gradient():
+    """A gradient of the wrong sign: every trial point increases f, after max_backtracks halvings
+    the step is rejected."""
+    f = lambda y, args: 0.5 * jnp.sum(y**2)  # noqa: E731
+    problem = make_problem(f, value_and_grad=lambda y, args: (f(y, args), -y))
+    opts = NewtonOptions()
+    st = solve(problem, [1.0, -1.0], None, opts)
+    assert int(st.status) == NewtonStatus.LINE_SEARCH_FAILED
+    assert int(st.n_backtracks) == opts.max_backtracks
+    np.testing.assert_array_equal(st.y, [1.0, -1.0])
+
+
+# --- vmap ------------------------------------------------------------------------------------
+
+def test_vmap_over_starts_and_params_equals_loop():
+    y0s = jnp.array([[-1.2, 1.0], [2.0, -1.0], [0.5, 0.5], [1.5, 2.0]])
+    a = jnp.array([1.0, 1.0, -0.5, 0.7])
+    batched = jax.jit(jax.vmap(lambda y0, a: newton_solve(ROSEN, y0, (a, 100.0))))(y0s, a)
+    for k in range(len(a)):
+        st = solve(ROSEN, y0s[k], (a[k], 100.0))
+        assert int(batched.status[k]) == int(st.status) == NewtonStatus.CONVERGED
+        assert int(batched.iteration[k]) == int(st.iteration)
+        np.testing.assert_allclose(batched.y[k], st.y, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(batched.y[k], [a[k], a[k] ** 2], rtol=1e-8, atol=1e-10)
+    # members stop at different iterations: the batch does not freeze or overrun them
+    assert len(set(np.asarray(batched.iteration).tolist())) > 1
+
+
+def test_vmap_mixed_statuses():
+    y0 = jnp.array([[3.0], [-1.0], [0.5]])
+    c = jnp.array([1.0, 1.0, 2.0])
+    out = jax.jit(jax.vmap(lambda y, c: newton_solve(BARRIER, y, c, TIGHT)))(y0, c)
+    np.testing.assert_array_equal(out.status, [NewtonStatus.CONVERGED, NewtonStatus.NONFINITE, NewtonStatus.CONVERGED])
+    np.testing.assert_allclose(out.y[[0, 2], 0], [1.0, 0.5], rtol=1e-12)
+    np.testing.assert_array_equal(out.y[1], [-1.0])
+
+
+# --- status messages -------------------------------------------------------------------------
+
+def test_status_messages():
+    keywords = {
+        NewtonStatus.RUNNING: "running",
+        NewtonStatus.CONVERGED: "converged",
+        NewtonStatus.MAX_ITERATIONS: "max_iterations",
+        NewtonStatus.LINE_SEARCH_FAILED: "line search",
+        NewtonStatus.NONFINITE: "non-finite",
+    }
+    msgs = set()
+    for status, word in keywords.items():
+        for code in (status, int(status), jnp.asarray(int(status), jnp.int32)):
+            msg = status_message(code)
+            assert isinstance(msg, str) and word in msg.lower()
+        msgs.add(status_message(status))
+    assert len(msgs) == len(NewtonStatus)
+    with pytest.raises(ValueError):
+        status_message(99)
+
+
+# --- sparse linear solves --------------------------------------------------------------------
+
+def random_spd(n, density, seed, shift=1.0):
+    rng = np.random.default_rng(seed)
+    M = sp.random(n, n, density=density, random_state=rng, format="csr")
+    A = (M @ M.T + shift * sp.identity(n)).tocoo()
+    A.sum_duplicates()
+    return A
+
+
+def as_sparse_matrix(A, values=None):
+    return SparseMatrix(jnp.asarray(A.row, jnp.int32), jnp.asarray(A.col, jnp.int32),
+                        jnp.asarray(A.data if values is None else values))
+
+
+def test_sparse_solve_matches_scipy():
+    A = random_spd(60, 0.05, 0)
+    rng = np.random.default_rng(1)
+    b = rng.standard_normal(60)
+    x = sparse_solve(as_sparse_matrix(A), jnp.asarray(b))
+    ref = spla.spsolve(A.tocsc(), b)
+    np.testing.assert_allclose(x, ref, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(A @ np.asarray(x), b, atol=1e-10)
+    np.testing.assert_allclose(sparse_matvec(as_sparse_matrix(A), jnp.asarray(ref)), A @ ref, rtol=1e-12)
+    # jit gives the same
+    x_jit = jax.jit(sparse_solve)(as_sparse_matrix(A), jnp.asarray(b))
+    np.testing.assert_allclose(x_jit, x, rtol=1e-14)
+
+
+def test_sparse_solve_vmap_equals_loop():
+    A = random_spd(40, 0.08, 2)
+    rng = np.random.default_rng(3)
+    n_batch = 4
+    shifts = np.arange(1, n_batch + 1, dtype=float)
+    on_diag = (A.row == A.col).astype(float)
+    V = np.stack([A.data + s * on_diag for s in shifts])  # same pattern, different values
+    B = rng.standard_normal((n_batch, 40))
+    rows, cols = jnp.asarray(A.row, jnp.int32), jnp.asarray(A.col, jnp.int32)
+    X = jax.vmap(lambda v, b: sparse_solve(SparseMatrix(rows, cols, v), b))(jnp.asarray(V), jnp.asarray(B))
+    for k in range(n_batch):
+        Ak = sp.coo_matrix((V[k], (A.row, A.col)), shape=A.shape).tocsc()
+        np.testing.assert_allclose(X[k], spla.spsolve(Ak, B[k]), rtol=1e-10, atol=1e-12)
+    # vmap over the right-hand side only (shared matrix)
+    Xr = jax.vmap(lambda b: sparse_solve(as_sparse_matrix(A), b))(jnp.asarray(B))
+    np.testing.assert_allclose(Xr, spla.spsolve(A.tocsc(), B.T).T, rtol=1e-10, atol=1e-12)
+
+
+def test_sparse_solve_gradient_matches_dense():
+    A = random_spd(20, 0.15, 4)
+    rng = np.random.default_rng(5)
+    b, w = jnp.asarray(rng.standard_normal(20)), jnp.asarray(rng.standard_normal(20))
+    rows, cols = jnp.asarray(A.row, jnp.int32), jnp.asarray(A.col, jnp.int32)
+
+    def loss_sparse(v, b):
+        return w @ sparse_solve(SparseMatrix(rows, cols, v), b)
+
+    def loss_dense(v, b):
+        D = jnp.zeros((20, 20)).at[rows, cols].set(v)
+        return w @ jnp.linalg.solve(D, b)
+
+    v = jnp.asarray(A.data)
+    gs = jax.jit(jax.grad(loss_sparse, argnums=(0, 1)))(v, b)
+    gd = jax.jit(jax.grad(loss_dense, argnums=(0, 1)))(v, b)
+    for a, d in zip(gs, gd):
+        np.testing.assert_allclose(a, d, rtol=1e-9, atol=1e-12)
+
+
+def test_require_float64():
+    require_float64()  # conftest enables float64
+    with jax.enable_x64(False):
+        with pytest.raises(RuntimeError):
+            require_float64()
