@@ -230,6 +230,7 @@ def bench_iteration(tube, path, reps, mmd_reps):
     s_conv = jax.block_until_ready(newton_init(tube.problem, y, args, tube.options))
     s_pred = jax.block_until_ready(newton_init(tube.problem, y_pred, args, tube.options))
     peer = SkfemPeer(tube, G_STATE)
+    peer_default = SkfemPeer(tube, G_STATE, quadrature="default")
     y_np = np.asarray(y)
     peer_asm = []
 
@@ -249,6 +250,8 @@ def bench_iteration(tube, path, reps, mmd_reps):
         ("splu_mmd_factor_solve", lambda: spla.splu(A, permc_spec="MMD_AT_PLUS_A").solve(b),
          mmd_reps),
         ("skfem_iteration", peer_iteration, reps),
+        ("skfem_default_quadrature_iteration", lambda: peer_default.iteration(y_np),
+         max(3, reps // 3)),
     ]
     for _, fn, _ in pieces:  # compile / warm up (skfem's eager JAX ops compile on first use)
         fn()
@@ -318,7 +321,7 @@ class SkfemPeer:
     blocks), with the same parameters as jaxgrow's tube.
     """
 
-    def __init__(self, tube, g):
+    def __init__(self, tube, g, quadrature="centroid"):
         from skfem import Basis, ElementTriP1, ElementVector, MeshTri
         from skfem.autodiff import NonlinearForm
         from skfem.autodiff.helpers import det, grad
@@ -328,7 +331,10 @@ class SkfemPeer:
         skmesh = MeshTri(np.ascontiguousarray(mesh.nodes.T),
                          np.ascontiguousarray(mesh.triangles.T))
         centroid_rule = (np.array([[1.0 / 3.0], [1.0 / 3.0]]), np.array([0.5]))
-        self.basis = Basis(skmesh, ElementVector(ElementTriP1()), quadrature=centroid_rule)
+        if quadrature == "centroid":
+            self.basis = Basis(skmesh, ElementVector(ElementTriP1()), quadrature=centroid_rule)
+        else:  # scikit-fem's default rule for P1 (what a user gets without tuning; also exact)
+            self.basis = Basis(skmesh, ElementVector(ElementTriP1()))
         # skfem numbers the two components of node k as dofs 2k, 2k+1, like jaxgrow.
         k = np.arange(mesh.n_nodes)
         assert np.array_equal(self.basis.nodal_dofs, np.stack([2 * k, 2 * k + 1]))
@@ -422,6 +428,7 @@ def print_table(res):
         ("splu factor+solve (MMD_AT_PLUS_A)", ms(it["splu_mmd_factor_solve"]["median_s"])),
         ("scikit-fem assembly (K, residual)", ms(it["skfem_assembly"]["median_s"])),
         ("scikit-fem iteration (assembly + splu)", ms(it["skfem_iteration"]["median_s"])),
+        ("  same, scikit-fem's default quadrature", ms(it["skfem_default_quadrature_iteration"]["median_s"])),
         ("skfem vs jaxgrow Hessian (rel Frobenius)", f"{check['hessian_rel_frobenius']:.1e}"),
         ("skfem vs jaxgrow gradient (rel 2-norm)", f"{check['gradient_rel_2norm']:.1e}"),
         ("peak RSS after path", f"{c['memory']['maxrss_after_path_mib']:9.0f} MiB"),
@@ -481,6 +488,10 @@ def main(argv=None):
             TARGETS["skfem_iteration_over_newton_iteration"]),
         "path_time_s": {
             "value": comp["path"]["median_s"], "op": "<=", "target": TARGETS["path_time_s"]},
+        # information: the same peer with scikit-fem's default quadrature (no target)
+        "skfem_default_quadrature_iteration_over_newton_iteration": ratio(
+            "skfem_default_quadrature_iteration", "newton_step_first_iterate", ">=",
+            TARGETS["skfem_iteration_over_newton_iteration"]),
     }
     for r in ratios.values():
         r["met"] = bool(r["value"] <= r["target"] if r["op"] == "<=" else r["value"] >= r["target"])

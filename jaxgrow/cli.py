@@ -208,6 +208,8 @@ def _cmd_grow(args) -> int:
             "min_Je/max_Je": "extreme elastic volume ratios det Fe",
             "min_wall_gap": "smallest Rc - |x| over outer nodes (validity: > 0)",
             "residual": "‖∇E‖₂ / (μ sqrt(|Ω₀|)) at convergence",
+            "backtracks": "line-search halvings in the step's Newton solve",
+            "cutbacks": "failed steps retried with half the increment",
         },
         provenance=provenance(),
     )

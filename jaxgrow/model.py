@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import time
 from typing import Callable
 
@@ -46,7 +45,14 @@ from .energy import (
 from .material import cauchy_stress, von_mises
 from .mesh import AnnulusMesh
 from .solvers.linear import SparseMatrix, require_float64, sparse_solve
-from .solvers.newton import NewtonOptions, NewtonProblem, NewtonState, NewtonStatus, newton_solve
+from .solvers.newton import (
+    NewtonOptions,
+    NewtonProblem,
+    NewtonState,
+    NewtonStatus,
+    newton_solve,
+    status_message,
+)
 
 __all__ = ["TubeParams", "Growth", "ConfinedTube", "GrowthPath", "SolveFailed"]
 
@@ -116,6 +122,7 @@ class GrowthPath:
     min_wall_gap: list = dataclasses.field(default_factory=list)
     newton_iterations: list = dataclasses.field(default_factory=list)
     residual: list = dataclasses.field(default_factory=list)
+    backtracks: list = dataclasses.field(default_factory=list)
     cutbacks: int = 0
     status: str = "running"
     message: str = ""
@@ -374,6 +381,7 @@ class ConfinedTube:
             path.inner_radius_theory.append(float(theory.inner_radius(g, ab, gap_now)))
             path.newton_iterations.append(int(state.iteration))
             path.residual.append(float(state.residual))
+            path.backtracks.append(int(state.n_backtracks))
             if progress is not None:
                 progress(
                     f"g={g:.5f}  newton={int(state.iteration):2d}  residual={float(state.residual):.1e}"
@@ -390,8 +398,6 @@ class ConfinedTube:
         y0 = self.initial_displacement(params)
         state = self._solve(y0, params, self.growth(g_start))
         if int(state.status) != NewtonStatus.CONVERGED:
-            from .solvers.newton import status_message
-
             return fail(f"initial solve at g={g_start}: {status_message(state.status)}")
         record(g_start, state)
         g, step = g_start, dg
@@ -414,14 +420,8 @@ class ConfinedTube:
             path.cutbacks += 1
             step *= 0.5
             if step < min_dg:
-                from .solvers.newton import status_message
-
                 return fail(f"step to g={g_try:.6f} failed and the increment fell below "
                             f"min_dg={min_dg}: {status_message(state.status)}")
         path.status, path.message = "converged", "reached g_max"
         path.wall_time_s = time.perf_counter() - t0
         return path
-
-
-def default_progress(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)

@@ -154,3 +154,17 @@ def test_requires_float64():
             jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6))
     finally:
         jax.config.update("jax_enable_x64", True)
+
+
+def test_one_way_split_locks_crossed_and_alternating_do_not():
+    """Nearly incompressible P1 on a one-way diagonal split locks: its stresses are far from
+    the closed form where the crossed and alternating patterns agree with it."""
+    errors = {}
+    for pattern in ("crossed", "alternating", "one-way"):
+        tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 64, 8, pattern=pattern), kappa=1e3)
+        path = tube.grow(1.1, dg=0.05)
+        assert path.status == "converged", path.message
+        rings = tube.ring_averages(path.u[-1], growth=tube.growth(1.1))
+        errors[pattern] = np.max(np.abs(rings["sigma_tt"] / theory.sigma_tt(rings["r"], 1.1, 0.6) - 1)[1:])
+    assert errors["crossed"] < 0.01 and errors["alternating"] < 0.01, errors
+    assert errors["one-way"] > 20 * max(errors["crossed"], errors["alternating"]), errors

@@ -1,0 +1,197 @@
+"""Differentiable equilibrium: the Newton solve wrapped with the implicit function theorem.
+
+The equilibrium y*(p) of a :class:`~jaxgrow.model.ConfinedTube` solves r(y*, p) = ∇_y E(y*, p) = 0
+for parameters p = (TubeParams, Growth). Differentiating that identity gives the tangent
+
+    H dy = −∂_p r · dp,        H = ∇²_y E(y*, p)   (the converged sparse Hessian),
+
+so derivatives never pass through the Newton iterations: :func:`make_equilibrium` returns a
+``jax.custom_jvp`` function whose tangent rule is one sparse KLU solve with H, written as
+``lax.custom_linear_solve(..., symmetric=True)`` (the same mechanism as ``lax.custom_root``).
+JAX transposes that linear rule for reverse mode, so a gradient (``jax.grad``/``jax.vjp``) costs
+one *adjoint* solve H λ = ∂L/∂y (Hᵀ = H) plus one VJP of ∇_y E with respect to p; forward mode
+(``jax.jvp``/``jax.jacfwd``, used for Gauss–Newton Jacobians with few parameters) costs one solve
+per direction. Both work under ``jax.jit`` and ``jax.vmap``. (KLU's factorisation from the last
+Newton iteration is not exposed by ``NewtonState``, so the adjoint solve refactorises H once.)
+
+Rotation gauge. Rotation about the origin is an exact symmetry of E (frictionless circular
+wall, growth attached to the material), so H has the near-null vector t = (−x₂, x₁) (x = X + y*;
+the assembled H carries only a 1e-10·κ shift). The tangent solve projects t out of the right-hand
+side and of the solution: dy = P H⁻¹ P b with P = I − t tᵀ/tᵀt. The returned state is then made
+unique by :func:`gauge_fix`: the rigid rotation Q(φ) that maximises Σ_i w_i X_i·Q x_i
+(w_i = lumped reference nodal areas; equivalently Σ_i w_i X_i × Q x_i = 0, the Tisserand frame)
+is applied. Because ``gauge_fix`` is itself rotation invariant its derivative removes whatever
+rotation component a tangent has, so the derivative of the gauge-fixed map is exact whatever
+rotation the Newton path picked. For an axisymmetric state φ = 0.
+
+Differentiable geometry. :func:`tube_params` rebuilds the :class:`~jaxgrow.model.TubeParams` of
+the tube's mesh topology from (A/B, δ/h, κ/μ) with ``jnp``: ring radii R_j = A + (1 − A) s_j with
+s_j = (j/n_r)^grading (affine in A/B), the crossed-pattern centre nodes at the diagonal crossing,
+element geometry, wall radius Rc = 1 + (δ/h)(1 − A/B), and barrier d̂, κ_b from the outer layer.
+
+Failure. A failed Newton solve is flagged, never hidden: the equilibrium returns its status and
+:func:`check_converged` raises :class:`~jaxgrow.model.SolveFailed` outside ``jit``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .contact import wall_barrier_parameters
+from .energy import element_geometry
+from .model import ConfinedTube, Growth, SolveFailed, TubeParams
+from .solvers.linear import sparse_matvec, sparse_solve
+from .solvers.newton import NewtonStatus, status_message
+
+__all__ = ["EquilibriumResult", "make_equilibrium", "gauge_fix", "nodal_weights", "tube_params",
+           "reference_nodes", "rotation_generator", "check_converged"]
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class EquilibriumResult:
+    """y: (2N,) gauge-fixed equilibrium displacement (units of B, dof 2n + d);
+    status: () int32 :class:`~jaxgrow.solvers.newton.NewtonStatus` (0 = converged);
+    iterations: () int32 Newton iterations."""
+
+    y: jax.Array
+    status: jax.Array
+    iterations: jax.Array
+
+
+def rotation_generator(y, X):
+    """t = (−x₂, x₁) flattened (2N,), x = X + y: the infinitesimal rotation about the origin."""
+    x = X + y.reshape(-1, 2)
+    return jnp.stack([-x[:, 1], x[:, 0]], axis=1).ravel()
+
+
+def _project_out(v, t):
+    return v - (jnp.vdot(v, t) / jnp.vdot(t, t)) * t
+
+
+def nodal_weights(X, triangles):
+    """(N,) lumped reference nodal areas w_i = Σ_{e ∋ i} |T_e|/3 (units of B²)."""
+    Xe = X[triangles]
+    d1, d2 = Xe[:, 1] - Xe[:, 0], Xe[:, 2] - Xe[:, 0]
+    area = 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+    return jax.ops.segment_sum(jnp.repeat(area / 3.0, 3), triangles.reshape(-1), X.shape[0])
+
+
+def gauge_fix(y, X, weights):
+    """Rotate the deformed state x = X + y rigidly about the origin into the Tisserand frame.
+
+    φ = atan2(−C, D), C = Σ w_i X_i × x_i, D = Σ w_i X_i·x_i, maximises Σ w_i X_i·Q(φ)x_i.
+    Returns Q(φ)x − X flattened (2N,). Invariant under rotations of the input state.
+    """
+    x = X + y.reshape(-1, 2)
+    C = jnp.sum(weights * (X[:, 0] * x[:, 1] - X[:, 1] * x[:, 0]))
+    D = jnp.sum(weights * (X[:, 0] * x[:, 0] + X[:, 1] * x[:, 1]))
+    phi = jnp.arctan2(-C, D)
+    c, s = jnp.cos(phi), jnp.sin(phi)
+    xr = jnp.stack([c * x[:, 0] - s * x[:, 1], s * x[:, 0] + c * x[:, 1]], axis=1)
+    return (xr - X).ravel()
+
+
+def reference_nodes(tube: ConfinedTube, ab):
+    """(N, 2) reference nodes of ``tube.mesh``'s topology at inner radius A/B = ``ab`` (jnp,
+    differentiable in ab). Matches :func:`jaxgrow.mesh.annulus_mesh` (no imperfection)."""
+    mesh = tube.mesh
+    n_t, n_r = mesh.n_theta, mesh.n_r
+    s = jnp.asarray((np.arange(n_r + 1) / n_r) ** mesh.grading)
+    R = ab + (1.0 - ab) * s
+    th = 2.0 * np.pi * np.arange(n_t) / n_t
+    ring = jnp.stack([jnp.outer(R, np.cos(th)).ravel(), jnp.outer(R, np.sin(th)).ravel()], axis=1)
+    if mesh.pattern != "crossed":
+        return ring
+    j, i = np.meshgrid(np.arange(n_r), np.arange(n_t), indexing="ij")
+    j, i = j.ravel(), i.ravel()
+    ip = (i + 1) % n_t
+    p00, p10 = ring[j * n_t + i], ring[j * n_t + ip]
+    p11, p01 = ring[(j + 1) * n_t + ip], ring[(j + 1) * n_t + i]
+    d1, d2, rhs = p11 - p00, p01 - p10, p10 - p00
+    det = -d1[:, 0] * d2[:, 1] + d1[:, 1] * d2[:, 0]
+    s_cross = (-rhs[:, 0] * d2[:, 1] + rhs[:, 1] * d2[:, 0]) / det
+    return jnp.concatenate([ring, p00 + s_cross[:, None] * d1])
+
+
+def tube_params(tube: ConfinedTube, ab=None, gap=None, kappa=None) -> TubeParams:
+    """Differentiable :class:`TubeParams` for A/B = ab, δ/h = gap, κ/μ = kappa (jnp scalars;
+    defaults: the tube's). Equal to ``tube.make_params()`` at the defaults (to round-off)."""
+    ab = tube.mesh.ab if ab is None else ab
+    gap = tube.gap if gap is None else gap
+    kappa = tube.kappa_rel if kappa is None else kappa
+    ab, gap, kappa = (jnp.asarray(v, jnp.float64) for v in (ab, gap, kappa))
+    mu = tube.mu
+    X = reference_nodes(tube, ab)
+    geom = element_geometry(X, tube.triangles)
+    s = (np.arange(tube.mesh.n_r + 1) / tube.mesh.n_r) ** tube.mesh.grading
+    layer = (1.0 - ab) * float(s[-1] - s[-2])
+    dhat, k_b = wall_barrier_parameters(mu, layer, tube.dhat_rel, tube.stiffness_rel)
+    xo = X[tube.outer_nodes]
+    seg = jnp.linalg.norm(xo - jnp.roll(xo, -1, axis=0), axis=1)
+    f = lambda v: jnp.asarray(v, jnp.float64)  # noqa: E731
+    return TubeParams(
+        X=X, geom=geom, wall_radius=1.0 + gap * (1.0 - ab), wall_weights=0.5 * (seg + jnp.roll(seg, 1)),
+        dhat=f(dhat), wall_stiffness=f(k_b), mu=f(mu), kappa=kappa * mu,
+        force_scale=mu * jnp.sqrt(jnp.sum(geom.area)),
+    )
+
+
+def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
+    """The differentiable equilibrium map of ``tube``.
+
+    Returns ``equilibrium(params, growth, y0) -> EquilibriumResult``: Newton from y0 (2N,)
+    (``tube.initial_displacement(params)`` or a nearby converged state), then
+    :func:`gauge_fix` (unless ``gauge=False``). Differentiable in ``params`` and ``growth``
+    (forward and reverse mode, see the module doc), not in y0; jit- and vmap-able.
+    """
+    solve = tube.solve_fn
+    f0 = jax.dtypes.float0
+
+    @jax.custom_jvp
+    def raw(params: TubeParams, growth: Growth, y0):
+        state = solve(y0, params, growth)
+        return state.y, state.status, state.iteration
+
+    @raw.defjvp
+    def raw_jvp(primals, tangents):
+        params, growth, y0 = primals
+        dparams, dgrowth, _ = tangents
+        y, status, it = raw(params, growth, y0)
+        gradE = lambda p, g: jax.grad(tube.energy)(y, p, g)  # noqa: E731
+        _, db = jax.jvp(gradE, (params, growth), (dparams, dgrowth))
+        H = tube.hessian(y, params, growth)
+        t = rotation_generator(y, params.X)
+
+        def psolve(_matvec, b):  # P H⁻¹ P b
+            return _project_out(sparse_solve(H, _project_out(b, t)), t)
+
+        dy = jax.lax.custom_linear_solve(lambda v: sparse_matvec(H, v), -db, solve=psolve,
+                                         symmetric=True)
+        zs = np.zeros(status.shape, dtype=f0)
+        return (y, status, it), (dy, zs, np.zeros(it.shape, dtype=f0))
+
+    def equilibrium(params: TubeParams, growth: Growth, y0) -> EquilibriumResult:
+        y, status, it = raw(params, growth, jnp.asarray(y0, jnp.float64))
+        if gauge:
+            y = gauge_fix(y, params.X, nodal_weights(params.X, tube.triangles))
+        return EquilibriumResult(y=y, status=status, iterations=it)
+
+    return equilibrium
+
+
+def check_converged(result: EquilibriumResult, what: str = "equilibrium solve") -> None:
+    """Raise :class:`SolveFailed` (outside jit) unless every status in ``result`` is converged."""
+    st = np.atleast_1d(np.asarray(result.status))
+    bad = st != NewtonStatus.CONVERGED
+    if bad.any():
+        first = int(st[bad][0])
+        raise SolveFailed(f"{what}: {int(bad.sum())} of {st.size} solve(s) failed: "
+                          f"{status_message(first)}")
+
+

@@ -1,0 +1,137 @@
+"""Growth fields with a few parameters → per-element (g_r, g_θ) (a :class:`~jaxgrow.model.Growth`).
+
+Every field is written in log space, so growth stays positive for any real parameter vector θ
+(the optimiser works on θ unconstrained):
+
+- ``uniform``      θ = [ln g]:                       g_r = g_θ = g.
+- ``anisotropic``  θ = [ln g_r, ln g_θ]:             uniform, different radial and hoop growth.
+- ``radial:K``     θ = [c_0 … c_{K−1}]:              ln g(R) = Σ_k c_k P_k(ξ), ξ = 2(R − A)/(B − A) − 1,
+                   P_k the Legendre polynomials (isotropic; c_0 = ln of the wall mean).
+- ``fourier:K``    θ = [ln g_0, a_1, b_1, … a_K, b_K]: ln g(Θ) = ln g_0 + Σ_k a_k cos kΘ + b_k sin kΘ
+                   (isotropic; for small amplitudes g ≈ g_0 (1 + Σ a_k cos kΘ + b_k sin kΘ)).
+
+R and Θ are the reference polar coordinates of each element centroid (``params.geom``), so
+fields follow the material and are differentiable in the geometry too. ``natural()`` maps θ to
+the parameters a user reads (g instead of ln g); ``from_natural()`` is its inverse.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+
+from .model import Growth, TubeParams
+
+__all__ = ["GrowthField", "uniform", "anisotropic", "radial", "fourier", "parse_field"]
+
+
+@dataclasses.dataclass(frozen=True)
+class GrowthField:
+    """A parametrised growth field (static description; θ is a (n_params,) array).
+
+    Attributes:
+        kind: "uniform" | "anisotropic" | "radial" | "fourier"; order: K (0 when unused).
+        names: natural parameter names, e.g. ("g",) or ("g0", "a1", "b1", …).
+        log_mask: (n_params,) bool, True where the natural parameter is exp(θ_i).
+    """
+
+    kind: str
+    order: int
+    names: tuple
+    log_mask: tuple
+
+    @property
+    def n_params(self) -> int:
+        return len(self.names)
+
+    @property
+    def spec(self) -> str:
+        return self.kind if self.kind in ("uniform", "anisotropic") else f"{self.kind}:{self.order}"
+
+    def natural(self, theta):
+        """Natural parameters (g's, amplitudes) from θ (n_params,)."""
+        theta = jnp.asarray(theta, jnp.float64)
+        return jnp.where(jnp.asarray(self.log_mask), jnp.exp(theta), theta)
+
+    def from_natural(self, values):
+        """θ from natural parameters (growth ratios must be > 0)."""
+        v = np.asarray(values, dtype=float)
+        if v.shape != (self.n_params,):
+            raise ValueError(f"{self.spec} needs {self.n_params} values {self.names}; got shape {v.shape}")
+        mask = np.asarray(self.log_mask)
+        if np.any(v[mask] <= 0):
+            raise ValueError(f"growth ratios must be > 0; got {dict(zip(self.names, v))}")
+        return jnp.asarray(np.where(mask, np.log(np.where(mask, v, 1.0)), v))
+
+    def natural_jacobian(self, theta):
+        """(n_params,) d natural / d θ (diagonal), for transforming covariances."""
+        theta = jnp.asarray(theta, jnp.float64)
+        return jnp.where(jnp.asarray(self.log_mask), jnp.exp(theta), 1.0)
+
+    def growth(self, theta, params: TubeParams, ab) -> Growth:
+        """Per-element Growth (E,) from θ; ab = A/B of ``params`` (for ξ of ``radial``)."""
+        theta = jnp.asarray(theta, jnp.float64)
+        R = params.geom.radius
+        if self.kind == "uniform":
+            g = jnp.exp(theta[0]) * jnp.ones_like(R)
+            return Growth(g_r=g, g_theta=g)
+        if self.kind == "anisotropic":
+            one = jnp.ones_like(R)
+            return Growth(g_r=jnp.exp(theta[0]) * one, g_theta=jnp.exp(theta[1]) * one)
+        if self.kind == "radial":
+            xi = 2.0 * (R - ab) / (1.0 - ab) - 1.0
+            p_prev, p = jnp.ones_like(xi), xi
+            logg = theta[0] * p_prev
+            for k in range(1, self.order):
+                logg = logg + theta[k] * p
+                p_prev, p = p, ((2 * k + 1) * xi * p - k * p_prev) / (k + 1)
+            g = jnp.exp(logg)
+            return Growth(g_r=g, g_theta=g)
+        if self.kind == "fourier":
+            e = params.geom.e_r
+            ang = jnp.arctan2(e[:, 1], e[:, 0])
+            logg = theta[0] * jnp.ones_like(R)
+            for k in range(1, self.order + 1):
+                logg = logg + theta[2 * k - 1] * jnp.cos(k * ang) + theta[2 * k] * jnp.sin(k * ang)
+            g = jnp.exp(logg)
+            return Growth(g_r=g, g_theta=g)
+        raise AssertionError(self.kind)
+
+
+def uniform() -> GrowthField:
+    return GrowthField("uniform", 0, ("g",), (True,))
+
+
+def anisotropic() -> GrowthField:
+    return GrowthField("anisotropic", 0, ("g_r", "g_theta"), (True, True))
+
+
+def radial(K: int) -> GrowthField:
+    """ln g(R) = Σ_{k<K} c_k P_k(ξ); K ≥ 1 (K = 1 is uniform)."""
+    if int(K) != K or not 1 <= K <= 8:
+        raise ValueError(f"radial:K needs an integer K in [1, 8]; got {K}")
+    return GrowthField("radial", int(K), tuple(f"c{k}" for k in range(int(K))),
+                       (False,) * int(K))
+
+
+def fourier(K: int) -> GrowthField:
+    """ln g(Θ) = ln g0 + Σ_{k=1..K} a_k cos kΘ + b_k sin kΘ; K ≥ 1."""
+    if int(K) != K or not 1 <= K <= 16:
+        raise ValueError(f"fourier:K needs an integer K in [1, 16]; got {K}")
+    names = ("g0",) + tuple(n for k in range(1, int(K) + 1) for n in (f"a{k}", f"b{k}"))
+    return GrowthField("fourier", int(K), names, (True,) + (False,) * (2 * int(K)))
+
+
+def parse_field(spec: str) -> GrowthField:
+    """"uniform" | "anisotropic" | "radial:K" | "fourier:K" → GrowthField (ValueError if not)."""
+    spec = str(spec).strip()
+    if spec == "uniform":
+        return uniform()
+    if spec == "anisotropic":
+        return anisotropic()
+    kind, _, k = spec.partition(":")
+    if kind in ("radial", "fourier") and k.isdigit():
+        return (radial if kind == "radial" else fourier)(int(k))
+    raise ValueError(f"--params must be uniform, anisotropic, radial:K or fourier:K; got {spec!r}")
