@@ -142,20 +142,76 @@ def tube_params(tube: ConfinedTube, ab=None, gap=None, kappa=None) -> TubeParams
     )
 
 
+PIN_STIFFNESS = 1.0  # k/μ of the rotation pin (any k > 0 gives the same equilibrium)
+
+
+def pinned_problem(tube: ConfinedTube, node: int | None = None, k: float = PIN_STIFFNESS):
+    """NewtonProblem for E_pin(y) = E(y) + ½ k μ (e_θ·u_j)², j = ``node`` (default: outer node 0).
+
+    Why. Rotation is an exact symmetry, and away from an equilibrium the rotation generator t is
+    *not* a null vector of ∇²E (differentiating E(Q y) = E(y) twice gives ∇²E t = −J∇E, J the
+    90° rotation of each nodal vector), so the shifted-and-projected Newton step of
+    :class:`~jaxgrow.model.ConfinedTube` is only safe when J∇E ∥ t, i.e. for axisymmetric
+    states; for a g(θ) field it stalls. The pin removes the symmetry with a sparse 2×2 block and
+    leaves the equilibrium unbiased: at a stationary point of E_pin, t·∇E = 0 (invariance) forces
+    k (e_θ·u_j)(t_j·e_θ) = 0, so e_θ·u_j = 0 and ∇E = 0 exactly (the member of the rotation
+    orbit whose node j has no tangential displacement). Its Hessian is non-singular, so the
+    tangent solve needs no projection.
+    """
+    from .solvers.newton import NewtonProblem
+
+    j = int(tube.mesh.outer_nodes[0] if node is None else node)
+    X0 = np.asarray(tube.mesh.nodes[j])
+    e = np.array([-X0[1], X0[0]]) / np.linalg.norm(X0)
+    rows, cols = np.asarray(tube.pattern.rows), np.asarray(tube.pattern.cols)
+    key = rows.astype(np.int64) * tube.pattern.n_dofs + cols
+    pos = np.array([[np.searchsorted(key, (2 * j + a) * tube.pattern.n_dofs + 2 * j + b)
+                     for b in range(2)] for a in range(2)])
+    assert np.all(key[pos] == [[(2 * j + a) * tube.pattern.n_dofs + 2 * j + b for b in range(2)]
+                               for a in range(2)])
+    e_j = jnp.asarray(e)
+    block = jnp.asarray(np.outer(e, e))
+    pos = jnp.asarray(pos.ravel())
+
+    def energy(y, params, growth):
+        uj = y.reshape(-1, 2)[j]
+        return tube.energy(y, params, growth) + 0.5 * k * params.mu * jnp.dot(e_j, uj) ** 2
+
+    def hessian(y, params, growth):
+        H = tube.hessian(y, params, growth)
+        vals = H.values.at[pos].add(k * params.mu * block.ravel())
+        return type(H)(H.rows, H.cols, vals)
+
+    problem = NewtonProblem(
+        value=lambda y, a: energy(y, *a),
+        value_and_grad=lambda y, a: jax.value_and_grad(energy)(y, *a),
+        hessian=lambda y, a: hessian(y, *a),
+        linear_solve=sparse_solve,
+        residual_scale=lambda a: a[0].force_scale,
+        max_step=lambda y, p, a: tube.max_step(y, p, a[0]),
+        project=None,
+    )
+    return problem, energy, hessian
+
+
 def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
     """The differentiable equilibrium map of ``tube``.
 
-    Returns ``equilibrium(params, growth, y0) -> EquilibriumResult``: Newton from y0 (2N,)
+    Returns ``equilibrium(params, growth, y0) -> EquilibriumResult``: Newton on the
+    rotation-pinned energy (:func:`pinned_problem`; same equilibria as E) from y0 (2N,)
     (``tube.initial_displacement(params)`` or a nearby converged state), then
     :func:`gauge_fix` (unless ``gauge=False``). Differentiable in ``params`` and ``growth``
     (forward and reverse mode, see the module doc), not in y0; jit- and vmap-able.
     """
-    solve = tube.solve_fn
+    from .solvers.newton import newton_solve
+
+    problem, energy, hessian = pinned_problem(tube)
+    options = tube.options
     f0 = jax.dtypes.float0
 
     @jax.custom_jvp
     def raw(params: TubeParams, growth: Growth, y0):
-        state = solve(y0, params, growth)
+        state = newton_solve(problem, y0, (params, growth), options)
         return state.y, state.status, state.iteration
 
     @raw.defjvp
@@ -163,18 +219,18 @@ def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
         params, growth, y0 = primals
         dparams, dgrowth, _ = tangents
         y, status, it = raw(params, growth, y0)
-        gradE = lambda p, g: jax.grad(tube.energy)(y, p, g)  # noqa: E731
+        gradE = lambda p, g: jax.grad(energy)(y, p, g)  # noqa: E731
         _, db = jax.jvp(gradE, (params, growth), (dparams, dgrowth))
-        H = tube.hessian(y, params, growth)
+        H = hessian(y, params, growth)
         t = rotation_generator(y, params.X)
 
-        def psolve(_matvec, b):  # P H⁻¹ P b
+        def psolve(_matvec, b):  # P H⁻¹ P b (P removes the rotation generator, see module doc)
             return _project_out(sparse_solve(H, _project_out(b, t)), t)
 
         dy = jax.lax.custom_linear_solve(lambda v: sparse_matvec(H, v), -db, solve=psolve,
                                          symmetric=True)
-        zs = np.zeros(status.shape, dtype=f0)
-        return (y, status, it), (dy, zs, np.zeros(it.shape, dtype=f0))
+        return (y, status, it), (dy, np.zeros(status.shape, dtype=f0),
+                                 np.zeros(it.shape, dtype=f0))
 
     def equilibrium(params: TubeParams, growth: Growth, y0) -> EquilibriumResult:
         y, status, it = raw(params, growth, jnp.asarray(y0, jnp.float64))

@@ -265,3 +265,32 @@ def test_displacement_form_gradient_is_accurate_for_small_elements():
     G = 0.5 * np.linalg.det(dm) * P @ np.linalg.inv(dm).T
     ref = np.concatenate([-(G[:, 0] + G[:, 1]), G[:, 0], G[:, 1]])
     assert np.abs(np.asarray(g_u) - ref).max() <= 1e-8 * np.abs(ref).max()
+
+
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_displacement_form_used_by_the_model_by_finite_differences(case):
+    """element_energy_u / element_hessians_u (what ConfinedTube assembles) against central
+    finite differences of the energy itself: gradient and Hessian to 1e-6 relative."""
+    from jaxgrow.energy import element_energy_u, element_hessians_u
+
+    X, x, g_r, g_t = CASES[case]
+    geom = element_geometry(jnp.asarray(X), jnp.array([[0, 1, 2]]))
+    args = (geom.dm_inv[0], geom.area[0], geom.e_r[0], jnp.asarray(g_r), jnp.asarray(g_t), MU, KAPPA)
+    f = jax.jit(lambda v: element_energy_u(v.reshape(3, 2), *args))
+    grad = jax.jit(jax.grad(f))
+    v = jnp.asarray((x - X).ravel())
+    h, eye = 1e-6, np.eye(6)
+    fd_g = np.array([(f(v + h * eye[k]) - f(v - h * eye[k])) / (2 * h) for k in range(6)])
+    g = np.asarray(grad(v))
+    np.testing.assert_allclose(g, fd_g, rtol=1e-6, atol=1e-6 * np.abs(g).max())
+    H = np.asarray(element_hessians_u(jnp.asarray(x - X), jnp.array([[0, 1, 2]]), geom,
+                                      jnp.array([g_r]), jnp.array([g_t]), MU, KAPPA)[0])
+    fd_gh = np.stack([(grad(v + h * eye[k]) - grad(v - h * eye[k])) / (2 * h) for k in range(6)], 1)
+    np.testing.assert_allclose(H, fd_gh, rtol=1e-6, atol=1e-6 * np.abs(H).max())
+    h2 = 1e-4  # second differences of the energy alone, independent of jax.grad (O(h²) error)
+    fd_h = np.empty((6, 6))
+    for a in range(6):
+        for b in range(6):
+            ea, eb = h2 * eye[a], h2 * eye[b]
+            fd_h[a, b] = (f(v + ea + eb) - f(v + ea - eb) - f(v - ea + eb) + f(v - ea - eb)) / (4 * h2 * h2)
+    np.testing.assert_allclose(H, fd_h, rtol=1e-4, atol=1e-5 * np.abs(H).max())
