@@ -68,8 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--n-theta", type=_number(int), default=128, help="cells around (default 128)")
     g.add_argument("--n-r", type=_number(int), default=16, help="cells through the wall (default 16)")
     g.add_argument("--grading", type=_number(), default=1.5, help="radial grading toward the inner surface, in [1, 4] (default 1.5)")
-    g.add_argument("--pattern", choices=("crossed", "alternating", "one-way"), default="crossed",
-                   help="triangulation of each quad (default crossed)")
+    g.add_argument("--pattern", choices=("alternating", "crossed", "one-way"), default="alternating",
+                   help="triangulation of each quad (default alternating)")
     g.add_argument("--kappa", type=_number(), default=3e4, help="κ/μ, bulk-like modulus (default 3e4)")
     g.add_argument("--out", required=True, help="output folder (created)")
     g.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -81,6 +81,18 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--quick", action="store_true", help="coarser meshes (for a smoke test)")
     f.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     f.set_defaults(func=_cmd_figures)
+
+    c = sub.add_parser("check", help="geometric validity of a VTU state: no inverted triangle, "
+                       "no crossing boundary segments, no node at or outside the wall")
+    c.add_argument("file", metavar="FILE.vtu", help="VTU with reference points and point field 'displacement'")
+    c.add_argument("--wall-radius", type=_number(), help="wall radius Rc/B > 0 (default: the VTU's "
+                   "field data 'wall_radius'; without either the wall is not checked)")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.set_defaults(func=_cmd_check)
+
+    from . import inverse_cli
+
+    inverse_cli.add_parser(sub)
     return p
 
 
@@ -184,7 +196,8 @@ def _cmd_grow(args) -> int:
     fields = tube.element_fields(y_last, growth=growth)
     write_vtu(os.path.join(args.out, "final.vtu"), mesh, y_last,
               {**{k: fields[k] for k in ("J", "Je", "von_mises", "sigma_tt", "sigma_rr", "sigma_rt",
-                                         "sigma_zz")}, "layer": mesh.element_layer})
+                                         "sigma_zz")}, "layer": mesh.element_layer},
+              field_data={"wall_radius": float(tube.params.wall_radius), "g": float(g_last)})
     p = tube.params
     summary = path.as_dict()
     summary.update(
@@ -230,6 +243,27 @@ def _cmd_figures(args) -> int:
     for f in files:
         print(f)
     return 0
+
+
+def _cmd_check(args) -> int:
+    from .check import check_vtu
+    from .io import _jsonable
+
+    if args.wall_radius is not None and not args.wall_radius > 0.0:
+        raise UsageError(f"--wall-radius must be > 0; got {args.wall_radius}")
+    try:
+        result, source = check_vtu(args.file, args.wall_radius)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if source is None:
+        print("jaxgrow check: notice: no --wall-radius and no field data 'wall_radius' in "
+              f"{args.file!r}; the wall is not checked", file=sys.stderr)
+    if args.json:
+        print(json.dumps(_jsonable({"file": args.file, "wall_radius_source": source,
+                                    **result.as_dict()}), allow_nan=False))
+    else:
+        print(result.message)
+    return 0 if result.valid else 1
 
 
 def main(argv=None) -> int:

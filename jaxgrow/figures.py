@@ -43,7 +43,7 @@ def base_figures(out_dir, quick=False, progress=None):
     """Write fig2/3/4/6 PNGs and figures_base.json into ``out_dir``; returns the file paths."""
     os.makedirs(out_dir, exist_ok=True)
     n_theta, n_r = (96, 12) if quick else (128, 16)
-    data = {"mesh": {"n_theta": n_theta, "n_r": n_r, "pattern": "crossed", "grading": 1.5},
+    data = {"mesh": {"n_theta": n_theta, "n_r": n_r, "pattern": "alternating", "grading": 1.5},
             "provenance": provenance()}
     files = []
 
@@ -60,7 +60,7 @@ def base_figures(out_dir, quick=False, progress=None):
     ax.legend()
     err = np.abs(np.asarray(path.inner_radius) / np.asarray(path.inner_radius_theory) - 1)
     f6 = os.path.join(out_dir, "fig6_inner_radius.png")
-    save(fig, f6, caption=f"FE mesh {n_theta}x{n_r} crossed; max |rel. error| {err[g <= 1.15 + 1e-9].max():.1e} "
+    save(fig, f6, caption=f"FE mesh {n_theta}x{n_r} alternating; max |rel. error| {err[g <= 1.15 + 1e-9].max():.1e} "
          f"for g ≤ 1.15, {err[-1]:.1e} at g = 1.2")
     files.append(f6)
     data["fig6"] = {"g": g, "inner_radius_fe": path.inner_radius,

@@ -10,8 +10,13 @@ Every field is written in log space, so growth stays positive for any real param
 - ``fourier:K``    θ = [ln g_0, a_1, b_1, … a_K, b_K]: ln g(Θ) = ln g_0 + Σ_k a_k cos kΘ + b_k sin kΘ
                    (isotropic; for small amplitudes g ≈ g_0 (1 + Σ a_k cos kΘ + b_k sin kΘ)).
 
-R and Θ are the reference polar coordinates of each element centroid (``params.geom``), so
-fields follow the material and are differentiable in the geometry too. ``natural()`` maps θ to
+R and Θ are the reference polar coordinates of the centre of each mesh *quad* (the mean of its
+triangles' centroids, ``params.geom``), and all triangles of a quad get the same growth. That
+matters: the crossed quad's centre is a singular vertex, where the P1 divergences of the four
+triangles obey one alternating relation, so a growth (volume) target that differs between them
+at O(amp·Δθ) cannot be met by a nearly incompressible solid (κ/μ = 3e4) and makes the
+equilibrium needlessly stiff (Newton stalls). Fields follow the material and are
+differentiable in the geometry. ``natural()`` maps θ to
 the parameters a user reads (g instead of ln g); ``from_natural()`` is its inverse.
 """
 
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -70,10 +76,17 @@ class GrowthField:
         theta = jnp.asarray(theta, jnp.float64)
         return jnp.where(jnp.asarray(self.log_mask), jnp.exp(theta), 1.0)
 
-    def growth(self, theta, params: TubeParams, ab) -> Growth:
-        """Per-element Growth (E,) from θ; ab = A/B of ``params`` (for ξ of ``radial``)."""
+    def growth(self, theta, params: TubeParams, mesh, ab=None) -> Growth:
+        """Per-element Growth (E,) from θ on ``mesh``'s topology (element e lies in quad
+        e mod n_θ·n_r); ab = A/B of ``params`` (default mesh.ab; for ξ of ``radial``)."""
         theta = jnp.asarray(theta, jnp.float64)
-        R = params.geom.radius
+        ab = mesh.ab if ab is None else ab
+        nq = mesh.n_theta * mesh.n_r
+        quad = np.arange(mesh.n_elements) % nq
+        def qmean(v):
+            s = jax.ops.segment_sum(v, quad, nq) / (mesh.n_elements // nq)
+            return s[quad]
+        R = qmean(params.geom.radius)
         if self.kind == "uniform":
             g = jnp.exp(theta[0]) * jnp.ones_like(R)
             return Growth(g_r=g, g_theta=g)
@@ -91,7 +104,7 @@ class GrowthField:
             return Growth(g_r=g, g_theta=g)
         if self.kind == "fourier":
             e = params.geom.e_r
-            ang = jnp.arctan2(e[:, 1], e[:, 0])
+            ang = jnp.arctan2(qmean(e[:, 1]), qmean(e[:, 0]))
             logg = theta[0] * jnp.ones_like(R)
             for k in range(1, self.order + 1):
                 logg = logg + theta[2 * k - 1] * jnp.cos(k * ang) + theta[2 * k] * jnp.sin(k * ang)

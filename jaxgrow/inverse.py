@@ -197,7 +197,7 @@ class InverseProblem:
     # forward ----------------------------------------------------------------
     def solve(self, theta, y0=None):
         """EquilibriumResult at θ (differentiable in θ)."""
-        g = self.field.growth(theta, self.params, self.tube.mesh.ab)
+        g = self.field.growth(theta, self.params, self.tube.mesh)
         return self.equilibrium(self.params, g, self.y_init if y0 is None else y0)
 
     def contours(self, y):
@@ -427,7 +427,7 @@ def synthesize(tube: ConfinedTube, field: GrowthField, theta, n_points: int | No
     path = [theta] if grow_steps <= 0 else [
         theta * (k / grow_steps) for k in range(1, grow_steps + 1)]
     for th in path:
-        res = eq(params, field.growth(th, params, tube.mesh.ab), y)
+        res = eq(params, field.growth(th, params, tube.mesh), y)
         check_converged(res, "synthetic observation")
         y = res.y
     c = np.asarray((params.X + y.reshape(-1, 2))[tube.inner_nodes])

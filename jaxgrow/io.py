@@ -17,7 +17,7 @@ import tempfile
 
 import numpy as np
 
-__all__ = ["atomic_write", "write_json", "write_vtu", "read_vtu", "provenance"]
+__all__ = ["atomic_write", "write_json", "write_vtu", "read_vtu", "read_vtu_field_data", "provenance"]
 
 
 @contextlib.contextmanager
@@ -84,11 +84,15 @@ def provenance(argv=None) -> dict:
     }
 
 
-def write_vtu(path, mesh, u, cell_fields: dict) -> None:
+def write_vtu(path, mesh, u, cell_fields: dict, field_data: dict | None = None) -> None:
     """Write a VTU: reference points, point field ``displacement`` (3 components), and cell
     fields (one value per triangle). Deformed positions are points + displacement
-    (ParaView: "Warp By Vector")."""
+    (ParaView: "Warp By Vector"). ``field_data`` (name -> number or 1-D array, e.g.
+    ``{"wall_radius": 1.0, "g": 1.1}``) is stored as VTU field data, Float64, exactly
+    (read it back with :func:`read_vtu_field_data`)."""
     import meshio
+
+    extra = _field_data_xml(field_data) if field_data else None
 
     pts = np.zeros((mesh.n_nodes, 3))
     pts[:, :2] = mesh.nodes
@@ -99,6 +103,39 @@ def write_vtu(path, mesh, u, cell_fields: dict) -> None:
     out = meshio.Mesh(pts, cells, point_data={"displacement": disp}, cell_data=cell_data)
     with atomic_write(path, "path", suffix=".vtu") as tmp:
         meshio.write(tmp, out, file_format="vtu")
+        if extra is not None:
+            _insert_field_data(tmp, extra)
+
+
+def _field_data_xml(field_data: dict) -> bytes:
+    from xml.sax.saxutils import quoteattr
+
+    parts = ["<FieldData>"]
+    for name, value in field_data.items():
+        arr = np.asarray(value, dtype=np.float64)
+        if not (isinstance(name, str) and name) or arr.ndim > 1 or arr.size == 0:
+            raise ValueError(f"field_data entries must be name -> number or non-empty 1-D array; "
+                             f"got {name!r}: shape {arr.shape}")
+        arr = arr.ravel()
+        text = " ".join(repr(float(v)) for v in arr)  # repr round-trips float64 exactly
+        parts.append(f'<DataArray type="Float64" Name={quoteattr(name)} '
+                     f'NumberOfTuples="{arr.size}" format="ascii">{text}</DataArray>')
+    parts.append("</FieldData>")
+    return "\n".join(parts).encode("utf-8")
+
+
+def _insert_field_data(vtu_path, block: bytes) -> None:
+    # meshio (5.3) reads <FieldData> of a VTU but its writer drops Mesh.field_data, so the
+    # block goes in here: first child of <UnstructuredGrid>, where VTK writes it.
+    import re
+
+    with open(vtu_path, "rb") as fh:
+        data = fh.read()
+    m = re.search(rb"<UnstructuredGrid[^>]*>", data)
+    if m is None:  # pragma: no cover - meshio always writes one
+        raise RuntimeError("no <UnstructuredGrid> element in the VTU written by meshio")
+    with open(vtu_path, "wb") as fh:
+        fh.write(data[: m.end()] + b"\n" + block + data[m.end():])
 
 
 def read_vtu(path):
@@ -110,3 +147,15 @@ def read_vtu(path):
     disp = m.point_data.get("displacement", np.zeros_like(m.points))[:, :2]
     cd = {k: v[0] for k, v in m.cell_data.items()}
     return m.points[:, :2], disp, tri, cd
+
+
+def read_vtu_field_data(path) -> dict:
+    """The VTU's field data: name -> float (one value) or 1-D float64 array; {} if none."""
+    import meshio
+
+    fd = meshio.read(path).field_data
+    out = {}
+    for k, v in fd.items():
+        v = np.asarray(v, dtype=np.float64).ravel()
+        out[k] = float(v[0]) if v.size == 1 else v
+    return out

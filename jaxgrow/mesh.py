@@ -11,11 +11,20 @@ quad follows, numbered ``n_theta*(n_r+1) + j*n_theta + i``.
 
 Patterns (why they matter for nearly incompressible P1 elements):
 
-- ``"crossed"`` (default): each quad is cut by both diagonals into 4 triangles around a
+- ``"alternating"`` (default): one diagonal per quad, direction alternating like a
+  chequerboard ("union jack"); no extra nodes, far less locking than a one-way split, and its
+  Hessian stays positive definite on the axisymmetric branch until the physical surface
+  instability (A/B = 0.6: the smallest eigenvalue crosses zero between g = 1.15 and 1.17, where
+  Biot's λr/λθ ≈ 3.4 predicts 1.158).
+- ``"crossed"``: each quad is cut by both diagonals into 4 triangles around a
   centre node. Its discrete divergence-free space is rich enough that P1 does not lock as
   κ/μ → ∞; the pressure mode that alternates within a quad averages out over a ring.
-- ``"alternating"``: one diagonal per quad, direction alternating like a chequerboard
-  ("union jack"); no extra nodes, much less locking than a one-way split.
+  Caveat: under compression the centre node carries a spurious element-level mode whose
+  stiffness is only μ-scale, so the geometric stiffness of a compressive stress |σ| ≈ 0.6 μ
+  already makes it negative (A/B = 0.6, 64×8 cells: Hessian eigenvalue ≈ −1 from g = 1.05 on;
+  the ratio of geometric to material stiffness of an element-level mode does not depend on the
+  element size). Newton stays on the symmetric state of a perfect mesh, but any imperfection
+  or non-axisymmetric growth excites the mode. Use it only for axisymmetric checks.
 - ``"one-way"``: every quad split along the same diagonal. It locks at high κ/μ and is kept
   only to demonstrate that (tests compare it).
 """
@@ -126,7 +135,7 @@ def annulus_mesh(
     ab: float,
     n_theta: int = 128,
     n_r: int = 16,
-    pattern: str = "crossed",
+    pattern: str = "alternating",
     grading: float = 1.5,
 ) -> AnnulusMesh:
     """Structured annulus mesh with outer radius B = 1 and inner radius A = ab.
@@ -135,7 +144,7 @@ def annulus_mesh(
         ab: A/B in (0, 1).
         n_theta: cells around the circumference (≥ 16).
         n_r: cells through the wall (≥ 2).
-        pattern: "crossed", "alternating" (n_theta even) or "one-way"; see the module doc.
+        pattern: "alternating" (default, n_theta even), "crossed" or "one-way"; see the module doc.
         grading: radial grading exponent in [1, 4]; 1 is uniform, larger refines toward R = A
             (default 1.5: the inner layer is n_r^(1 − grading) times a uniform one).
 

@@ -123,13 +123,16 @@ class GrowthPath:
     newton_iterations: list = dataclasses.field(default_factory=list)
     residual: list = dataclasses.field(default_factory=list)
     backtracks: list = dataclasses.field(default_factory=list)
+    projected: list = dataclasses.field(default_factory=list)
+    extra: dict = dataclasses.field(default_factory=dict)
     cutbacks: int = 0
     status: str = "running"
     message: str = ""
     wall_time_s: float = 0.0
 
     def as_dict(self) -> dict:
-        d = {k: v for k, v in dataclasses.asdict(self).items() if k != "u"}
+        d = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("u", "extra")}
+        d.update(self.extra)
         return d
 
 
@@ -367,7 +370,7 @@ class ConfinedTube:
         t0 = time.perf_counter()
         path = GrowthPath()
 
-        def record(g, state):
+        def record(g, state, extra):
             y = np.asarray(state.y)
             obs = self.observables(y, params, self.growth(g))
             path.g.append(float(g))
@@ -382,10 +385,14 @@ class ConfinedTube:
             path.newton_iterations.append(int(state.iteration))
             path.residual.append(float(state.residual))
             path.backtracks.append(int(state.n_backtracks))
+            path.projected.append(int(state.n_projected))
+            for k, v in self._step_record(y, params, g, extra).items():
+                path.extra.setdefault(k, []).append(v)
             if progress is not None:
                 progress(
                     f"g={g:.5f}  newton={int(state.iteration):2d}  residual={float(state.residual):.1e}"
                     f"  a/B={obs['inner_radius']:.6f} (closed form {path.inner_radius_theory[-1]:.6f})"
+                    + self._progress_suffix(path)
                 )
 
         def fail(msg):
@@ -396,10 +403,10 @@ class ConfinedTube:
             return path
 
         y0 = self.initial_displacement(params)
-        state = self._solve(y0, params, self.growth(g_start))
+        state, extra = self._step_solve(y0, params, g_start)
         if int(state.status) != NewtonStatus.CONVERGED:
             return fail(f"initial solve at g={g_start}: {status_message(state.status)}")
-        record(g_start, state)
+        record(g_start, state, extra)
         g, step = g_start, dg
         y_prev, g_prev = None, None
         y_cur = state.y
@@ -409,12 +416,12 @@ class ConfinedTube:
                 y_pred = y_cur
             else:
                 dy = (y_cur - y_prev) * ((g_try - g) / (g - g_prev))
-                a = float(self.max_step(y_cur, dy, params))
+                a = float(self._predictor_max_step(y_cur, dy, params))
                 y_pred = y_cur + min(1.0, 0.9 * a) * dy
-            state = self._solve(y_pred, params, self.growth(g_try))
+            state, extra = self._step_solve(y_pred, params, g_try)
             if int(state.status) == NewtonStatus.CONVERGED:
                 y_prev, g_prev, y_cur, g = y_cur, g, state.y, g_try
-                record(g, state)
+                record(g, state, extra)
                 step = min(dg, 2.0 * step)
                 continue
             path.cutbacks += 1
@@ -425,3 +432,17 @@ class ConfinedTube:
         path.status, path.message = "converged", "reached g_max"
         path.wall_time_s = time.perf_counter() - t0
         return path
+
+    # hooks for subclasses (self-contact): one load step's solve, the predictor's step bound,
+    # extra per-step records and progress text
+    def _step_solve(self, y0, params, g):
+        return self._solve(y0, params, self.growth(g)), None
+
+    def _predictor_max_step(self, y, dy, params):
+        return self.max_step(y, dy, params)
+
+    def _step_record(self, y, params, g, extra) -> dict:
+        return {}
+
+    def _progress_suffix(self, path) -> str:
+        return ""

@@ -85,9 +85,21 @@ def test_error_falls_with_kappa():
 
 
 def test_error_falls_with_mesh_refinement():
-    # κ/μ = 1e5 so that compressibility does not mask the discretisation error at g = 1.2
-    errors = [_inner_radius_error(n, m, 1e5, 1.2, 0.025) for n, m in ((96, 12), (128, 16))]
-    assert errors[1] < 0.85 * errors[0], errors
+    """Ring-averaged stresses vs the closed form at g = 1.15 on 48x6 and 96x12 cells.
+
+    (The inner radius is no measure here: on the alternating mesh its error is below 3e-5 from
+    32x4 cells up, set by compressibility and the barrier gap, not by the mesh.)"""
+    errors = []
+    for n, m in ((48, 6), (96, 12)):
+        tube = jg.ConfinedTube(jg.annulus_mesh(0.6, n, m))
+        path = tube.grow(1.15, dg=0.05)
+        assert path.status == "converged", path.message
+        g = path.g[-1]
+        rings = tube.ring_averages(path.u[-1], growth=tube.growth(g))
+        errors.append([np.max(np.abs(rings[k] / f(rings["r"], g, 0.6) - 1)[1:])
+                       for k, f in (("sigma_tt", theory.sigma_tt), ("sigma_rr", theory.sigma_rr))])
+    coarse, fine = errors
+    assert fine[0] < 0.5 * coarse[0] and fine[1] < 0.6 * coarse[1], errors
 
 
 def test_gap_free_growth_then_closed_form():

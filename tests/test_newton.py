@@ -269,6 +269,7 @@ def test_status_messages():
         NewtonStatus.MAX_ITERATIONS: "max_iterations",
         NewtonStatus.LINE_SEARCH_FAILED: "line search",
         NewtonStatus.NONFINITE: "non-finite",
+        NewtonStatus.NEEDS_REFRESH: "rebuild",
     }
     msgs = set()
     for status, word in keywords.items():
@@ -353,3 +354,40 @@ def test_require_float64():
     with jax.enable_x64(False):
         with pytest.raises(RuntimeError):
             require_float64()
+
+
+# --- PSD-projected Hessian and refresh requests ---------------------------------------------
+
+def test_negative_curvature_uses_psd_hessian_when_offered():
+    """With hessian_psd = |H| (a PSD replacement), the indefinite start uses it instead of the
+    gradient fallback and still finds the minimiser 1/√2 of y⁴ − y²."""
+    base = make_problem(double_well)
+    problem = base._replace(hessian_psd=lambda y, a: jnp.abs(jax.hessian(double_well)(y, a)))
+    st = solve(problem, [0.1], None)
+    assert int(st.status) == NewtonStatus.CONVERGED
+    assert int(st.n_projected) >= 1 and int(st.n_fallback) == 0
+    np.testing.assert_allclose(st.y, [1 / np.sqrt(2)], rtol=1e-10)
+
+
+def test_refresh_stops_the_solve_and_resuming_converges():
+    """refresh(y) true once y has moved more than 0.3 from its start: NEEDS_REFRESH, then a
+    resumed solve from state.y with the new reference reaches the known minimiser."""
+    def f(y, c):
+        return jnp.sum((y - 1.0) ** 2) + 0.1 * jnp.sum(y**4)
+
+    def refresh(y, c):
+        return jnp.max(jnp.abs(y - c)) > 0.3
+
+    problem = make_problem(f)._replace(refresh=refresh)
+    st = solve(problem, [-2.0], jnp.asarray([-2.0]))
+    assert int(st.status) == NewtonStatus.NEEDS_REFRESH
+    assert abs(float(st.y[0]) + 2.0) > 0.3
+    for _ in range(20):
+        if int(st.status) != NewtonStatus.NEEDS_REFRESH:
+            break
+        st = solve(problem, st.y, st.y)
+    assert int(st.status) == NewtonStatus.CONVERGED
+    # minimiser of (y-1)^2 + 0.1 y^4: 2(y-1) + 0.4 y^3 = 0
+    root = np.roots([0.4, 0, 2, -2])
+    y_star = root[np.isreal(root)].real[0]
+    np.testing.assert_allclose(st.y, [y_star], rtol=1e-8)

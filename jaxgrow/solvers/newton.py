@@ -9,14 +9,20 @@ stepped by hand for debugging.
 One iteration:
 
 1. H = hessian(y); Newton direction p = linear_solve(H, −∇f); p = project(y, p).
-   If p is not a descent direction (∇f·p ≥ 0 or non-finite), p = −∇f scaled to |p|
-   (counted in ``state.n_fallback``).
+   If p is not a descent direction (∇f·p ≥ 0 or non-finite, e.g. past an instability where
+   H is indefinite) and the problem offers ``hessian_psd`` (a positive semi-definite
+   approximation, e.g. per-element eigenvalue clamping), p is recomputed with it (counted in
+   ``state.n_projected``); if that still fails, p = −∇f scaled to |p| (``state.n_fallback``).
 2. Step bound α_max = max_step(y, p) (e.g. the exact time of first contact or inversion);
    the line search starts at α = min(1, safety·α_max), so no trial point leaves the feasible
    set whatever the size of p.
 3. Backtracking (halving) until Armijo f(y + αp) ≤ f(y) + c₁α∇f·p holds, or the decrease is
    below the round-off of f (then the step is taken if f did not grow beyond round-off).
 4. Converged when ‖∇f‖₂ ≤ rtol·scale(args).
+5. If the problem offers ``refresh`` and refresh(y_new, args) is true, the solve stops with
+   NEEDS_REFRESH: auxiliary data in ``args`` (e.g. contact candidate lists built for a
+   neighbourhood of the start point) must be rebuilt by the caller, who then resumes from
+   ``state.y``.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ class NewtonStatus(enum.IntEnum):
     MAX_ITERATIONS = 1
     LINE_SEARCH_FAILED = 2
     NONFINITE = 3
+    NEEDS_REFRESH = 4
 
 
 _MESSAGES = {
@@ -53,6 +60,10 @@ _MESSAGES = {
     NewtonStatus.NONFINITE: (
         "a non-finite energy or gradient appeared: the start point is infeasible (inverted "
         "element or node beyond a barrier) or a parameter is NaN"
+    ),
+    NewtonStatus.NEEDS_REFRESH: (
+        "the state left the neighbourhood for which the problem data were built (e.g. contact "
+        "candidates): rebuild them and resume from state.y"
     ),
 }
 
@@ -73,6 +84,9 @@ class NewtonProblem(NamedTuple):
         residual_scale: args -> scalar; convergence is ‖∇f‖₂ ≤ rtol·scale.
         max_step: (y, p, args) -> α_max (largest feasible step along p); None for +inf.
         project: (y, p, args) -> p with directions of exact symmetry removed; None: identity.
+        hessian_psd: like ``hessian`` but positive semi-definite; used when the Newton
+            direction is not a descent direction. None: go straight to the gradient fallback.
+        refresh: (y, args) -> bool, true when ``args`` must be rebuilt around y. None: never.
     """
 
     value: Callable
@@ -82,6 +96,8 @@ class NewtonProblem(NamedTuple):
     residual_scale: Callable
     max_step: Callable | None = None
     project: Callable | None = None
+    hessian_psd: Callable | None = None
+    refresh: Callable | None = None
 
 
 class NewtonOptions(NamedTuple):
@@ -104,6 +120,7 @@ class NewtonState(NamedTuple):
     n_backtracks: jax.Array  # total halvings so far
     n_fallback: jax.Array  # iterations that used −∇f instead of the Newton direction
     last_alpha: jax.Array
+    n_projected: jax.Array  # iterations that used the PSD-projected Hessian
 
 
 def _scaled_norm(problem, grad, args):
@@ -120,18 +137,26 @@ def newton_init(problem: NewtonProblem, y0, args, options: NewtonOptions = Newto
         jnp.where(res <= options.rtol, NewtonStatus.CONVERGED, NewtonStatus.RUNNING),
     ).astype(jnp.int32)
     zero = jnp.zeros((), jnp.int32)
-    return NewtonState(y0, f, g, res, zero, status, zero, zero, jnp.ones((), y0.dtype))
+    return NewtonState(y0, f, g, res, zero, status, zero, zero, jnp.ones((), y0.dtype), zero)
 
 
 def newton_step(problem: NewtonProblem, state: NewtonState, args,
                 options: NewtonOptions = NewtonOptions()) -> NewtonState:
     y, f, g = state.y, state.f, state.grad
-    H = problem.hessian(y, args)
-    p = problem.linear_solve(H, -g)
-    if problem.project is not None:
-        p = problem.project(y, p, args)
-    slope = jnp.vdot(g, p)
-    good = (slope < 0) & jnp.all(jnp.isfinite(p))
+    def direction(hess_fn):
+        p = problem.linear_solve(hess_fn(y, args), -g)
+        if problem.project is not None:
+            p = problem.project(y, p, args)
+        return p, (jnp.vdot(g, p) < 0) & jnp.all(jnp.isfinite(p))
+
+    p, good = direction(problem.hessian)
+    projected = jnp.zeros((), bool)
+    if problem.hessian_psd is not None:
+        p, good, projected = jax.lax.cond(
+            good,
+            lambda: (p, good, jnp.zeros((), bool)),
+            lambda: (*direction(problem.hessian_psd), jnp.ones((), bool)),
+        )
     p_norm = jnp.where(jnp.isfinite(jnp.linalg.norm(p)), jnp.linalg.norm(p), 1.0)
     g_norm = jnp.maximum(jnp.linalg.norm(g), jnp.finfo(g.dtype).tiny)
     p = jnp.where(good, p, -g * (p_norm / g_norm))
@@ -166,6 +191,7 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
     res = _scaled_norm(problem, g_new, args)
     it = state.iteration + 1
     finite = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(g_new))
+    refresh = jnp.zeros((), bool) if problem.refresh is None else problem.refresh(y_new, args)
     status = jnp.where(
         ~finite,
         NewtonStatus.NONFINITE,
@@ -175,8 +201,12 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
             jnp.where(
                 res <= options.rtol,
                 NewtonStatus.CONVERGED,
-                jnp.where(it >= options.max_iterations, NewtonStatus.MAX_ITERATIONS,
-                          NewtonStatus.RUNNING),
+                jnp.where(
+                    refresh,
+                    NewtonStatus.NEEDS_REFRESH,
+                    jnp.where(it >= options.max_iterations, NewtonStatus.MAX_ITERATIONS,
+                              NewtonStatus.RUNNING),
+                ),
             ),
         ),
     ).astype(jnp.int32)
@@ -184,6 +214,7 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
         y=y_new, f=f_new, grad=g_new, residual=res, iteration=it, status=status,
         n_backtracks=state.n_backtracks + k, n_fallback=state.n_fallback + (~good).astype(jnp.int32),
         last_alpha=jnp.where(ok, alpha, 0.0).astype(y.dtype),
+        n_projected=state.n_projected + projected.astype(jnp.int32),
     )
 
 

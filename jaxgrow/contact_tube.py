@@ -1,0 +1,338 @@
+"""The confined tube with self-contact of its boundary (creases, folds, lumen closure).
+
+:class:`ContactTube` adds to :class:`~jaxgrow.model.ConfinedTube` an IPC point–edge barrier
+between every boundary node and every boundary edge it is not an endpoint of (inner surface
+on itself, outer on itself, inner on outer), see :mod:`jaxgrow.self_contact`.
+
+Candidate pairs (fixed capacity, rebuilt outside jit, as jax-md's neighbour lists):
+
+- At a build, at positions x_b, every (node, edge) pair closer than d̂_s + skin is listed in
+  ``ContactData.pairs`` (capacity C, padded and masked); more than C raises the capacity
+  (a recompile) and builds again.
+- Every Newton step is capped so that no boundary node moves more than skin/2 from x_b.
+  A pair left out at the build was farther than d̂_s + skin, and each of its three nodes has
+  moved at most skin/2, so it is still farther than d̂_s: its barrier is exactly zero and it
+  cannot have crossed. The list is therefore exact for every state the solver visits.
+- When a node has used most of its budget the solve stops with NEEDS_REFRESH; the driver
+  rebuilds the list around the current state and resumes.
+
+Sparse matrix with a changing pattern but static shapes: the pair blocks couple nodes that
+are far apart in the mesh, so the pattern changes with the list. KLU needs unique, sorted
+coordinates, so each build computes the union pattern (outside jit) and pads it to a fixed
+length with the coordinates of an m×m identity block of m dummy unknowns appended to the
+system (right-hand side 0, solution 0): the shapes never change and nothing is recompiled.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import self_contact as sc
+from .contact import wall_energy
+from .energy import element_hessians_u
+from .mesh import AnnulusMesh
+from .model import ConfinedTube, Growth, TubeParams, DEFAULT_KAPPA
+from .solvers.linear import SparseMatrix, sparse_solve
+from .solvers.newton import NewtonOptions, NewtonProblem, NewtonStatus, newton_solve
+
+__all__ = ["ContactData", "ContactTube"]
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class ContactData:
+    """Candidate pairs and the matching sparse pattern (a pytree of arrays).
+
+    Attributes:
+        pairs: (C, 3) int32 [point, edge start, edge end]; mask: (C,) bool (valid slots).
+        x_build: (n_b, 2) boundary node positions at the build.
+        rows, cols: (nnz_cap,) int32 sorted unique coordinates (real dofs, then dummies).
+        fe_map: (E, 6, 6), wall_map: (n_out, 2, 2), pair_map: (C, 6, 6) int32 positions.
+        diag: (n_dofs,) positions of the real diagonal; dummy_diag: (m,) of the dummies.
+    """
+
+    pairs: jax.Array
+    mask: jax.Array
+    x_build: jax.Array
+    rows: jax.Array
+    cols: jax.Array
+    fe_map: jax.Array
+    wall_map: jax.Array
+    pair_map: jax.Array
+    diag: jax.Array
+    dummy_diag: jax.Array
+
+
+def _psd(blocks):
+    """Clamp the eigenvalues of symmetric blocks (..., k, k) at zero."""
+    w, v = jnp.linalg.eigh(0.5 * (blocks + jnp.swapaxes(blocks, -1, -2)))
+    return jnp.einsum("...ik,...k,...jk->...ij", v, jnp.maximum(w, 0.0), v)
+
+
+class ContactTube(ConfinedTube):
+    """Confined tube with self-contact. Extra arguments:
+
+    Args:
+        contact_dhat_rel, contact_stiffness_rel: point–edge barrier scaling relative to the
+            boundary edge length ℓ_b and μ (see :func:`jaxgrow.self_contact.pair_barrier_parameters`).
+        skin_rel: candidate-list skin as a multiple of ℓ_b.
+        capacity: initial number of candidate slots (grows automatically).
+    """
+
+    def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
+                 mu: float = 1.0, contact_dhat_rel: float = 1e-2,
+                 contact_stiffness_rel: float = 0.1, skin_rel: float = 1.0,
+                 capacity: int | None = None, options: NewtonOptions = NewtonOptions(),
+                 **kwargs):
+        super().__init__(mesh, gap=gap, kappa=kappa, mu=mu, options=options, **kwargs)
+        self.boundary_nodes = np.concatenate([mesh.inner_nodes, mesh.outer_nodes]).astype(np.int64)
+        self.boundary_edges = np.concatenate([mesh.inner_edges, mesh.outer_edges]).astype(np.int64)
+        xb = mesh.nodes[self.boundary_edges]
+        self.edge_length = float(np.min(np.linalg.norm(xb[:, 1] - xb[:, 0], axis=1)))
+        self.contact_dhat, self.contact_stiffness = sc.pair_barrier_parameters(
+            mu, self.edge_length, contact_dhat_rel, contact_stiffness_rel)
+        self.skin = skin_rel * self.edge_length
+        self._is_inner = np.zeros(mesh.n_nodes, bool)
+        self._is_inner[mesh.inner_nodes] = True
+        self._bn = jnp.asarray(self.boundary_nodes, jnp.int32)
+        # each pair is weighted by its point's reference boundary length (a traction-like
+        # barrier, as for the wall): half the two adjacent boundary edges
+        w = np.zeros(mesh.n_nodes)
+        lengths = np.linalg.norm(xb[:, 1] - xb[:, 0], axis=1)
+        np.add.at(w, self.boundary_edges[:, 0], 0.5 * lengths)
+        np.add.at(w, self.boundary_edges[:, 1], 0.5 * lengths)
+        self._node_weight = jnp.asarray(w)
+        n_b = self.boundary_nodes.size
+        self._set_capacity(capacity or 8 * n_b)
+
+    # ------------------------------------------------------------------ pattern machinery
+    def _set_capacity(self, capacity: int):
+        self.capacity = int(capacity)
+        self.n_dummy = int(math.ceil(6.0 * math.sqrt(self.capacity))) + 2
+        self.nnz_cap = self.pattern.nnz + 36 * self.capacity + self.n_dummy
+        self.contact_problem = self._contact_problem()
+        self._csolve = jax.jit(self._csolve_impl)
+
+    def build_contact(self, y, params: TubeParams | None = None) -> ContactData:
+        """Candidate pairs around the state y and their sparse pattern (NumPy, outside jit)."""
+        params = self.params if params is None else params
+        x = np.asarray(params.X) + np.asarray(y).reshape(-1, 2)
+        while True:
+            pairs, mask, n_found, overflow = sc.candidate_pairs(
+                x, self.boundary_nodes, self.boundary_edges, self.contact_dhat + self.skin,
+                self.capacity)
+            if not overflow:
+                break
+            self._set_capacity(2 * max(self.capacity, n_found))
+        n, m = self.mesh.n_dofs, self.n_dummy
+        width = n + m
+        pairs = np.asarray(pairs, np.int64)
+        dofs = (2 * pairs[:, :, None] + np.arange(2)).reshape(-1, 6)
+        pair_keys = (dofs[:, :, None] * width + dofs[:, None, :]).reshape(-1)
+        fe_keys = self.pattern.rows.astype(np.int64) * width + self.pattern.cols
+        union = np.unique(np.concatenate([fe_keys, pair_keys]))
+        n_pad = self.nnz_cap - union.size
+        # dummy coordinates: all m diagonals, then off-diagonals, sorted row-major
+        ii, jj = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+        off = (ii != jj).ravel()
+        dummy = np.concatenate([(np.arange(m) * (m + 1)), np.flatnonzero(off)[: n_pad - m]])
+        if dummy.size != n_pad:
+            raise AssertionError("internal error: dummy block too small for the padding")
+        dummy = np.sort(dummy)
+        d_rows, d_cols = n + dummy // m, n + dummy % m
+        keys = np.concatenate([union, d_rows * width + d_cols])
+        pos = lambda k: np.searchsorted(keys, k).astype(np.int32)  # noqa: E731
+        fe_pos = pos(fe_keys)
+        fe_map = fe_pos[self.pattern.block_maps[0]]
+        wall_map = fe_pos[self.pattern.block_maps[1]]
+        pair_map = pos(pair_keys).reshape(-1, 6, 6)
+        diag = fe_pos[self.pattern.diag]
+        dummy_diag = pos((n + np.arange(m)) * width + n + np.arange(m))
+        xb = x[self.boundary_nodes]
+        return ContactData(
+            pairs=jnp.asarray(pairs, jnp.int32), mask=jnp.asarray(mask, bool),
+            x_build=jnp.asarray(xb), rows=jnp.asarray(keys // width, jnp.int32),
+            cols=jnp.asarray(keys % width, jnp.int32), fe_map=jnp.asarray(fe_map),
+            wall_map=jnp.asarray(wall_map), pair_map=jnp.asarray(pair_map),
+            diag=jnp.asarray(diag), dummy_diag=jnp.asarray(dummy_diag))
+
+    # ------------------------------------------------------------------ energy and derivatives
+    def contact_energy(self, y, params: TubeParams, growth: Growth, contact: ContactData):
+        x = params.X + y.reshape(-1, 2)
+        xp = x[contact.pairs]
+        e = jax.vmap(sc.pair_barrier, in_axes=(0, 0, 0, None, None))(
+            xp[:, 0], xp[:, 1], xp[:, 2], self.contact_dhat, self.contact_stiffness)
+        e = self._node_weight[contact.pairs[:, 0]] * e
+        return self.energy(y, params, growth) + jnp.sum(jnp.where(contact.mask, e, 0.0))
+
+    def _blocks(self, y, params, growth, contact):
+        u = y.reshape(-1, 2)
+        x = params.X + u
+        h_el = element_hessians_u(u, self.triangles, params.geom, growth.g_r, growth.g_theta,
+                                  params.mu, params.kappa)
+
+        def node_wall(xi, wi):
+            return wall_energy(xi[None], wi[None], params.wall_radius, params.dhat,
+                               params.wall_stiffness)
+
+        h_wall = jax.vmap(jax.hessian(node_wall))(x[self.outer_nodes], params.wall_weights)
+
+        def pair(x6, w):
+            x3 = x6.reshape(3, 2)
+            return w * sc.pair_barrier(x3[0], x3[1], x3[2], self.contact_dhat, self.contact_stiffness)
+
+        h_pair = jax.vmap(jax.hessian(pair))(x[contact.pairs].reshape(-1, 6),
+                                             self._node_weight[contact.pairs[:, 0]])
+        h_pair = jnp.where(contact.mask[:, None, None], h_pair, 0.0)
+        return h_el, h_wall, h_pair
+
+    def _assemble(self, blocks, params, contact):
+        h_el, h_wall, h_pair = blocks
+        vals = jax.ops.segment_sum(
+            jnp.concatenate([h_el.ravel(), h_wall.ravel(), h_pair.ravel()]),
+            jnp.concatenate([contact.fe_map.ravel(), contact.wall_map.ravel(),
+                             contact.pair_map.ravel()]),
+            self.nnz_cap)
+        vals = vals.at[contact.diag].add(1e-10 * params.kappa)
+        vals = vals.at[contact.dummy_diag].set(1.0)
+        return SparseMatrix(contact.rows, contact.cols, vals)
+
+    def contact_hessian(self, y, params, growth, contact) -> SparseMatrix:
+        """Sparse Hessian on n_dofs + m unknowns (the m dummies form an identity block)."""
+        return self._assemble(self._blocks(y, params, growth, contact), params, contact)
+
+    def contact_hessian_psd(self, y, params, growth, contact) -> SparseMatrix:
+        """The same with every element, wall and pair block projected onto PSD matrices."""
+        return self._assemble(tuple(_psd(b) for b in self._blocks(y, params, growth, contact)),
+                              params, contact)
+
+    def _linear_solve(self, H, rhs):
+        full = jnp.concatenate([rhs, jnp.zeros(self.n_dummy, rhs.dtype)])
+        return sparse_solve(H, full)[: rhs.shape[0]]
+
+    def _skin_max_step(self, y, p, params, contact):
+        """Largest α keeping every boundary node within skin/2 of its position at the build."""
+        x = (params.X + y.reshape(-1, 2))[self._bn]
+        return sc.skin_max_step(x, p.reshape(-1, 2)[self._bn], contact.x_build, 0.5 * self.skin)
+
+    def contact_max_step(self, y, p, params, contact):
+        x = params.X + y.reshape(-1, 2)
+        a_pairs = sc.max_step_pairs(x, p.reshape(-1, 2), contact.pairs, contact.mask)
+        return jnp.minimum(jnp.minimum(self.max_step(y, p, params), a_pairs),
+                           self._skin_max_step(y, p, params, contact))
+
+    def _needs_refresh(self, y, params, contact):
+        x = (params.X + y.reshape(-1, 2))[self._bn]
+        return jnp.max(jnp.linalg.norm(x - contact.x_build, axis=1)) > 0.4 * self.skin
+
+    def _contact_problem(self) -> NewtonProblem:
+        return NewtonProblem(
+            value=lambda y, a: self.contact_energy(y, *a),
+            value_and_grad=lambda y, a: jax.value_and_grad(self.contact_energy)(y, *a),
+            hessian=lambda y, a: self.contact_hessian(y, *a),
+            hessian_psd=lambda y, a: self.contact_hessian_psd(y, *a),
+            linear_solve=self._linear_solve,
+            residual_scale=lambda a: a[0].force_scale,
+            max_step=lambda y, p, a: self.contact_max_step(y, p, a[0], a[2]),
+            project=lambda y, p, a: self._project_rotation(y, p, a[0]),
+            refresh=lambda y, a: self._needs_refresh(y, a[0], a[2]),
+        )
+
+    def _csolve_impl(self, y0, params, growth, contact):
+        return newton_solve(self.contact_problem, y0, (params, growth, contact), self.options)
+
+    def solve_contact(self, y0, params=None, growth=None, g=None, max_refresh=500):
+        """Newton solve with candidate rebuilds; returns (state, contact data, n_rebuilds)."""
+        params = self.params if params is None else params
+        growth = self.growth(g) if growth is None else growth
+        y = jnp.asarray(y0, jnp.float64)
+        total_it = 0
+        for k in range(max_refresh):
+            contact = self.build_contact(y, params)
+            state = self._csolve(y, params, growth, contact)
+            total_it += int(state.iteration)
+            if int(state.status) != NewtonStatus.NEEDS_REFRESH:
+                return state._replace(iteration=jnp.asarray(total_it)), contact, k
+            y = state.y
+        return state._replace(iteration=jnp.asarray(total_it)), contact, max_refresh
+
+    # ------------------------------------------------------------------ events
+    def pair_distances(self, y, contact: ContactData, params=None):
+        """(C,) point–edge distances of the listed pairs (NaN for masked slots)."""
+        params = self.params if params is None else params
+        x = np.asarray(params.X) + np.asarray(y).reshape(-1, 2)
+        pr = np.asarray(contact.pairs)
+        d2 = jax.vmap(sc.point_edge_distance_sq)(jnp.asarray(x[pr[:, 0]]), jnp.asarray(x[pr[:, 1]]),
+                                                jnp.asarray(x[pr[:, 2]]))
+        return np.where(np.asarray(contact.mask), np.sqrt(np.asarray(d2)), np.nan)
+
+    # ------------------------------------------------------------------ growth-path hooks
+    def _step_solve(self, y0, params, g):
+        state, contact, rebuilds = self.solve_contact(y0, params, g=g)
+        return state, {"contact": contact, "rebuilds": rebuilds}
+
+    def _predictor_max_step(self, y, dy, params):
+        contact = self.build_contact(y, params)
+        return self.contact_max_step(jnp.asarray(y), jnp.asarray(dy), params, contact)
+
+    def _step_record(self, y, params, g, extra) -> dict:
+        contact = extra["contact"]
+        d = self.pair_distances(y, contact, params)
+        pr = np.asarray(contact.pairs)
+        inner_pt = self._is_inner[pr[:, 0]]
+        inner_edge = self._is_inner[pr[:, 1]] & self._is_inner[pr[:, 2]]
+        active = np.nan_to_num(d, nan=np.inf) < self.contact_dhat
+        x = np.asarray(params.X) + np.asarray(y).reshape(-1, 2)
+        xi = x[self.mesh.inner_nodes]
+        area = 0.5 * abs(np.sum(xi[:, 0] * np.roll(xi[:, 1], -1) - np.roll(xi[:, 0], -1) * xi[:, 1]))
+        gap = float(params.wall_radius) - np.linalg.norm(x[self.mesh.outer_nodes], axis=1)
+        return {
+            "active_inner_contacts": int(np.sum(active & inner_pt & inner_edge)),
+            "active_outer_contacts": int(np.sum(active & ~inner_pt & ~inner_edge)),
+            "active_inner_outer_contacts": int(np.sum(active & (inner_pt != inner_edge))),
+            "min_contact_distance": float(np.nanmin(d)) if np.any(np.isfinite(d)) else None,
+            "max_wall_gap": float(np.max(gap)),
+            "lumen_area": float(area),
+            "candidate_rebuilds": int(extra["rebuilds"]),
+        }
+
+    def _progress_suffix(self, path) -> str:
+        e = path.extra
+        return (f"  contacts in/out={e['active_inner_contacts'][-1]}/{e['active_outer_contacts'][-1]}"
+                f"  wall gap={e['max_wall_gap'][-1]:.2e}")
+
+    def events(self, path, detach_threshold: float = 0.01, closure_fraction: float = 0.01):
+        """Events of a growth path (g of first occurrence, or None) and the phase.
+
+        crease: an inner-surface node within d̂_s of a non-adjacent inner-surface edge (the
+        inner surface has folded onto itself). detach: some outer node farther than
+        ``detach_threshold``·h from the wall. lumen_closed: lumen area below
+        ``closure_fraction`` of its reference value πA².
+        """
+        e, g = path.extra, np.asarray(path.g)
+        h = 1.0 - self.mesh.ab
+
+        def first(flags):
+            flags = np.asarray(flags)
+            return float(g[np.argmax(flags)]) if flags.any() else None
+
+        ev = {
+            "crease": first(np.asarray(e["active_inner_contacts"]) > 0),
+            "detach": first(np.asarray(e["max_wall_gap"]) > detach_threshold * h),
+            "lumen_closed": first(np.asarray(e["lumen_area"]) < closure_fraction * math.pi * self.mesh.ab**2),
+        }
+        c, d = ev["crease"], ev["detach"]
+        if c is None and d is None:
+            phase = "none"
+        elif d is None:
+            phase = "crease"
+        elif c is None:
+            phase = "detach"
+        else:
+            phase = "crease-then-detach" if c <= d else "detach-then-crease"
+        return ev, phase

@@ -1,0 +1,156 @@
+"""Implicit-function gradients of the equilibrium against central finite differences of the full
+Newton solve (float64), under jit and vmap; differentiable geometry against make_params."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgrow as jg
+from jaxgrow import growth_fields as gf
+from jaxgrow.equilibrium import make_equilibrium, tube_params
+from jaxgrow.inverse import polygon_area, signed_distances
+
+# The Inverse stage is work in progress (see the issue): its tests run in the slow tier.
+pytestmark = pytest.mark.slow
+
+H_FD = 1e-5
+RTOL = 1e-5
+
+
+@pytest.fixture(scope="module")
+def tube():
+    assert jnp.zeros(()).dtype == jnp.float64
+    return jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6))
+
+
+def observables(tube, params, y, points):
+    """(inner radius, lumen area, contour misfit) of a state."""
+    c = (params.X + y.reshape(-1, 2))[tube.inner_nodes]
+    return jnp.stack([jnp.mean(jnp.linalg.norm(c, axis=1)), polygon_area(c),
+                      0.5 * jnp.mean(signed_distances(points, c) ** 2)])
+
+
+def make_points():
+    th = np.linspace(0, 2 * np.pi, 37)[:-1] + 0.01
+    r = 0.47 + 0.004 * np.cos(3 * th)
+    return jnp.asarray(np.stack([r * np.cos(th), r * np.sin(th)], 1))
+
+
+def fd_check(f, s0):
+    """f: scalar → (3,) observables. Compare jit(jacrev) and jacfwd with central FD."""
+    fd = (f(s0 + H_FD) - f(s0 - H_FD)) / (2 * H_FD)
+    rev = jax.jit(jax.jacrev(f))(s0)
+    fwd = jax.jacfwd(f)(s0)
+    np.testing.assert_allclose(rev, fd, rtol=RTOL, atol=1e-9)
+    np.testing.assert_allclose(fwd, rev, rtol=1e-10, atol=1e-12)
+    assert np.all(np.abs(fd) > 1e-4)  # a real sensitivity was tested
+
+
+def test_tube_params_match_make_params(tube):
+    for ab, gap in ((0.6, 0.0), (0.55, 0.2)):
+        mesh = jg.annulus_mesh(ab, 48, 6)
+        ref = tube.make_params(mesh, gap=gap)
+        got = tube_params(tube, ab=ab, gap=gap)
+        for a, b in zip(jax.tree.leaves(ref), jax.tree.leaves(got)):
+            np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-12, atol=1e-13)
+
+
+def test_uniform_g_gradient_matches_fd_and_closed_form(tube):
+    eq = make_equilibrium(tube)
+    p, pts = tube.params, make_points()
+    y0 = tube.initial_displacement(p)
+    f = lambda s: observables(tube, p, eq(p, tube.growth(s), y0).y, pts)  # noqa: E731
+    fd_check(f, 1.1)
+    # closed form: a = sqrt(1 − g²(1 − A²)), da/dg = −g(1 − A²)/a (incompressible)
+    a = np.sqrt(1 - 1.21 * 0.64)
+    assert abs(float(jax.grad(lambda s: f(s)[0])(1.1)) / (-1.1 * 0.64 / a) - 1) < 5e-3
+
+
+@pytest.mark.parametrize("which", ["g_r", pytest.param("g_theta", marks=pytest.mark.slow)])
+def test_anisotropic_gradient(tube, which):
+    eq = make_equilibrium(tube)
+    p, pts = tube.params, make_points()
+    y0 = tube.initial_displacement(p)
+
+    def f(s):
+        g = tube.growth(s, 1.1) if which == "g_r" else tube.growth(1.1, s)
+        return observables(tube, p, eq(p, g, y0).y, pts)
+
+    fd_check(f, 1.08)
+
+
+def test_radial_field_gradient(tube):
+    eq, field = make_equilibrium(tube), gf.radial(2)
+    p, pts = tube.params, make_points()
+    y0 = tube.initial_displacement(p)
+    f = lambda c1: observables(  # noqa: E731
+        tube, p, eq(p, field.growth(jnp.stack([jnp.log(1.1), c1]), p, tube.mesh), y0).y, pts)
+    fd_check(f, 0.02)
+
+
+@pytest.mark.slow
+def test_fourier_field_gradient():
+    # A softer, smoother setting in which Newton converges for non-axisymmetric growth
+    # (see README of the inverse module: κ/μ = 1e3, d̂ = 0.03 × layer).
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6), kappa=1e3, dhat_rel=3e-2)
+    eq, field = make_equilibrium(tube), gf.fourier(2)
+    p, pts = tube.params, make_points()
+    y_u = eq(p, field.growth(jnp.array([np.log(1.1), 0, 0, 0, 0.0]), p, tube.mesh),
+             tube.initial_displacement(p)).y
+    f = lambda a2: observables(  # noqa: E731
+        tube, p, eq(p, field.growth(jnp.array([np.log(1.1), 0.0, 0.0, 1.0, 0.0]) * 0
+                                    + jnp.stack([jnp.log(1.1), 0.0, 0.0, a2, 0.0]), p, tube.mesh),
+                    y_u).y, pts)
+    fd = (f(0.004 + H_FD) - f(0.004 - H_FD)) / (2 * H_FD)
+    rev = jax.jit(jax.jacrev(f))(0.004)
+    np.testing.assert_allclose(rev, fd, rtol=RTOL, atol=1e-9)
+    assert abs(fd[2]) > 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["kappa", "ab", "gap"])
+def test_material_and_geometry_gradients(tube, name):
+    eq, pts = make_equilibrium(tube), make_points()
+    s0 = {"kappa": 3e4, "ab": 0.6, "gap": 0.1}[name]
+
+    def f(s):
+        kw = {"gap": 0.1} if name != "gap" else {}
+        kw[name] = s
+        p = tube_params(tube, **kw)
+        return observables(tube, p, eq(p, tube.growth(1.1), tube.initial_displacement(p)).y, pts)
+
+    if name == "kappa":  # relative step for a large parameter
+        # weak sensitivity (∝ 1/κ): Richardson-extrapolated central FD with relative steps 2e-2, 1e-2
+        g = lambda t: f(s0 * (1 + t))  # noqa: E731
+        d = lambda h: (g(h) - g(-h)) / (2 * h)  # noqa: E731
+        fd = (4 * d(1e-2) - d(2e-2)) / 3
+        rev = jax.jit(jax.jacrev(g))(0.0)
+        np.testing.assert_allclose(rev, fd, rtol=RTOL, atol=1e-12)
+        assert np.all(np.abs(fd) > 1e-8)
+    else:
+        fd_check(f, s0)
+
+
+def test_vmap_of_gradient_equals_loop_and_fd(tube):
+    eq = make_equilibrium(tube)
+    p, pts = tube.params, make_points()
+    y0 = tube.initial_displacement(p)
+    f = lambda s: observables(tube, p, eq(p, tube.growth(s), y0).y, pts)  # noqa: E731
+    gs = jnp.array([1.06, 1.1])
+    batched = jax.jit(jax.vmap(jax.jacrev(f)))(gs)
+    for k, g in enumerate(np.asarray(gs)):
+        fd = (f(g + H_FD) - f(g - H_FD)) / (2 * H_FD)
+        np.testing.assert_allclose(batched[k], fd, rtol=RTOL, atol=1e-9)
+
+
+def test_failed_solve_is_flagged(tube):
+    from jaxgrow.equilibrium import check_converged
+    from jaxgrow.model import SolveFailed
+
+    tube2 = jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6), options=jg.NewtonOptions(max_iterations=2))
+    eq = make_equilibrium(tube2)
+    res = eq(tube2.params, tube2.growth(1.1), tube2.initial_displacement())
+    assert int(res.status) != 0
+    with pytest.raises(SolveFailed, match="max_iterations"):
+        check_converged(res)

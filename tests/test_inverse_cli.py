@@ -1,0 +1,62 @@
+"""``jaxgrow infer``: bad observations give a one-line error naming the problem, exit 2,
+nothing written; a good CSV gives an estimate close to the value that made it."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxgrow.cli import main
+
+# The Inverse stage is work in progress (see the issue): its tests run in the slow tier.
+pytestmark = pytest.mark.slow
+
+
+def _csv(tmp_path, rows, header="x,y"):
+    p = tmp_path / "obs.csv"
+    p.write_text("\n".join([header] + [",".join(str(v) for v in r) for r in rows]) + "\n")
+    return str(p)
+
+
+def _circle(n=40, r=0.475):
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return np.stack([r * np.cos(t), r * np.sin(t)], 1)
+
+
+@pytest.mark.parametrize("rows,msg", [
+    ([], "empty"),
+    ([[float("nan"), 0.1]] * 20, "non-finite"),
+    ([[0.1, 0.2, 0.3]] * 20, "2 columns"),
+    (_circle(5).tolist(), "too few"),
+    (_circle(40)[:15].tolist(), "not closed"),
+])
+def test_bad_observation_exit_2(tmp_path, capsys, rows, msg):
+    out = tmp_path / "out"
+    rc = main(["infer", "--observed", _csv(tmp_path, rows), "--ab", "0.6", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert msg in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_missing_file_and_bad_params(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["infer", "--observed", str(tmp_path / "nope.csv"), "--ab", "0.6", "--out", str(out)]) == 2
+    assert "no such file" in capsys.readouterr().err
+    f = _csv(tmp_path, _circle().tolist())
+    assert main(["infer", "--observed", f, "--ab", "0.6", "--params", "spline:3", "--out", str(out)]) == 2
+    assert "--params" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_infer_uniform_from_csv(tmp_path, capsys):
+    # a circle of the closed-form radius a(g=1.1) = sqrt(1 − 1.21·0.64)
+    a = np.sqrt(1 - 1.21 * 0.64)
+    f = _csv(tmp_path, _circle(96, a).tolist())
+    out = tmp_path / "out"
+    rc = main(["infer", "--observed", f, "--ab", "0.6", "--n-theta", "48", "--n-r", "6",
+               "--out", str(out)])
+    assert rc == 0
+    est = json.loads((out / "estimate.json").read_text())
+    assert abs(est["value"]["g"] - 1.1) < 2e-3
+    assert (out / "fit.png").stat().st_size > 1000
