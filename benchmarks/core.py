@@ -2,10 +2,10 @@
 
 Problem. A plane-strain neo-Hookean tube, A/B = 0.6, grows isotropically (G = g·I) inside a
 rigid circular wall with no initial gap, g = 1 → 1.2 in steps of 0.01. Mesh:
-``jaxgrow.annulus_mesh(0.6, n_theta=256, n_r=20)`` (crossed P1 triangles, grading 1.5):
-10 496 nodes, 20 992 DOFs, 20 480 triangles. Model: ``ConfinedTube(mesh)`` with defaults
+``jaxgrow.annulus_mesh(0.6, n_theta=384, n_r=26)`` (the default alternating P1 triangulation, grading 1.5):
+10 368 nodes, 20 736 DOFs, 19 968 triangles. Model: ``ConfinedTube(mesh)`` with defaults
 (κ/μ = 3e4, IPC wall barrier, Newton rtol 1e-9). ``--quick`` uses n_theta=64, n_r=8
-(2 176 DOFs) and fewer repeats, as a smoke test that runs in well under a minute.
+(1 152 DOFs) and fewer repeats, as a smoke test that runs in well under a minute.
 
 What is measured (all times are wall clock, medians over repeats). The per-iteration pieces
 are timed in interleaved rounds (one sample of each piece per round), so that load from other
@@ -454,7 +454,7 @@ def main(argv=None):
     if opts.quick:
         n_theta, n_r, reps, mmd_reps, path_reps = 64, 8, 5, 2, 1
     else:
-        n_theta, n_r, reps, mmd_reps, path_reps = 256, 20, 15, 3, 3
+        n_theta, n_r, reps, mmd_reps, path_reps = 384, 26, 15, 3, 3
     out_path = opts.out or HERE / "results" / ("core_quick.json" if opts.quick else "core.json")
 
     info = machine_info()

@@ -1,0 +1,57 @@
+"""The self-contact tube: padded sparse pattern, agreement with the wall-only tube when no
+contact is active, and that its Hessian is the Hessian of its energy."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxgrow as jg
+from jaxgrow.contact_tube import ContactTube
+
+
+def test_no_active_contact_equals_wall_only_tube():
+    mesh = jg.annulus_mesh(0.6, 48, 6)
+    plain, tube = jg.ConfinedTube(mesh), ContactTube(mesh)
+    p1, p2 = plain.grow(1.08, dg=0.02), tube.grow(1.08, dg=0.02)
+    assert p1.status == p2.status == "converged"
+    np.testing.assert_allclose(p2.g, p1.g)
+    for u1, u2 in zip(p1.u, p2.u):
+        np.testing.assert_allclose(u2, u1, atol=1e-9)
+    assert max(p2.extra["active_inner_contacts"]) == 0
+    events, phase = tube.events(p2)
+    assert phase == "none" and events == {"crease": None, "detach": None, "lumen_closed": None}
+
+
+def test_padded_hessian_is_the_hessian_of_the_contact_energy():
+    """With d̂ larger than an edge every next-but-one pair is active; the sparse, padded,
+    deduplicated Hessian must equal the dense autodiff Hessian of the same energy, and the
+    dummy block must be the identity."""
+    mesh = jg.annulus_mesh(0.6, 32, 4).with_imperfection(0.05, mode=3)
+    tube = ContactTube(mesh, contact_stiffness_rel=1e-3)
+    tube.contact_dhat = 1.5 * tube.edge_length  # beyond the public range, to activate pairs
+    y = 0.02 * jnp.asarray(np.random.default_rng(1).standard_normal(mesh.n_dofs)) * 0.05
+    y = y - 0.002 * tube.params.X.ravel()
+    growth = tube.growth(1.03)
+    contact = tube.build_contact(y)
+    assert int(contact.mask.sum()) > 0
+    d = tube.pair_distances(y, contact)
+    assert np.nanmin(d) < tube.contact_dhat  # pairs really are active
+    H = tube.contact_hessian(y, tube.params, growth, contact)
+    n, m = mesh.n_dofs, tube.n_dummy
+    import scipy.sparse as sp
+
+    A = sp.coo_matrix((np.asarray(H.values), (np.asarray(H.rows), np.asarray(H.cols))),
+                      shape=(n + m, n + m)).toarray()
+    dense = jax.hessian(tube.contact_energy)(y, tube.params, growth, contact)
+    dense = np.asarray(dense) + 1e-10 * float(tube.params.kappa) * np.eye(n)
+    np.testing.assert_allclose(A[:n, :n], dense, rtol=0, atol=1e-9 * np.abs(dense).max())
+    np.testing.assert_allclose(A[n:, n:], np.eye(m))
+    assert np.all(A[:n, n:] == 0) and np.all(A[n:, :n] == 0)
+    # coordinates are unique and sorted row-major, as KLU needs
+    keys = np.asarray(H.rows).astype(np.int64) * (n + m) + np.asarray(H.cols)
+    assert np.all(np.diff(keys) > 0)
+    # the PSD variant is positive semi-definite up to round-off
+    Hp = tube.contact_hessian_psd(y, tube.params, growth, contact)
+    Ap = sp.coo_matrix((np.asarray(Hp.values), (np.asarray(Hp.rows), np.asarray(Hp.cols))),
+                       shape=(n + m, n + m)).toarray()
+    assert np.linalg.eigvalsh(Ap[:n, :n]).min() > -1e-8 * np.abs(Ap).max()
