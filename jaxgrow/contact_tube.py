@@ -33,8 +33,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import self_contact as sc
-from .contact import wall_energy
-from .energy import element_hessians_u
 from .mesh import AnnulusMesh
 from .model import ConfinedTube, Growth, TubeParams, DEFAULT_KAPPA
 from .solvers.linear import SparseMatrix, sparse_solve
@@ -171,16 +169,8 @@ class ContactTube(ConfinedTube):
         return self.energy(y, params, growth) + jnp.sum(jnp.where(contact.mask, e, 0.0))
 
     def _blocks(self, y, params, growth, contact):
-        u = y.reshape(-1, 2)
-        x = params.X + u
-        h_el = element_hessians_u(u, self.triangles, params.geom, growth.g_r, growth.g_theta,
-                                  params.mu, params.kappa)
-
-        def node_wall(xi, wi):
-            return wall_energy(xi[None], wi[None], params.wall_radius, params.dhat,
-                               params.wall_stiffness)
-
-        h_wall = jax.vmap(jax.hessian(node_wall))(x[self.outer_nodes], params.wall_weights)
+        x = params.X + y.reshape(-1, 2)
+        h_el, h_wall = self.hessian_blocks(y, params, growth)
 
         def pair(x6, w):
             x3 = x6.reshape(3, 2)

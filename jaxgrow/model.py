@@ -218,8 +218,8 @@ class ConfinedTube:
                              params.dhat, params.wall_stiffness)
         return jnp.sum(e_el) + e_wall
 
-    def hessian(self, y, params: TubeParams, growth: Growth) -> SparseMatrix:
-        """Sparse Hessian of :meth:`energy` (plus the diagonal shift ε = 1e-10 κ)."""
+    def hessian_blocks(self, y, params: TubeParams, growth: Growth):
+        """Dense local Hessians of :meth:`energy`: elements (E, 6, 6), wall nodes (n, 2, 2)."""
         u = y.reshape(-1, 2)
         x = params.X + u
         h_el = element_hessians_u(u, self.triangles, params.geom, growth.g_r, growth.g_theta,
@@ -230,6 +230,11 @@ class ConfinedTube:
                                params.wall_stiffness)
 
         h_wall = jax.vmap(jax.hessian(node_wall))(x[self.outer_nodes], params.wall_weights)
+        return h_el, h_wall
+
+    def hessian(self, y, params: TubeParams, growth: Growth) -> SparseMatrix:
+        """Sparse Hessian of :meth:`energy` (plus the diagonal shift ε = 1e-10 κ)."""
+        h_el, h_wall = self.hessian_blocks(y, params, growth)
         vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=1e-10 * params.kappa)
         return SparseMatrix(self._rows, self._cols, vals)
 
