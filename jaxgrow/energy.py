@@ -90,41 +90,40 @@ def element_energy_u(ue, dm_inv, area, e_r, g_r, g_theta, mu, kappa):
     return area * grown_energy_density(F, g_r, g_theta, e_r, mu, kappa)
 
 
+_PER_ELEMENT = (0, 0, 0, 0, 0, 0, None, None)
+
+
+def _energies(one, v, triangles, geom, g_r, g_theta, mu, kappa):
+    """vmap the one-element energy ``one`` over elements; v (N, 2) nodal values."""
+    return jax.vmap(one, in_axes=_PER_ELEMENT)(
+        v[triangles], geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa)
+
+
+def _hessians(one, v, triangles, geom, g_r, g_theta, mu, kappa):
+    """vmap jax.hessian of ``one`` (flattened to 6 dofs, local order 2a + d) over elements."""
+    flat = lambda ve, *args: one(ve.reshape(3, 2), *args)  # noqa: E731
+    return jax.vmap(jax.hessian(flat), in_axes=_PER_ELEMENT)(
+        v[triangles].reshape(-1, 6), geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa)
+
+
 def element_energies_u(u, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
     """(E,) element energies from nodal displacements u (N, 2); g_r, g_theta (E,)."""
-    return jax.vmap(element_energy_u, in_axes=(0, 0, 0, 0, 0, 0, None, None))(
-        u[triangles], geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa
-    )
+    return _energies(element_energy_u, u, triangles, geom, g_r, g_theta, mu, kappa)
 
 
 def element_hessians_u(u, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
     """(E, 6, 6) element Hessians (autodiff) from displacements; local dof 2a + d."""
-
-    def flat_energy(ue_flat, *args):
-        return element_energy_u(ue_flat.reshape(3, 2), *args)
-
-    return jax.vmap(jax.hessian(flat_energy), in_axes=(0, 0, 0, 0, 0, 0, None, None))(
-        u[triangles].reshape(-1, 6), geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa
-    )
+    return _hessians(element_energy_u, u, triangles, geom, g_r, g_theta, mu, kappa)
 
 
 def element_energies(x, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
-    """(E,) element energies; g_r, g_theta are (E,) per-element growth ratios."""
-    return jax.vmap(element_energy, in_axes=(0, 0, 0, 0, 0, 0, None, None))(
-        x[triangles], geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa
-    )
+    """(E,) element energies from current positions x (N, 2) (reference form for tests)."""
+    return _energies(element_energy, x, triangles, geom, g_r, g_theta, mu, kappa)
 
 
 def element_hessians(x, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
-    """(E, 6, 6) element Hessians by autodiff, local dof order (node a, component d) → 2a + d."""
-
-    def flat_energy(xe_flat, *args):
-        return element_energy(xe_flat.reshape(3, 2), *args)
-
-    hess = jax.hessian(flat_energy)
-    return jax.vmap(hess, in_axes=(0, 0, 0, 0, 0, 0, None, None))(
-        x[triangles].reshape(-1, 6), geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa
-    )
+    """(E, 6, 6) element Hessians from current positions (reference form for tests)."""
+    return _hessians(element_energy, x, triangles, geom, g_r, g_theta, mu, kappa)
 
 
 @dataclasses.dataclass(frozen=True)
