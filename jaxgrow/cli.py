@@ -71,6 +71,14 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--pattern", choices=("alternating", "crossed", "one-way"), default="alternating",
                    help="triangulation of each quad (default alternating)")
     g.add_argument("--kappa", type=_number(), default=3e4, help="κ/μ, bulk-like modulus (default 3e4)")
+    g.add_argument("--imperfection", type=_number(), default=0.0,
+                   help="radial perturbation of the inner surface, amplitude relative to h, in [0, 0.2) (default 0)")
+    g.add_argument("--mode", type=_number(int), help="single Fourier mode of the imperfection (default: random per node)")
+    g.add_argument("--seed", type=_number(int), default=0, help="seed of the random imperfection (default 0)")
+    g.add_argument("--self-contact", action="store_true",
+                   help="IPC self-contact of the boundary (creases, folds); adds events and phase to the summary")
+    g.add_argument("--snapshots", help="comma-separated g values at which to write a VTU and a PNG "
+                   "(plus snapshots.pvd for ParaView)")
     g.add_argument("--out", required=True, help="output folder (created)")
     g.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     g.set_defaults(func=_cmd_grow)
@@ -134,6 +142,19 @@ def _validate_grow(args):
     if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
         raise UsageError(f"--kappa (κ/μ) must lie in [{KAPPA_RANGE[0]:g}, {KAPPA_RANGE[1]:g}]; "
                          f"got {args.kappa}")
+    if not 0.0 <= args.imperfection < 0.2:
+        raise UsageError(f"--imperfection must lie in [0, 0.2) (relative to h); got {args.imperfection}")
+    if args.mode is not None and not 0 <= args.mode <= args.n_theta // 2:
+        raise UsageError(f"--mode must lie in [0, n_theta/2 = {args.n_theta // 2}]; got {args.mode}")
+    args.snapshot_g = []
+    if args.snapshots:
+        try:
+            args.snapshot_g = sorted(float(v) for v in args.snapshots.split(","))
+        except ValueError:
+            raise UsageError(f"--snapshots must be comma-separated numbers; got {args.snapshots!r}") from None
+        bad = [v for v in args.snapshot_g if not (math.isfinite(v) and 1.0 <= v <= args.g_max)]
+        if bad:
+            raise UsageError(f"--snapshots values must lie in [1, --g-max={args.g_max}]; got {bad}")
     _check_out(args.out)
 
 
@@ -182,14 +203,22 @@ def _cmd_grow(args) -> int:
     from .model import ConfinedTube
 
     mesh = annulus_mesh(args.ab, args.n_theta, args.n_r, pattern=args.pattern, grading=args.grading)
-    tube = ConfinedTube(mesh, gap=args.gap, kappa=args.kappa)
+    if args.imperfection > 0:
+        mesh = mesh.with_imperfection(args.imperfection, mode=args.mode, seed=args.seed)
+    if args.self_contact:
+        from .contact_tube import ContactTube
+
+        tube = ContactTube(mesh, gap=args.gap, kappa=args.kappa)
+    else:
+        tube = ConfinedTube(mesh, gap=args.gap, kappa=args.kappa)
     dg = (args.g_max - 1.0) / args.steps
     progress = _progress(args.quiet)
     if progress:
         progress(f"jaxgrow grow: A/B={args.ab} δ/h={args.gap} g 1 → {args.g_max} in {args.steps} "
                  f"steps, {mesh.n_dofs} dofs (first step includes compilation)")
-    path = tube.grow(args.g_max, dg=dg, progress=progress)
+    path = tube.grow(args.g_max, dg=dg, progress=progress, g_stops=args.snapshot_g)
     os.makedirs(args.out, exist_ok=True)
+    snapshot_files = _write_snapshots(args, tube, path) if args.snapshot_g else []
     g_last = path.g[-1] if path.g else 1.0
     y_last = path.u[-1] if path.u else tube.initial_displacement()
     growth = tube.growth(g_last)
@@ -200,6 +229,14 @@ def _cmd_grow(args) -> int:
               field_data={"wall_radius": float(tube.params.wall_radius), "g": float(g_last)})
     p = tube.params
     summary = path.as_dict()
+    if args.self_contact:
+        events, phase = tube.events(path)
+        summary.update(events=events, phase=phase)
+    summary.update(
+        imperfection={"amplitude": args.imperfection, "mode": args.mode, "seed": args.seed},
+        self_contact=bool(args.self_contact),
+        snapshots=snapshot_files,
+    )
     summary.update(
         theory={k: float(getattr(theory, k)(args.ab, args.gap)) for k in ("g_contact", "g_crease", "g_close")},
         parameters={
@@ -223,6 +260,10 @@ def _cmd_grow(args) -> int:
             "residual": "‖∇E‖₂ / (μ sqrt(|Ω₀|)) at convergence",
             "backtracks": "line-search halvings in the step's Newton solve",
             "cutbacks": "failed steps retried with half the increment",
+            "events": "g of first occurrence (null: none). crease: an inner-surface node within the "
+                      "contact barrier distance of a non-adjacent inner-surface edge; detach: an outer "
+                      "node farther than 0.01 h from the wall; lumen_closed: lumen area below 1% of πA²",
+            "phase": "crease, crease-then-detach, detach, detach-then-crease or none (order of events)",
         },
         provenance=provenance(),
     )
@@ -233,6 +274,40 @@ def _cmd_grow(args) -> int:
     if progress:
         progress(f"jaxgrow grow: done in {path.wall_time_s:.1f} s; wrote {args.out}/summary.json, final.vtu")
     return 0
+
+
+def _write_snapshots(args, tube, path) -> list:
+    """VTU + PNG per requested g, and snapshots.pvd listing the VTUs (ParaView time series)."""
+    import numpy as np
+
+    from .io import atomic_write, write_vtu
+    from .plotting import new_figure, plot_mesh, save
+
+    files, rows = [], []
+    g_all = np.asarray(path.g)
+    for gs in args.snapshot_g:
+        if not len(g_all) or np.min(np.abs(g_all - gs)) > 1e-9:
+            continue  # the path stopped before gs (it failed): nothing to write
+        k = int(np.argmin(np.abs(g_all - gs)))
+        u, growth = path.u[k], tube.growth(gs)
+        f = tube.element_fields(u, growth=growth)
+        name = f"snapshot_g{gs:.4f}"
+        write_vtu(os.path.join(args.out, name + ".vtu"), tube.mesh, u,
+                  {k2: f[k2] for k2 in ("J", "Je", "von_mises", "sigma_tt", "sigma_rr")},
+                  field_data={"wall_radius": float(tube.params.wall_radius), "g": float(gs)})
+        fig, ax = new_figure(4.6, 4.2)
+        plot_mesh(ax, tube.mesh.nodes, tube.mesh.triangles, u, f["von_mises"],
+                  wall_radius=float(tube.params.wall_radius), cmap="viridis", label="von Mises / μ")
+        ax.set_title(f"A/B = {args.ab}, δ/h = {args.gap}, g = {gs:.4f}")
+        save(fig, os.path.join(args.out, name + ".png"))
+        files += [name + ".vtu", name + ".png"]
+        rows.append(f'    <DataSet timestep="{gs:.6f}" group="" part="0" file="{name}.vtu"/>')
+    if rows:
+        with atomic_write(os.path.join(args.out, "snapshots.pvd"), "w") as fh:
+            fh.write('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+                     + "\n".join(rows) + "\n  </Collection>\n</VTKFile>\n")
+        files.append("snapshots.pvd")
+    return files
 
 
 def _cmd_figures(args) -> int:

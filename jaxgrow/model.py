@@ -355,7 +355,7 @@ class ConfinedTube:
     def grow(self, g_max: float, dg: float = 0.01, g_start: float = 1.0,
              params: TubeParams | None = None, min_dg: float = 1e-5,
              progress: Callable[[str], None] | None = None, raise_on_failure: bool = False,
-             keep_states: bool = True) -> GrowthPath:
+             keep_states: bool = True, g_stops=()) -> GrowthPath:
         """Increase uniform isotropic g from g_start to g_max in steps dg (cut back on failure).
 
         Each step starts from a secant extrapolation of the last two accepted states, pulled
@@ -365,6 +365,7 @@ class ConfinedTube:
         The increment grows back (×2, up to dg) after each success.
 
         ``progress`` receives one line per accepted step (the CLI passes a stderr printer).
+        ``g_stops``: growth ratios the path must land on exactly (e.g. snapshots).
         """
         params = self.params if params is None else params
         if not (math.isfinite(g_max) and g_max > g_start):
@@ -416,7 +417,8 @@ class ConfinedTube:
         y_prev, g_prev = None, None
         y_cur = state.y
         while g < g_max - 1e-12:
-            g_try = min(g + step, g_max)
+            stops = [s for s in g_stops if g + 1e-12 < s < g_max]
+            g_try = min([g + step, g_max, *stops])
             if y_prev is None:
                 y_pred = y_cur
             else:

@@ -131,3 +131,41 @@ def test_module_entry_point_version():
     proc = subprocess.run([sys.executable, "-m", "jaxgrow", "--version"], capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0 and proc.stdout.startswith("jaxgrow ")
+
+
+def test_grow_self_contact_snapshots_and_imperfection(tmp_path, capsys):
+    """Snapshots land exactly on the requested g, the PVD lists their VTUs, the summary
+    carries events/phase and the imperfection, and the independent checker accepts the VTUs."""
+    from jaxgrow.check import check_vtu
+
+    out = tmp_path / "run"
+    code, _, _ = run(capsys, "grow", "--ab", "0.6", "--g-max", "1.04", "--steps", "2",
+                     "--n-theta", "48", "--n-r", "6", "--imperfection", "0.01", "--mode", "4",
+                     "--self-contact", "--snapshots", "1.03,1.01", "--out", str(out), "--quiet")
+    assert code == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert 1.01 in s["g"] and 1.03 in s["g"] and abs(s["g"][-1] - 1.04) < 1e-12
+    assert s["imperfection"] == {"amplitude": 0.01, "mode": 4, "seed": 0}
+    assert s["events"] == {"crease": None, "detach": None, "lumen_closed": None}
+    assert s["phase"] == "none" and max(s["active_inner_contacts"]) == 0
+    pvd = (out / "snapshots.pvd").read_text()
+    for g in ("1.0100", "1.0300"):
+        assert f'file="snapshot_g{g}.vtu"' in pvd
+        assert (out / f"snapshot_g{g}.png").stat().st_size > 1000
+        result, source = check_vtu(out / f"snapshot_g{g}.vtu")
+        assert result.valid and source == "field data"
+    # the inner surface carries the mode-4 imperfection: amplitude 0.01 h = 0.004 in R
+    m = meshio.read(out / "final.vtu")
+    R = np.linalg.norm(m.points[:48, :2], axis=1)
+    assert abs((R.max() - R.min()) / 2 - 0.004) < 1e-9
+
+
+@pytest.mark.parametrize("change, word", [(("--imperfection", "0.5"), "--imperfection"),
+                                          (("--mode", "-1"), "--mode"),
+                                          (("--snapshots", "1.2"), "--snapshots"),
+                                          (("--snapshots", "a,b"), "--snapshots")])
+def test_grow_bad_contact_options(tmp_path, capsys, change, word):
+    out = tmp_path / "run"
+    code, _, err = run(capsys, *GROW, *change, "--out", str(out))
+    assert code == 2 and word in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
