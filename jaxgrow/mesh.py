@@ -23,8 +23,8 @@ Patterns (why they matter for nearly incompressible P1 elements):
   stiffness is only μ-scale, so the geometric stiffness of a compressive stress |σ| ≈ 0.6 μ
   already makes it negative (A/B = 0.6, 64×8 cells: Hessian eigenvalue ≈ −1 from g = 1.05 on;
   the ratio of geometric to material stiffness of an element-level mode does not depend on the
-  element size). Newton stays on the symmetric state of a perfect mesh, but any imperfection
-  or non-axisymmetric growth excites the mode. Use it only for axisymmetric checks.
+  element size). Newton stays on the symmetric state of a perfect mesh, but anything that breaks the
+  symmetry excites the mode (an imperfection of 0.001 h stalled Newton at g ≈ 1.05). Use it only for axisymmetric checks.
 - ``"one-way"``: every quad split along the same diagonal. It locks at high κ/μ and is kept
   only to demonstrate that (tests compare it).
 """
