@@ -44,7 +44,8 @@ import numpy as np
 
 from .contact import wall_barrier_parameters
 from .energy import element_geometry
-from .model import ConfinedTube, Growth, SolveFailed, TubeParams
+from .model import ConfinedTube, Growth, SolveFailed, TubeParams, rotation_generator
+from .model import project_out as _project_out
 from .solvers.linear import sparse_matvec, sparse_solve
 from .solvers.newton import NewtonStatus, status_message
 
@@ -64,22 +65,9 @@ class EquilibriumResult:
     iterations: jax.Array
 
 
-def rotation_generator(y, X):
-    """t = (−x₂, x₁) flattened (2N,), x = X + y: the infinitesimal rotation about the origin."""
-    x = X + y.reshape(-1, 2)
-    return jnp.stack([-x[:, 1], x[:, 0]], axis=1).ravel()
-
-
-def _project_out(v, t):
-    return v - (jnp.vdot(v, t) / jnp.vdot(t, t)) * t
-
-
-def nodal_weights(X, triangles):
-    """(N,) lumped reference nodal areas w_i = Σ_{e ∋ i} |T_e|/3 (units of B²)."""
-    Xe = X[triangles]
-    d1, d2 = Xe[:, 1] - Xe[:, 0], Xe[:, 2] - Xe[:, 0]
-    area = 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
-    return jax.ops.segment_sum(jnp.repeat(area / 3.0, 3), triangles.reshape(-1), X.shape[0])
+def nodal_weights(area, triangles, n_nodes):
+    """(N,) lumped reference nodal areas w_i = Σ_{e ∋ i} |T_e|/3 from element areas (E,)."""
+    return jax.ops.segment_sum(jnp.repeat(area / 3.0, 3), triangles.reshape(-1), n_nodes)
 
 
 def gauge_fix(y, X, weights):
@@ -235,7 +223,7 @@ def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
     def equilibrium(params: TubeParams, growth: Growth, y0) -> EquilibriumResult:
         y, status, it = raw(params, growth, jnp.asarray(y0, jnp.float64))
         if gauge:
-            y = gauge_fix(y, params.X, nodal_weights(params.X, tube.triangles))
+            y = gauge_fix(y, params.X, nodal_weights(params.geom.area, tube.triangles, params.X.shape[0]))
         return EquilibriumResult(y=y, status=status, iterations=it)
 
     return equilibrium

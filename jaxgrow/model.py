@@ -59,6 +59,17 @@ __all__ = ["TubeParams", "Growth", "ConfinedTube", "GrowthPath", "SolveFailed"]
 DEFAULT_KAPPA = 3.0e4  # κ/μ; see README "Model choices": error from compressibility ≲ 1e-3
 
 
+def rotation_generator(y, X):
+    """t = (−x₂, x₁) flattened (2N,), x = X + y: the infinitesimal rotation about the origin."""
+    x = X + y.reshape(-1, 2)
+    return jnp.stack([-x[:, 1], x[:, 0]], axis=1).ravel()
+
+
+def project_out(v, t):
+    """v with its component along t removed."""
+    return v - (jnp.vdot(v, t) / jnp.vdot(t, t)) * t
+
+
 class SolveFailed(RuntimeError):
     """Raised when a growth path cannot continue; ``.path`` holds what was accepted so far."""
 
@@ -247,9 +258,7 @@ class ConfinedTube:
         return jnp.minimum(a_wall, a_inv)
 
     def _project_rotation(self, y, p, params: TubeParams):
-        x = params.X + y.reshape(-1, 2)
-        t = jnp.stack([-x[:, 1], x[:, 0]], axis=1).ravel()
-        return p - (jnp.vdot(p, t) / jnp.vdot(t, t)) * t
+        return project_out(p, rotation_generator(y, params.X))
 
     def _newton_problem(self) -> NewtonProblem:
         return NewtonProblem(
