@@ -65,9 +65,10 @@ class EquilibriumResult:
     iterations: jax.Array
 
 
-def nodal_weights(area, triangles, n_nodes):
-    """(N,) lumped reference nodal areas w_i = Σ_{e ∋ i} |T_e|/3 from element areas (E,)."""
-    return jax.ops.segment_sum(jnp.repeat(area / 3.0, 3), triangles.reshape(-1), n_nodes)
+def nodal_weights(X, triangles):
+    """(N,) lumped reference nodal areas w_i = Σ_{e ∋ i} |T_e|/3 (units of B²)."""
+    area = element_geometry(X, triangles).area
+    return jax.ops.segment_sum(jnp.repeat(area / 3.0, 3), triangles.reshape(-1), X.shape[0])
 
 
 def gauge_fix(y, X, weights):
@@ -223,7 +224,7 @@ def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
     def equilibrium(params: TubeParams, growth: Growth, y0) -> EquilibriumResult:
         y, status, it = raw(params, growth, jnp.asarray(y0, jnp.float64))
         if gauge:
-            y = gauge_fix(y, params.X, nodal_weights(params.geom.area, tube.triangles, params.X.shape[0]))
+            y = gauge_fix(y, params.X, nodal_weights(params.X, tube.triangles))
         return EquilibriumResult(y=y, status=status, iterations=it)
 
     return equilibrium
