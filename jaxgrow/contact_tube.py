@@ -36,6 +36,7 @@ from . import self_contact as sc
 from .mesh import AnnulusMesh
 from .model import ConfinedTube, Growth, TubeParams, DEFAULT_KAPPA
 from .solvers.linear import SparseMatrix, sparse_solve
+from .solvers.psd import project_psd_blocks
 from .solvers.newton import NewtonOptions, NewtonProblem, NewtonStatus, newton_solve
 
 __all__ = ["ContactData", "ContactTube"]
@@ -64,12 +65,6 @@ class ContactData:
     pair_map: jax.Array
     diag: jax.Array
     dummy_diag: jax.Array
-
-
-def _psd(blocks):
-    """Clamp the eigenvalues of symmetric blocks (..., k, k) at zero."""
-    w, v = jnp.linalg.eigh(0.5 * (blocks + jnp.swapaxes(blocks, -1, -2)))
-    return jnp.einsum("...ik,...k,...jk->...ij", v, jnp.maximum(w, 0.0), v)
 
 
 class ContactTube(ConfinedTube):
@@ -115,6 +110,7 @@ class ContactTube(ConfinedTube):
         self.nnz_cap = self.pattern.nnz + 36 * self.capacity + self.n_dummy
         self.contact_problem = self._contact_problem()
         self._csolve = jax.jit(self._csolve_impl)
+        self._ctangent = jax.jit(self._ctangent_impl)
 
     def build_contact(self, y, params: TubeParams | None = None) -> ContactData:
         """Candidate pairs around the state y and their sparse pattern (NumPy, outside jit)."""
@@ -198,7 +194,7 @@ class ContactTube(ConfinedTube):
 
     def contact_hessian_psd(self, y, params, growth, contact) -> SparseMatrix:
         """The same with every element, wall and pair block projected onto PSD matrices."""
-        return self._assemble(tuple(_psd(b) for b in self._blocks(y, params, growth, contact)),
+        return self._assemble(project_psd_blocks(*self._blocks(y, params, growth, contact)),
                               params, contact)
 
     def _linear_solve(self, H, rhs):
@@ -265,6 +261,18 @@ class ContactTube(ConfinedTube):
     def _step_solve(self, y0, params, g):
         state, contact, rebuilds = self.solve_contact(y0, params, g=g)
         return state, {"contact": contact, "rebuilds": rebuilds}
+
+    def _ctangent_impl(self, y, params, g, contact):
+        # the pair barrier does not depend on g: ∂²E/∂y∂g is that of the tube energy
+        dgrad = jax.jvp(lambda gg: jax.grad(self.energy)(y, params, self.growth(gg)),
+                        (g,), (jnp.ones((), jnp.float64),))[1]
+        H = self.contact_hessian(y, params, self.growth(g), contact)
+        return self._project_rotation(y, self._linear_solve(H, -dgrad), params)
+
+    def _step_tangent(self, y, params, g, extra):
+        contact = self.build_contact(y, params) if extra is None else extra["contact"]
+        return self._ctangent(jnp.asarray(y, jnp.float64), params, jnp.asarray(g, jnp.float64),
+                              contact)
 
     def _predictor_max_step(self, y, dy, params):
         contact = self.build_contact(y, params)

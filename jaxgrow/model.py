@@ -184,6 +184,7 @@ class ConfinedTube:
         self.params = self.make_params(mesh)
         self.problem = self._newton_problem()
         self._solve = jax.jit(self._solve_impl)
+        self._tangent = jax.jit(self._tangent_impl)
 
     # ------------------------------------------------------------------ parameters
     def make_params(self, mesh: AnnulusMesh | None = None, gap: float | None = None) -> TubeParams:
@@ -367,8 +368,9 @@ class ConfinedTube:
              keep_states: bool = True, g_stops=()) -> GrowthPath:
         """Increase uniform isotropic g from g_start to g_max in steps dg (cut back on failure).
 
-        Each step starts from a secant extrapolation of the last two accepted states, pulled
-        back inside the feasible set if needed, and is solved by Newton. A failed step is
+        Each step starts from the tangent predictor y + Δg·dy/dg (see :meth:`tangent`),
+        pulled back inside the feasible set if needed, and is solved by Newton; where the
+        tangent is not finite (singular Hessian) the secant of the last two states is used. A failed step is
         retried with half the increment (``cutbacks`` counts these); once the increment
         would fall below ``min_dg`` the path stops with ``status`` "failed" and a message.
         The increment grows back (×2, up to dg) after each success.
@@ -428,16 +430,12 @@ class ConfinedTube:
         while g < g_max - 1e-12:
             stops = [s for s in g_stops if g + 1e-12 < s < g_max]
             g_try = min([g + step, g_max, *stops])
-            if y_prev is None:
-                y_pred = y_cur
-            else:
-                dy = (y_cur - y_prev) * ((g_try - g) / (g - g_prev))
-                a = float(self._predictor_max_step(y_cur, dy, params))
-                y_pred = y_cur + min(1.0, 0.9 * a) * dy
-            state, extra = self._step_solve(y_pred, params, g_try)
+            y_pred = self._predict(y_cur, g, g_try, params, extra, y_prev, g_prev)
+            state, extra_new = self._step_solve(y_pred, params, g_try)
             if int(state.status) == NewtonStatus.CONVERGED:
+                extra = extra_new
                 y_prev, g_prev, y_cur, g = y_cur, g, state.y, g_try
-                record(g, state, extra)
+                record(g, state, extra_new)
                 step = min(dg, 2.0 * step)
                 continue
             path.cutbacks += 1
@@ -449,6 +447,28 @@ class ConfinedTube:
         path.wall_time_s = time.perf_counter() - t0
         return path
 
+    def _tangent_impl(self, y, params, g):
+        growth = self.growth(g)
+        dgrad = jax.jvp(lambda gg: jax.grad(self.energy)(y, params, self.growth(gg)),
+                        (jnp.asarray(g, jnp.float64),), (jnp.ones((), jnp.float64),))[1]
+        t = sparse_solve(self.hessian(y, params, growth), -dgrad)
+        return self._project_rotation(y, t, params)
+
+    def tangent(self, y, g: float, params: TubeParams | None = None):
+        """dy/dg of the equilibrium path at a converged state y(g): solves H·t = −∂²E/∂y∂g
+        (one sparse solve with the Hessian of the state), rigid rotation projected out."""
+        params = self.params if params is None else params
+        return self._tangent(jnp.asarray(y, jnp.float64), params, jnp.asarray(g, jnp.float64))
+
+    def _predict(self, y_cur, g, g_try, params, extra, y_prev, g_prev):
+        dy = np.asarray(self._step_tangent(y_cur, params, g, extra)) * (g_try - g)
+        if not np.all(np.isfinite(dy)):
+            if y_prev is None:
+                return y_cur
+            dy = (y_cur - y_prev) * ((g_try - g) / (g - g_prev))
+        a = float(self._predictor_max_step(y_cur, jnp.asarray(dy), params))
+        return y_cur + min(1.0, 0.9 * a) * jnp.asarray(dy)
+
     # hooks for subclasses (self-contact): one load step's solve, the predictor's step bound,
     # extra per-step records and progress text
     def _step_solve(self, y0, params, g):
@@ -456,6 +476,9 @@ class ConfinedTube:
 
     def _predictor_max_step(self, y, dy, params):
         return self.max_step(y, dy, params)
+
+    def _step_tangent(self, y, params, g, extra):
+        return self.tangent(y, g, params)
 
     def _step_record(self, y, params, g, extra) -> dict:
         return {}
