@@ -39,7 +39,12 @@ from .solvers.linear import SparseMatrix, sparse_solve
 from .solvers.psd import project_psd_blocks
 from .solvers.newton import NewtonOptions, NewtonProblem, NewtonStatus, newton_solve
 
-__all__ = ["ContactData", "ContactTube"]
+__all__ = ["ContactData", "ContactTube", "SNAP_OPTIONS"]
+
+#: Default Newton options with self-contact: through a snap (crease nucleation, a lobe
+#: detaching) the projected-Newton iterations converge only linearly and the state travels
+#: far, so a step gets up to 300 iterations (a step that cannot progress fails fast anyway).
+SNAP_OPTIONS = NewtonOptions(max_iterations=300)
 
 
 @jax.tree_util.register_dataclass
@@ -80,7 +85,7 @@ class ContactTube(ConfinedTube):
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
                  mu: float = 1.0, contact_dhat_rel: float = 1e-2,
                  contact_stiffness_rel: float = 0.1, skin_rel: float = 1.0,
-                 capacity: int | None = None, options: NewtonOptions = NewtonOptions(),
+                 capacity: int | None = None, options: NewtonOptions = SNAP_OPTIONS,
                  **kwargs):
         super().__init__(mesh, gap=gap, kappa=kappa, mu=mu, options=options, **kwargs)
         self.boundary_nodes = np.concatenate([mesh.inner_nodes, mesh.outer_nodes]).astype(np.int64)
@@ -100,6 +105,14 @@ class ContactTube(ConfinedTube):
         np.add.at(w, self.boundary_edges[:, 0], 0.5 * lengths)
         np.add.at(w, self.boundary_edges[:, 1], 0.5 * lengths)
         self._node_weight = jnp.asarray(w)
+        # the inner loop as (node, previous node, next node), oriented counter-clockwise
+        e = np.asarray(mesh.inner_edges, np.int64)
+        xi = mesh.nodes[e[:, 0]]
+        ccw = np.sum(xi[:, 0] * np.roll(xi[:, 1], -1) - np.roll(xi[:, 0], -1) * xi[:, 1]) > 0
+        nxt = dict(zip(e[:, 0], e[:, 1])) if ccw else dict(zip(e[:, 1], e[:, 0]))
+        prv = {b: a for a, b in nxt.items()}
+        loop = np.asarray(sorted(nxt))
+        self._inner_loop = np.stack([loop, [prv[n] for n in loop], [nxt[n] for n in loop]], 1)
         n_b = self.boundary_nodes.size
         self._set_capacity(capacity or 8 * n_b)
 
@@ -233,7 +246,10 @@ class ContactTube(ConfinedTube):
         return newton_solve(self.contact_problem, y0, (params, growth, contact), self.options)
 
     def solve_contact(self, y0, params=None, growth=None, g=None, max_refresh=500):
-        """Newton solve with candidate rebuilds; returns (state, contact data, n_rebuilds)."""
+        """Newton solve with candidate rebuilds; returns (state, contact data, n_rebuilds).
+
+        ``options.max_iterations`` bounds the iterations of the whole solve, all rebuilds
+        together."""
         params = self.params if params is None else params
         growth = self.growth(g) if growth is None else growth
         y = jnp.asarray(y0, jnp.float64)
@@ -244,6 +260,9 @@ class ContactTube(ConfinedTube):
             total_it += int(state.iteration)
             if int(state.status) != NewtonStatus.NEEDS_REFRESH:
                 return state._replace(iteration=jnp.asarray(total_it)), contact, k
+            if total_it >= self.options.max_iterations:  # the budget is for the whole solve
+                return state._replace(iteration=jnp.asarray(total_it),
+                                      status=jnp.asarray(NewtonStatus.MAX_ITERATIONS, jnp.int32)), contact, k
             y = state.y
         return state._replace(iteration=jnp.asarray(total_it)), contact, max_refresh
 
@@ -296,21 +315,41 @@ class ContactTube(ConfinedTube):
             "min_contact_distance": float(np.nanmin(d)) if np.any(np.isfinite(d)) else None,
             "max_wall_gap": float(np.max(gap)),
             "lumen_area": float(area),
+            "min_groove_angle_deg": float(np.min(self.groove_angles(y, params))),
             "candidate_rebuilds": int(extra["rebuilds"]),
         }
+
+    def groove_angles(self, y, params=None):
+        """(n_inner,) opening angle of the lumen at each inner-surface node, in degrees.
+
+        The angle between the two boundary edges at the node, measured on the lumen side
+        (about 180° − 360°/n on the reference circle). A crease is a groove of the surface into
+        the solid, so at its tip the lumen angle falls toward 0 as its flanks fold shut."""
+        params = self.params if params is None else params
+        x = np.asarray(params.X) + np.asarray(y).reshape(-1, 2)
+        n, p, q = (x[self._inner_loop[:, k]] for k in range(3))
+        a, b = p - n, q - n
+        cross = b[:, 0] * a[:, 1] - b[:, 1] * a[:, 0]
+        return np.degrees(np.mod(np.arctan2(cross, np.sum(a * b, 1)), 2 * np.pi))
 
     def _progress_suffix(self, path) -> str:
         e = path.extra
         return (f"  contacts in/out={e['active_inner_contacts'][-1]}/{e['active_outer_contacts'][-1]}"
                 f"  wall gap={e['max_wall_gap'][-1]:.2e}")
 
-    def events(self, path, detach_threshold: float = 0.01, closure_fraction: float = 0.01):
+    def events(self, path, detach_threshold: float = 0.01, closure_fraction: float = 0.01,
+               crease_angle_deg: float = 90.0):
         """Events of a growth path (g of first occurrence, or None) and the phase.
 
-        crease: an inner-surface node within d̂_s of a non-adjacent inner-surface edge (the
-        inner surface has folded onto itself). detach: some outer node farther than
-        ``detach_threshold``·h from the wall. lumen_closed: lumen area below
-        ``closure_fraction`` of its reference value πA².
+        crease: the inner surface has folded: at some node the lumen angle between its two
+        edges (:meth:`groove_angles`) is below ``crease_angle_deg`` (90°). On the default
+        mesh this angle falls from ~130° to ~45° within one step when the crease snaps in,
+        so any threshold between 60° and 110° gives the same g to within that step.
+        crease_contact: an inner-surface node within d̂_s of a non-adjacent inner-surface
+        edge (the crease's flanks have closed onto each other; on a P1 mesh this happens
+        later than the fold, as the flanks close gradually). detach: some outer node farther
+        than ``detach_threshold``·h from the wall. lumen_closed: lumen area below
+        ``closure_fraction`` of its reference value πA². The phase uses crease and detach.
         """
         e, g = path.extra, np.asarray(path.g)
         h = 1.0 - self.mesh.ab
@@ -320,7 +359,8 @@ class ContactTube(ConfinedTube):
             return float(g[np.argmax(flags)]) if flags.any() else None
 
         ev = {
-            "crease": first(np.asarray(e["active_inner_contacts"]) > 0),
+            "crease": first(np.asarray(e["min_groove_angle_deg"]) < crease_angle_deg),
+            "crease_contact": first(np.asarray(e["active_inner_contacts"]) > 0),
             "detach": first(np.asarray(e["max_wall_gap"]) > detach_threshold * h),
             "lumen_closed": first(np.asarray(e["lumen_area"]) < closure_fraction * math.pi * self.mesh.ab**2),
         }

@@ -466,8 +466,27 @@ class ConfinedTube:
             if y_prev is None:
                 return y_cur
             dy = (y_cur - y_prev) * ((g_try - g) / (g - g_prev))
+        dy = self._clip_predictor_at_wall(np.asarray(y_cur), dy, params)
         a = float(self._predictor_max_step(y_cur, jnp.asarray(dy), params))
         return y_cur + min(1.0, 0.9 * a) * jnp.asarray(dy)
+
+    def _clip_predictor_at_wall(self, y, dy, params):
+        """Pull predicted outer nodes back radially so that none closes more than half of its
+        gap to the wall (NumPy). A tangent taken where contact is not yet engaged (g = 1, or
+        after a gap closes) pushes outer nodes through the wall; scaling the whole predictor
+        down instead would undo the relaxation of the interior, and Newton then spends
+        hundreds of wall-capped iterations restoring it."""
+        X = np.asarray(params.X)
+        rc = float(params.wall_radius)
+        on = np.asarray(self.mesh.outer_nodes)
+        x = (X + y.reshape(-1, 2))[on]
+        xp = x + dy.reshape(-1, 2)[on]
+        r, rp = np.linalg.norm(x, axis=1), np.linalg.norm(xp, axis=1)
+        cap = rc - 0.5 * (rc - r)
+        scale = np.where(rp > cap, cap / np.maximum(rp, 1e-300), 1.0)
+        dy = dy.reshape(-1, 2).copy()
+        dy[on] = xp * scale[:, None] - x
+        return dy.ravel()
 
     # hooks for subclasses (self-contact): one load step's solve, the predictor's step bound,
     # extra per-step records and progress text

@@ -146,7 +146,7 @@ def test_grow_self_contact_snapshots_and_imperfection(tmp_path, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert 1.01 in s["g"] and 1.03 in s["g"] and abs(s["g"][-1] - 1.04) < 1e-12
     assert s["imperfection"] == {"amplitude": 0.01, "mode": 4, "seed": 0}
-    assert s["events"] == {"crease": None, "detach": None, "lumen_closed": None}
+    assert s["events"] == {"crease": None, "crease_contact": None, "detach": None, "lumen_closed": None}
     assert s["phase"] == "none" and max(s["active_inner_contacts"]) == 0
     pvd = (out / "snapshots.pvd").read_text()
     for g in ("1.0100", "1.0300"):

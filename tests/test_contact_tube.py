@@ -19,7 +19,8 @@ def test_no_active_contact_equals_wall_only_tube():
         np.testing.assert_allclose(u2, u1, atol=1e-9)
     assert max(p2.extra["active_inner_contacts"]) == 0
     events, phase = tube.events(p2)
-    assert phase == "none" and events == {"crease": None, "detach": None, "lumen_closed": None}
+    assert phase == "none"
+    assert events == {"crease": None, "crease_contact": None, "detach": None, "lumen_closed": None}
 
 
 def test_padded_hessian_is_the_hessian_of_the_contact_energy():
@@ -55,3 +56,24 @@ def test_padded_hessian_is_the_hessian_of_the_contact_energy():
     Ap = sp.coo_matrix((np.asarray(Hp.values), (np.asarray(Hp.rows), np.asarray(Hp.cols))),
                        shape=(n + m, n + m)).toarray()
     assert np.linalg.eigvalsh(Ap[:n, :n]).min() > -1e-8 * np.abs(Ap).max()
+
+
+def test_groove_angles_closed_form():
+    """On the reference circle every lumen angle is the regular polygon's 180° − 360°/n; a node
+    pushed radially into the solid by s opens a groove whose angle follows from the triangle
+    (neighbours at radius A, 2π/n away): 2·atan(A sin(2π/n) / (A + s − A cos(2π/n)))."""
+    n, ab = 48, 0.6
+    mesh = jg.annulus_mesh(ab, n, 4)
+    tube = ContactTube(mesh)
+    y = np.zeros(mesh.n_dofs)
+    np.testing.assert_allclose(tube.groove_angles(y), 180.0 - 360.0 / n, atol=1e-9)
+    node = int(mesh.inner_nodes[5])
+    s = 0.1
+    X = mesh.nodes[node]
+    y.reshape(-1, 2)[node] = s * X / np.linalg.norm(X)
+    ang = tube.groove_angles(y)
+    k = int(np.flatnonzero(tube._inner_loop[:, 0] == node)[0])
+    t = 2 * np.pi / n
+    expected = np.degrees(2 * np.arctan(ab * np.sin(t) / (ab + s - ab * np.cos(t))))
+    assert abs(ang[k] - expected) < 1e-9
+    assert ang[k] < 90.0 and np.argmin(ang) == k

@@ -180,3 +180,43 @@ def test_one_way_split_locks_crossed_and_alternating_do_not():
         errors[pattern] = np.max(np.abs(rings["sigma_tt"] / theory.sigma_tt(rings["r"], 1.1, 0.6) - 1)[1:])
     assert errors["crossed"] < 0.01 and errors["alternating"] < 0.01, errors
     assert errors["one-way"] > 20 * max(errors["crossed"], errors["alternating"]), errors
+
+
+def test_tangent_matches_central_differences():
+    """dy/dg from one sparse solve (model.tangent) against (y(g+h) − y(g−h)) / 2h of two full
+    solves, on a small imperfect mesh (no symmetry to hide behind), in contact with the wall."""
+    mesh = jg.annulus_mesh(0.6, 32, 4).with_imperfection(0.02, seed=1)
+    tube = jg.ConfinedTube(mesh)
+    path = tube.grow(1.05, dg=0.01)
+    assert path.status == "converged", path.message
+    y = jnp.asarray(path.u[-1].ravel())
+    h = 1e-5
+    yp = tube.solve(y, g=1.05 + h)
+    ym = tube.solve(y, g=1.05 - h)
+    assert int(yp.status) == int(ym.status) == NewtonStatus.CONVERGED
+    fd = (np.asarray(yp.y) - np.asarray(ym.y)) / (2 * h)
+    t = np.asarray(tube.tangent(y, 1.05))
+    # both are defined up to a rigid rotation: compare after projecting it out of the FD
+    from jaxgrow.model import project_out, rotation_generator
+    fd = np.asarray(project_out(jnp.asarray(fd), rotation_generator(y, tube.params.X)))
+    assert np.linalg.norm(t - fd) <= 1e-4 * np.linalg.norm(fd)
+
+
+def test_predictor_clip_halves_at_most_the_wall_gap():
+    """The clipped predictor moves no outer node closer to the wall than half its gap, and
+    leaves every other node's prediction untouched."""
+    mesh = jg.annulus_mesh(0.6, 32, 4)
+    tube = jg.ConfinedTube(mesh)
+    p = tube.params
+    y = np.asarray(tube.initial_displacement()).ravel()
+    rng = np.random.default_rng(0)
+    dy = 1e-3 * rng.standard_normal(y.size)
+    out = tube._clip_predictor_at_wall(y, dy, p)
+    x = mesh.nodes + y.reshape(-1, 2)
+    rc = float(p.wall_radius)
+    gap0 = rc - np.linalg.norm(x[mesh.outer_nodes], axis=1)
+    gap1 = rc - np.linalg.norm((x + out.reshape(-1, 2))[mesh.outer_nodes], axis=1)
+    assert np.all(gap1 >= 0.5 * gap0 * (1 - 1e-9))
+    assert np.any(np.isclose(gap1, 0.5 * gap0, rtol=1e-9))  # some were clipped
+    inner = np.setdiff1d(np.arange(mesh.n_nodes), mesh.outer_nodes)
+    np.testing.assert_array_equal(out.reshape(-1, 2)[inner], dy.reshape(-1, 2)[inner])

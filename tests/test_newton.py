@@ -270,6 +270,7 @@ def test_status_messages():
         NewtonStatus.LINE_SEARCH_FAILED: "line search",
         NewtonStatus.NONFINITE: "non-finite",
         NewtonStatus.NEEDS_REFRESH: "rebuild",
+        NewtonStatus.DIVERGED: "divergence",
     }
     msgs = set()
     for status, word in keywords.items():
@@ -391,3 +392,32 @@ def test_refresh_stops_the_solve_and_resuming_converges():
     root = np.roots([0.4, 0, 2, -2])
     y_star = root[np.isreal(root)].real[0]
     np.testing.assert_allclose(st.y, [y_star], rtol=1e-8)
+
+
+# --- zero feasible step and divergence -------------------------------------------------------
+
+def test_zero_feasible_step_fails_at_once():
+    """max_step = 0 (a point already on a barrier's singularity): the old line search accepted
+    α = 0 as a 'flat' step and spun in place to max_iterations; it must fail on iteration 1."""
+    problem = make_problem(quadratic, max_step=lambda y, p, args: jnp.zeros(()))
+    A, b = jnp.eye(2), jnp.ones(2)
+    st = solve(problem, [3.0, 3.0], (A, b))
+    assert int(st.status) == NewtonStatus.LINE_SEARCH_FAILED
+    assert int(st.iteration) == 1
+    np.testing.assert_array_equal(st.y, [3.0, 3.0])
+
+
+def test_divergence_stops_the_solve():
+    """f = −k y²/2 (unbounded below) with a positive-definite model Hessian k: every Newton
+    step doubles y (p = y) and passes Armijo, so |∇f| = k|y| doubles each iteration. With
+    divergence = 10 the solve stops DIVERGED once |∇f| > 10·max(|∇f₀|, 1) = 30, i.e. at
+    iteration 4 (residual 3·2⁴ = 48); without the test it would run to max_iterations."""
+    k = 3.0
+    f = lambda y, args: -0.5 * k * jnp.sum(y**2)  # noqa: E731
+    problem = make_problem(f, hessian=lambda y, args: k * jnp.eye(y.size))
+    st = solve(problem, [1.0], None, NewtonOptions(divergence=10.0, max_iterations=50))
+    assert int(st.status) == NewtonStatus.DIVERGED
+    assert int(st.iteration) == 4
+    np.testing.assert_allclose(float(st.residual), 48.0, rtol=1e-12)
+    st = solve(problem, [1.0], None, NewtonOptions(divergence=np.inf, max_iterations=20))
+    assert int(st.status) == NewtonStatus.MAX_ITERATIONS

@@ -18,7 +18,11 @@ One iteration:
    set whatever the size of p.
 3. Backtracking (halving) until Armijo f(y + αp) ≤ f(y) + c₁α∇f·p holds, or the decrease is
    below the round-off of f (then the step is taken if f did not grow beyond round-off).
-4. Converged when ‖∇f‖₂ ≤ rtol·scale(args).
+   A step of α = 0 (zero feasible step) is never accepted: the solve stops with
+   LINE_SEARCH_FAILED instead of spinning in place until max_iterations.
+4. Converged when ‖∇f‖₂ ≤ rtol·scale(args); DIVERGED when the scaled residual exceeds
+   ``divergence``·max(residual at the start, 1) (a start point so poor that the iterates
+   pile up against a barrier: the caller should take a smaller load step, not iterate on).
 5. If the problem offers ``refresh`` and refresh(y_new, args) is true, the solve stops with
    NEEDS_REFRESH: auxiliary data in ``args`` (e.g. contact candidate lists built for a
    neighbourhood of the start point) must be rebuilt by the caller, who then resumes from
@@ -44,6 +48,7 @@ class NewtonStatus(enum.IntEnum):
     LINE_SEARCH_FAILED = 2
     NONFINITE = 3
     NEEDS_REFRESH = 4
+    DIVERGED = 5
 
 
 _MESSAGES = {
@@ -60,6 +65,10 @@ _MESSAGES = {
     NewtonStatus.NONFINITE: (
         "a non-finite energy or gradient appeared: the start point is infeasible (inverted "
         "element or node beyond a barrier) or a parameter is NaN"
+    ),
+    NewtonStatus.DIVERGED: (
+        "the residual grew past options.divergence times its start value (typically nodes "
+        "jammed against a barrier by a poor start point): take a smaller load step"
     ),
     NewtonStatus.NEEDS_REFRESH: (
         "the state left the neighbourhood for which the problem data were built (e.g. contact "
@@ -106,6 +115,7 @@ class NewtonOptions(NamedTuple):
     max_backtracks: int = 40
     armijo: float = 1e-4
     safety: float = 0.9
+    divergence: float = 1e5
 
 
 class NewtonState(NamedTuple):
@@ -121,6 +131,7 @@ class NewtonState(NamedTuple):
     n_fallback: jax.Array  # iterations that used −∇f instead of the Newton direction
     last_alpha: jax.Array
     n_projected: jax.Array  # iterations that used the PSD-projected Hessian
+    residual0: jax.Array  # residual at the start point (for the divergence test)
 
 
 def _scaled_norm(problem, grad, args):
@@ -137,7 +148,7 @@ def newton_init(problem: NewtonProblem, y0, args, options: NewtonOptions = Newto
         jnp.where(res <= options.rtol, NewtonStatus.CONVERGED, NewtonStatus.RUNNING),
     ).astype(jnp.int32)
     zero = jnp.zeros((), jnp.int32)
-    return NewtonState(y0, f, g, res, zero, status, zero, zero, jnp.ones((), y0.dtype), zero)
+    return NewtonState(y0, f, g, res, zero, status, zero, zero, jnp.ones((), y0.dtype), zero, res)
 
 
 def newton_step(problem: NewtonProblem, state: NewtonState, args,
@@ -171,7 +182,9 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
     def accept(alpha, f_new):
         armijo = f_new <= f + options.armijo * alpha * slope
         flat = (f_new <= f + roundoff) & (jnp.abs(alpha * slope) <= roundoff)
-        return jnp.isfinite(f_new) & (armijo | flat)
+        # α = 0 (a feasibility bound of zero: a node already on a barrier's singularity)
+        # would "succeed" without moving and repeat forever: it is a failure
+        return jnp.isfinite(f_new) & (armijo | flat) & (alpha > 0)
 
     def ls_cond(carry):
         alpha, f_new, k = carry
@@ -202,10 +215,14 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
                 res <= options.rtol,
                 NewtonStatus.CONVERGED,
                 jnp.where(
+                    res > options.divergence * jnp.maximum(state.residual0, 1.0),
+                    NewtonStatus.DIVERGED,
+                    jnp.where(
                     refresh,
                     NewtonStatus.NEEDS_REFRESH,
                     jnp.where(it >= options.max_iterations, NewtonStatus.MAX_ITERATIONS,
                               NewtonStatus.RUNNING),
+                    ),
                 ),
             ),
         ),
@@ -215,6 +232,7 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
         n_backtracks=state.n_backtracks + k, n_fallback=state.n_fallback + (~good).astype(jnp.int32),
         last_alpha=jnp.where(ok, alpha, 0.0).astype(y.dtype),
         n_projected=state.n_projected + projected.astype(jnp.int32),
+        residual0=state.residual0,
     )
 
 
