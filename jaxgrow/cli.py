@@ -213,6 +213,8 @@ def _cmd_grow(args) -> int:
         tube = ConfinedTube(mesh, gap=args.gap, kappa=args.kappa)
     dg = (args.g_max - 1.0) / args.steps
     progress = _progress(args.quiet)
+    if args.self_contact:
+        tube.relax_progress = progress  # snaps can take minutes: say what is happening
     if progress:
         progress(f"jaxgrow grow: A/B={args.ab} δ/h={args.gap} g 1 → {args.g_max} in {args.steps} "
                  f"steps, {mesh.n_dofs} dofs (first step includes compilation)")

@@ -80,14 +80,19 @@ class ContactTube(ConfinedTube):
             boundary edge length ℓ_b and μ (see :func:`jaxgrow.self_contact.pair_barrier_parameters`).
         skin_rel: candidate-list skin as a multiple of ℓ_b.
         capacity: initial number of candidate slots (grows automatically).
+        snap_dg: a growth step no larger than this that Newton cannot solve is handed to
+            :meth:`relax` (proximal-point relaxation at fixed g) before it is cut; 0: never.
     """
 
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
                  mu: float = 1.0, contact_dhat_rel: float = 1e-2,
                  contact_stiffness_rel: float = 0.1, skin_rel: float = 1.0,
                  capacity: int | None = None, options: NewtonOptions = SNAP_OPTIONS,
-                 **kwargs):
+                 snap_dg: float = 1e-3, **kwargs):
         super().__init__(mesh, gap=gap, kappa=kappa, mu=mu, options=options, **kwargs)
+        self.snap_dg = float(snap_dg)
+        self.relax_progress = None  # a callable receiving one line per relaxation iteration
+        self._g_accepted = None
         self.boundary_nodes = np.concatenate([mesh.inner_nodes, mesh.outer_nodes]).astype(np.int64)
         self.boundary_edges = np.concatenate([mesh.inner_edges, mesh.outer_edges]).astype(np.int64)
         xb = mesh.nodes[self.boundary_edges]
@@ -124,6 +129,8 @@ class ContactTube(ConfinedTube):
         self.contact_problem = self._contact_problem()
         self._csolve = jax.jit(self._csolve_impl)
         self._ctangent = jax.jit(self._ctangent_impl)
+        self.prox_problem = self._prox_problem()
+        self._psolve = jax.jit(self._psolve_impl)
 
     def build_contact(self, y, params: TubeParams | None = None) -> ContactData:
         """Candidate pairs around the state y and their sparse pattern (NumPy, outside jit)."""
@@ -242,6 +249,88 @@ class ContactTube(ConfinedTube):
             refresh=lambda y, a: self._needs_refresh(y, a[0], a[2]),
         )
 
+    # ------------------------------------------------------------------ proximal relaxation
+    @staticmethod
+    def _prox_energy(e, y, prox):
+        c, y_ref = prox
+        return e + 0.5 * c * jnp.sum((y - y_ref) ** 2)
+
+    @staticmethod
+    def _prox_shift(H, contact, prox):
+        return SparseMatrix(H.rows, H.cols, H.values.at[contact.diag].add(prox[0]))
+
+    def _prox_problem(self) -> NewtonProblem:
+        def value(y, a):
+            return self._prox_energy(self.contact_energy(y, *a[:3]), y, a[3])
+
+        return NewtonProblem(
+            value=value,
+            value_and_grad=jax.value_and_grad(value),
+            hessian=lambda y, a: self._prox_shift(self.contact_hessian(y, *a[:3]), a[2], a[3]),
+            hessian_psd=lambda y, a: self._prox_shift(self.contact_hessian_psd(y, *a[:3]), a[2],
+                                                      a[3]),
+            linear_solve=self._linear_solve,
+            residual_scale=lambda a: a[0].force_scale,
+            max_step=lambda y, p, a: self.contact_max_step(y, p, a[0], a[2]),
+            project=lambda y, p, a: self._project_rotation(y, p, a[0]),
+            refresh=lambda y, a: self._needs_refresh(y, a[0], a[2]),
+        )
+
+    def _psolve_impl(self, y0, params, growth, contact, prox):
+        return newton_solve(self.prox_problem, y0, (params, growth, contact, prox), self.options)
+
+    def relax(self, y0, params=None, g=None, c0_rel=1e-3, max_outer=400, max_iterations=6000,
+              progress=None):
+        """Proximal-point relaxation at fixed g, for snaps (a crease nucleating, a lobe detaching).
+
+        Each outer iteration minimises E(y) + (c/2)|y − y_k|² by Newton from y_k (the
+        proximal term adds c to the Hessian's diagonal, so the subproblem is well conditioned
+        and its minimiser lies close to y_k even where E has no nearby minimum); E decreases
+        monotonically along the y_k. c starts at ``c0_rel`` times the mean Hessian diagonal,
+        is divided by 4 after an easy subproblem (≤ 8 iterations) and doubled after an
+        unfinished one (whose progress is kept: every accepted iterate lowers E). Stops when y_k is an equilibrium of E itself (the plain Newton solve
+        from y_k converges), or gives up when two outer iterations in a row do not move
+        (iterates jammed against a barrier). Returns (state, contact, n_outer, total Newton
+        iterations); check ``state.status``."""
+        params = self.params if params is None else params
+        growth = self.growth(g)
+        y = jnp.asarray(y0, jnp.float64)
+        contact = self.build_contact(y, params)
+        H = self.contact_hessian(y, params, growth, contact)
+        c = c0_rel * float(jnp.mean(H.values[contact.diag]))
+        total, stalled = 0, 0
+        for k in range(max_outer):
+            # is y_k already close enough for plain Newton? (cheap attempt: few iterations)
+            contact = self.build_contact(y, params)
+            if c < 1e-9 * float(jnp.mean(H.values[contact.diag])) or k % 4 == 3:
+                state, contact, _ = self.solve_contact(y, params, growth)
+                total += int(state.iteration)
+                if int(state.status) == NewtonStatus.CONVERGED:
+                    return state, contact, k, total
+            st = self._psolve(y, params, growth, contact, (jnp.asarray(c), y))
+            it = int(st.iteration)
+            total += it
+            if progress is not None:
+                progress(f"relax g={g:.5f} outer={k} c={c:.3e} newton={it} "
+                         f"status={NewtonStatus(int(st.status)).name} energy={float(st.f):.10e} "
+                         f"|y-y_k|={float(jnp.linalg.norm(st.y - y)):.2e}")
+            # every accepted Newton iterate lowers E + (c/2)|y − y_k|², hence E: keep the
+            # progress of an unfinished subproblem too, and only stiffen the proximal term
+            moved = float(jnp.linalg.norm(st.y - y))
+            if int(st.status) != NewtonStatus.NONFINITE and bool(jnp.isfinite(st.f)):
+                y = st.y
+            stalled = stalled + 1 if moved <= 1e-10 * (float(jnp.linalg.norm(y)) + 1.0) else 0
+            if stalled >= 2:  # jammed against a barrier: more iterations will not help
+                break
+            if int(st.status) == NewtonStatus.CONVERGED and it <= 8:
+                c *= 0.25
+            elif int(st.status) not in (NewtonStatus.CONVERGED, NewtonStatus.NEEDS_REFRESH):
+                c *= 2.0
+            if total > max_iterations:
+                break
+        state, contact, _ = self.solve_contact(y, params, growth)
+        return state, contact, max_outer, total + int(state.iteration)
+
     def _csolve_impl(self, y0, params, growth, contact):
         return newton_solve(self.contact_problem, y0, (params, growth, contact), self.options)
 
@@ -279,7 +368,15 @@ class ContactTube(ConfinedTube):
     # ------------------------------------------------------------------ growth-path hooks
     def _step_solve(self, y0, params, g):
         state, contact, rebuilds = self.solve_contact(y0, params, g=g)
-        return state, {"contact": contact, "rebuilds": rebuilds}
+        relaxed = 0
+        g_last = getattr(self, "_g_accepted", None)
+        if (int(state.status) != NewtonStatus.CONVERGED and self.snap_dg > 0
+                and g_last is not None and 0 < g - g_last <= self.snap_dg):
+            # a small step that still fails: the branch has ended (a snap); relax at fixed g
+            state, contact, relaxed, total = self.relax(y0, params, g=g,
+                                                        progress=self.relax_progress)
+            state = state._replace(iteration=jnp.asarray(total))
+        return state, {"contact": contact, "rebuilds": rebuilds, "relaxed": relaxed}
 
     def _ctangent_impl(self, y, params, g, contact):
         # the pair barrier does not depend on g: ∂²E/∂y∂g is that of the tube energy
@@ -298,6 +395,7 @@ class ContactTube(ConfinedTube):
         return self.contact_max_step(jnp.asarray(y), jnp.asarray(dy), params, contact)
 
     def _step_record(self, y, params, g, extra) -> dict:
+        self._g_accepted = float(g)
         contact = extra["contact"]
         d = self.pair_distances(y, contact, params)
         pr = np.asarray(contact.pairs)
@@ -317,6 +415,7 @@ class ContactTube(ConfinedTube):
             "lumen_area": float(area),
             "min_groove_angle_deg": float(np.min(self.groove_angles(y, params))),
             "candidate_rebuilds": int(extra["rebuilds"]),
+            "relaxation_steps": int(extra.get("relaxed", 0)),
         }
 
     def groove_angles(self, y, params=None):

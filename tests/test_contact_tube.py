@@ -77,3 +77,25 @@ def test_groove_angles_closed_form():
     expected = np.degrees(2 * np.arctan(ab * np.sin(t) / (ab + s - ab * np.cos(t))))
     assert abs(ang[k] - expected) < 1e-9
     assert ang[k] < 90.0 and np.argmin(ang) == k
+
+
+def test_relax_returns_to_the_equilibrium_and_lowers_the_energy():
+    """Proximal-point relaxation from a perturbed equilibrium (a second method) reaches the same
+    state as Newton (up to the free rigid rotation), and the energy falls at every outer step."""
+    mesh = jg.annulus_mesh(0.6, 32, 4)
+    tube = ContactTube(mesh)
+    path = tube.grow(1.05, dg=0.025)
+    assert path.status == "converged", path.message
+    y_eq = jnp.asarray(path.u[-1].ravel())
+    rng = np.random.default_rng(3)
+    kick = 2e-4 * rng.standard_normal((mesh.n_nodes, 2))
+    kick[mesh.outer_nodes] = 0.0  # keep the start inside the wall
+    y0 = y_eq + jnp.asarray(kick.ravel())
+    lines = []
+    state, _, n_outer, total = tube.relax(y0, g=1.05, progress=lines.append)
+    assert int(state.status) == 0 and n_outer >= 1 and total > 0
+    energies = [float(l.split("energy=")[1].split()[0]) for l in lines]
+    assert all(b <= a + 1e-12 for a, b in zip(energies, energies[1:]))
+    from jaxgrow.model import project_out, rotation_generator
+    d = np.asarray(project_out(state.y - y_eq, rotation_generator(y_eq, tube.params.X)))
+    assert np.linalg.norm(d) <= 1e-6 * np.linalg.norm(np.asarray(y_eq))
