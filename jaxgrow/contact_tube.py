@@ -434,7 +434,7 @@ class ContactTube(ConfinedTube):
     def _progress_suffix(self, path) -> str:
         e = path.extra
         return (f"  contacts in/out={e['active_inner_contacts'][-1]}/{e['active_outer_contacts'][-1]}"
-                f"  wall gap={e['max_wall_gap'][-1]:.2e}")
+                f"  wall gap={e['max_wall_gap'][-1]:.2e}  fold={e['min_groove_angle_deg'][-1]:.0f}°")
 
     def events(self, path, detach_threshold: float = 0.01, closure_fraction: float = 0.01,
                crease_angle_deg: float = 90.0):
