@@ -288,21 +288,23 @@ class ContactTube(ConfinedTube):
         and its minimiser lies close to y_k even where E has no nearby minimum); E decreases
         monotonically along the y_k. c starts at ``c0_rel`` times the mean Hessian diagonal,
         is divided by 4 after an easy subproblem (≤ 8 iterations) and doubled after an
-        unfinished one (whose progress is kept: every accepted iterate lowers E). Stops when y_k is an equilibrium of E itself (the plain Newton solve
-        from y_k converges), or gives up when two outer iterations in a row do not move
-        (iterates jammed against a barrier). Returns (state, contact, n_outer, total Newton
+        unfinished one (whose progress is kept: every accepted iterate lowers E). Every
+        fourth outer iteration, and once c is negligible, a plain Newton solve from y_k is
+        tried; the relaxation stops when it converges (y_k is near an equilibrium of E), or
+        gives up when two outer iterations in a row do not move (iterates jammed against a
+        barrier). Returns (state, contact, n_outer, total Newton
         iterations); check ``state.status``."""
         params = self.params if params is None else params
         growth = self.growth(g)
         y = jnp.asarray(y0, jnp.float64)
         contact = self.build_contact(y, params)
         H = self.contact_hessian(y, params, growth, contact)
-        c = c0_rel * float(jnp.mean(H.values[contact.diag]))
+        c_scale = float(jnp.mean(H.values[contact.diag]))
+        c = c0_rel * c_scale
         total, stalled = 0, 0
         for k in range(max_outer):
-            # is y_k already close enough for plain Newton? (cheap attempt: few iterations)
             contact = self.build_contact(y, params)
-            if c < 1e-9 * float(jnp.mean(H.values[contact.diag])) or k % 4 == 3:
+            if c < 1e-9 * c_scale or k % 4 == 3:  # near an equilibrium of E already?
                 state, contact, _ = self.solve_contact(y, params, growth)
                 total += int(state.iteration)
                 if int(state.status) == NewtonStatus.CONVERGED:
@@ -310,13 +312,13 @@ class ContactTube(ConfinedTube):
             st = self._psolve(y, params, growth, contact, (jnp.asarray(c), y))
             it = int(st.iteration)
             total += it
+            moved = float(jnp.linalg.norm(st.y - y))
             if progress is not None:
                 progress(f"relax g={g:.5f} outer={k} c={c:.3e} newton={it} "
                          f"status={NewtonStatus(int(st.status)).name} energy={float(st.f):.10e} "
-                         f"|y-y_k|={float(jnp.linalg.norm(st.y - y)):.2e}")
+                         f"|y-y_k|={moved:.2e}")
             # every accepted Newton iterate lowers E + (c/2)|y − y_k|², hence E: keep the
             # progress of an unfinished subproblem too, and only stiffen the proximal term
-            moved = float(jnp.linalg.norm(st.y - y))
             if int(st.status) != NewtonStatus.NONFINITE and bool(jnp.isfinite(st.f)):
                 y = st.y
             stalled = stalled + 1 if moved <= 1e-10 * (float(jnp.linalg.norm(y)) + 1.0) else 0
@@ -350,8 +352,8 @@ class ContactTube(ConfinedTube):
             if int(state.status) != NewtonStatus.NEEDS_REFRESH:
                 return state._replace(iteration=jnp.asarray(total_it)), contact, k
             if total_it >= self.options.max_iterations:  # the budget is for the whole solve
-                return state._replace(iteration=jnp.asarray(total_it),
-                                      status=jnp.asarray(NewtonStatus.MAX_ITERATIONS, jnp.int32)), contact, k
+                status = jnp.asarray(NewtonStatus.MAX_ITERATIONS, jnp.int32)
+                return state._replace(iteration=jnp.asarray(total_it), status=status), contact, k
             y = state.y
         return state._replace(iteration=jnp.asarray(total_it)), contact, max_refresh
 
@@ -380,8 +382,7 @@ class ContactTube(ConfinedTube):
 
     def _ctangent_impl(self, y, params, g, contact):
         # the pair barrier does not depend on g: ∂²E/∂y∂g is that of the tube energy
-        dgrad = jax.jvp(lambda gg: jax.grad(self.energy)(y, params, self.growth(gg)),
-                        (g,), (jnp.ones((), jnp.float64),))[1]
+        dgrad = self.growth_rate_of_gradient(y, params, g)
         H = self.contact_hessian(y, params, self.growth(g), contact)
         return self._project_rotation(y, self._linear_solve(H, -dgrad), params)
 

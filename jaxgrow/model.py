@@ -447,11 +447,14 @@ class ConfinedTube:
         path.wall_time_s = time.perf_counter() - t0
         return path
 
+    def growth_rate_of_gradient(self, y, params, g):
+        """∂²E/∂y∂g (n_dofs,): how the internal force changes with uniform isotropic g."""
+        return jax.jvp(lambda gg: jax.grad(self.energy)(y, params, self.growth(gg)),
+                       (jnp.asarray(g, jnp.float64),), (jnp.ones((), jnp.float64),))[1]
+
     def _tangent_impl(self, y, params, g):
-        growth = self.growth(g)
-        dgrad = jax.jvp(lambda gg: jax.grad(self.energy)(y, params, self.growth(gg)),
-                        (jnp.asarray(g, jnp.float64),), (jnp.ones((), jnp.float64),))[1]
-        t = sparse_solve(self.hessian(y, params, growth), -dgrad)
+        dgrad = self.growth_rate_of_gradient(y, params, g)
+        t = sparse_solve(self.hessian(y, params, self.growth(g)), -dgrad)
         return self._project_rotation(y, t, params)
 
     def tangent(self, y, g: float, params: TubeParams | None = None):
