@@ -263,17 +263,14 @@ class ContactTube(ConfinedTube):
         def value(y, a):
             return self._prox_energy(self.contact_energy(y, *a[:3]), y, a[3])
 
-        return NewtonProblem(
+        # args are (params, growth, contact, prox): the step bound, projection, refresh test
+        # and linear solve of the contact problem apply unchanged
+        return self.contact_problem._replace(
             value=value,
             value_and_grad=jax.value_and_grad(value),
             hessian=lambda y, a: self._prox_shift(self.contact_hessian(y, *a[:3]), a[2], a[3]),
             hessian_psd=lambda y, a: self._prox_shift(self.contact_hessian_psd(y, *a[:3]), a[2],
                                                       a[3]),
-            linear_solve=self._linear_solve,
-            residual_scale=lambda a: a[0].force_scale,
-            max_step=lambda y, p, a: self.contact_max_step(y, p, a[0], a[2]),
-            project=lambda y, p, a: self._project_rotation(y, p, a[0]),
-            refresh=lambda y, a: self._needs_refresh(y, a[0], a[2]),
         )
 
     def _psolve_impl(self, y0, params, growth, contact, prox):
