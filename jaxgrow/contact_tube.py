@@ -218,7 +218,7 @@ class ContactTube(ConfinedTube):
                               params, contact)
 
     def _linear_solve(self, H, rhs):
-        full = jnp.concatenate([rhs, jnp.zeros(self.n_dummy, rhs.dtype)])
+        full = jnp.concatenate([rhs, jnp.zeros((self.n_dummy,) + rhs.shape[1:], rhs.dtype)])
         return sparse_solve(H, full)[: rhs.shape[0]]
 
     def _skin_max_step(self, y, p, params, contact):
@@ -353,6 +353,31 @@ class ContactTube(ConfinedTube):
                 return state._replace(iteration=jnp.asarray(total_it), status=status), contact, k
             y = state.y
         return state._replace(iteration=jnp.asarray(total_it)), contact, max_refresh
+
+    # ------------------------------------------------------------------ arc-length hooks
+    def continuation_problem(self):
+        """As :meth:`ConfinedTube.continuation_problem` with self-contact; args = (params,
+        contact). Steps are capped by the wall, inversion, point–edge CCD and skin bounds;
+        the corrector asks for a candidate rebuild like Newton does."""
+        def growth_args(g, a):
+            return a[0], self.growth(g), a[1]
+
+        return super().continuation_problem()._replace(
+            residual=lambda y, g, a: jax.grad(self.contact_energy)(y, *growth_args(g, a)),
+            jacobian=lambda y, g, a: self.contact_hessian(y, *growth_args(g, a)),
+            linear_solve=self._linear_solve,
+            max_step=lambda y, p, a: self.contact_max_step(y, p, a[0], a[1]),
+            refresh=lambda y, a: self._needs_refresh(y, a[0], a[1]),
+        )
+
+    def _continuation_args(self, y, params):
+        return (params, self.build_contact(y, params))
+
+    def _refresh_continuation_args(self, y, args):
+        return (args[0], self.build_contact(y, args[0]))
+
+    def _continuation_extra(self, args):
+        return {"contact": args[1], "rebuilds": 0}
 
     # ------------------------------------------------------------------ events
     def pair_distances(self, y, contact: ContactData, params=None):

@@ -44,6 +44,9 @@ from .energy import (
 )
 from .material import cauchy_stress, von_mises
 from .mesh import AnnulusMesh
+from .solvers.continuation import (ContinuationOptions, ContinuationProblem, continue_path,
+                                   initial_point)
+from .solvers.continuation import step as continuation_step
 from .solvers.linear import SparseMatrix, require_float64, sparse_solve
 from .solvers.newton import (
     NewtonOptions,
@@ -136,6 +139,7 @@ class GrowthPath:
     backtracks: list = dataclasses.field(default_factory=list)
     projected: list = dataclasses.field(default_factory=list)
     extra: dict = dataclasses.field(default_factory=dict)
+    folds: list = dataclasses.field(default_factory=list)
     cutbacks: int = 0
     status: str = "running"
     message: str = ""
@@ -383,34 +387,14 @@ class ConfinedTube:
             raise ValueError(f"g_max must be finite and > g_start={g_start}; got {g_max}")
         if not (math.isfinite(dg) and dg > 0):
             raise ValueError(f"dg must be finite and > 0; got {dg}")
-        ab, rc = self.mesh.ab, float(params.wall_radius)
         t0 = time.perf_counter()
         path = GrowthPath()
 
         def record(g, state, extra):
-            y = np.asarray(state.y)
-            obs = self.observables(y, params, self.growth(g))
-            path.g.append(float(g))
-            if keep_states or not path.u:
-                path.u.append(y.reshape(-1, 2))
-            else:
-                path.u[-1] = y.reshape(-1, 2)
-            for k, v in obs.items():
-                getattr(path, k).append(v)
-            gap_now = (rc - 1.0) / (1.0 - ab)
-            path.inner_radius_theory.append(float(theory.inner_radius(g, ab, gap_now)))
-            path.newton_iterations.append(int(state.iteration))
-            path.residual.append(float(state.residual))
-            path.backtracks.append(int(state.n_backtracks))
-            path.projected.append(int(state.n_projected))
-            for k, v in self._step_record(y, params, g, extra).items():
-                path.extra.setdefault(k, []).append(v)
-            if progress is not None:
-                progress(
-                    f"g={g:.5f}  newton={int(state.iteration):2d}  residual={float(state.residual):.1e}"
-                    f"  a/B={obs['inner_radius']:.6f} (closed form {path.inner_radius_theory[-1]:.6f})"
-                    + self._progress_suffix(path)
-                )
+            self._record_state(path, g, state.y, params, extra, progress, keep_states,
+                               iterations=int(state.iteration), residual=float(state.residual),
+                               backtracks=int(state.n_backtracks),
+                               projected=int(state.n_projected))
 
         def fail(msg):
             path.status, path.message = "failed", msg
@@ -444,6 +428,139 @@ class ConfinedTube:
                 return fail(f"step to g={g_try:.6f} failed and the increment fell below "
                             f"min_dg={min_dg}: {status_message(state.status)}")
         path.status, path.message = "converged", "reached g_max"
+        path.wall_time_s = time.perf_counter() - t0
+        return path
+
+    def _record_state(self, path, g, y, params, extra, progress, keep_states, *, iterations,
+                      residual, backtracks=0, projected=0, suffix=""):
+        """Append the accepted state y at growth g (observables, closed form, hooks) to path."""
+        y = np.asarray(y)
+        obs = self.observables(y, params, self.growth(g))
+        path.g.append(float(g))
+        if keep_states or not path.u:
+            path.u.append(y.reshape(-1, 2))
+        else:
+            path.u[-1] = y.reshape(-1, 2)
+        for k, v in obs.items():
+            getattr(path, k).append(v)
+        ab, rc = self.mesh.ab, float(params.wall_radius)
+        gap_now = (rc - 1.0) / (1.0 - ab)
+        path.inner_radius_theory.append(float(theory.inner_radius(g, ab, gap_now)))
+        path.newton_iterations.append(int(iterations))
+        path.residual.append(float(residual))
+        path.backtracks.append(int(backtracks))
+        path.projected.append(int(projected))
+        for k, v in self._step_record(y, params, g, extra).items():
+            path.extra.setdefault(k, []).append(v)
+        if progress is not None:
+            progress(
+                f"g={g:.5f}  newton={int(iterations):2d}  residual={float(residual):.1e}"
+                f"  a/B={obs['inner_radius']:.6f} (closed form {path.inner_radius_theory[-1]:.6f})"
+                + suffix + self._progress_suffix(path)
+            )
+
+    # ------------------------------------------------------------------ arc-length path
+    def continuation_problem(self) -> ContinuationProblem:
+        """R(y, g) = ∇E(y; g) for uniform isotropic g, as a generic continuation problem;
+        args = (params,). The Jacobian is the exact Hessian (no PSD projection: unstable
+        branches are followed too)."""
+        return ContinuationProblem(
+            residual=lambda y, g, a: jax.grad(self.energy)(y, a[0], self.growth(g)),
+            jacobian=lambda y, g, a: self.hessian(y, a[0], self.growth(g)),
+            residual_lam=lambda y, g, a: self.growth_rate_of_gradient(y, a[0], g),
+            linear_solve=sparse_solve,
+            residual_scale=lambda a: a[0].force_scale,
+            max_step=lambda y, p, a: self.max_step(y, p, a[0]),
+            project=lambda y, p, a: self._project_rotation(y, p, a[0]),
+        )
+
+    def _continuation_args(self, y, params):
+        return (params,)
+
+    def _refresh_continuation_args(self, y, args):
+        return args
+
+    def _continuation_extra(self, args):
+        return None
+
+    def default_y_weight(self) -> float:
+        """w = 1/√N (N nodes): w·|Δy| is the RMS nodal displacement (units of B), so the
+        arc length ds² = w²|Δy|² + Δg² weighs shape change and growth alike."""
+        return 1.0 / math.sqrt(self.mesh.n_nodes)
+
+    def follow(self, g_max: float, ds: float = 0.01, ds_min: float = 1e-6, ds_max: float = 0.05,
+               g_start: float = 1.0, y_start=None, params: TubeParams | None = None,
+               direction: float = 1.0, g_min: float | None = None, max_steps: int = 5000,
+               y_weight: float | None = None, options: ContinuationOptions | None = None,
+               stop: Callable | None = None, progress: Callable[[str], None] | None = None,
+               keep_states: bool = True, locate_folds: bool = True) -> GrowthPath:
+        """Pseudo-arc-length continuation of the equilibrium path in (u, g) (uniform g).
+
+        Unlike :meth:`grow`, g may decrease along the path: a snap-through or snap-back is
+        followed along its unstable part instead of jumped over, and each fold of g (a limit
+        point, t_g = 0) is located by bisection and listed in ``path.folds``. The start is the
+        Newton equilibrium at g_start (from ``y_start`` or the stress-free state). The run
+        stops when g ≥ g_max, g ≤ g_min (default: below g_start − 0.5), ``stop(point)``
+        returns a reason, or after max_steps. Per point ``path.extra`` holds ``arclength``,
+        ``tangent_g`` (dg/ds) and ``step_jump`` (metric distance from the previous point; a
+        step is rejected when it exceeds 3 ds, see
+        :func:`jaxgrow.solvers.continuation.continue_path`). Algorithm and metric:
+        :mod:`jaxgrow.solvers.continuation`.
+        """
+        params = self.params if params is None else params
+        if not (math.isfinite(g_max) and g_max > 0):
+            raise ValueError(f"g_max must be finite and > 0; got {g_max}")
+        g_min = g_start - 0.5 if g_min is None else g_min
+        w = self.default_y_weight() if y_weight is None else float(y_weight)
+        opts = (ContinuationOptions(rtol=self.options.rtol, y_weight=w) if options is None
+                else options._replace(y_weight=w))
+        t0 = time.perf_counter()
+        y0 = self.initial_displacement(params) if y_start is None else jnp.asarray(y_start)
+        state, _ = self._step_solve(jnp.asarray(y0, jnp.float64), params, g_start)
+        path = GrowthPath()
+        if int(state.status) != NewtonStatus.CONVERGED:
+            path.status = "failed"
+            path.message = f"initial solve at g={g_start}: {status_message(state.status)}"
+            return path
+        problem = self.continuation_problem()
+        args = self._continuation_args(state.y, params)
+        start = initial_point(problem, state.y, g_start, args, direction, opts)
+        step_fn = jax.jit(lambda pt, h, a, st: continuation_step(problem, pt, h, a, opts, st))
+
+        def on_accept(pt, a, cp):
+            first = len(cp.lam) == 1
+            g, tg = float(pt.lam), float(pt.tlam)
+            self._record_state(path, g, pt.y, params, self._continuation_extra(a), progress,
+                               keep_states, iterations=int(state.iteration) if first
+                               else cp.iterations[-1],
+                               residual=float(state.residual) if first else cp.residual[-1],
+                               suffix=f"  s={cp.s[-1]:.4f}  dg/ds={tg:+.3f}")
+            path.extra.setdefault("arclength", []).append(cp.s[-1])
+            path.extra.setdefault("tangent_g", []).append(tg)
+            path.extra.setdefault("step_jump", []).append(cp.jump[-1])
+
+        def stop_rule(pt):
+            g = float(pt.lam)
+            if g >= g_max - 1e-12:
+                return f"reached g_max={g_max}"
+            if g <= g_min:
+                return f"g fell below g_min={g_min}"
+            return stop(pt) if stop is not None else None
+
+        def fold_progress(line):
+            if progress is not None and not line.startswith("s="):
+                progress(line)
+
+        cpath = continue_path(problem, start, args, ds=ds, ds_min=ds_min, ds_max=ds_max,
+                              max_steps=max_steps, stop=stop_rule, options=opts, step_fn=step_fn,
+                              refresh_args=self._refresh_continuation_args, on_accept=on_accept,
+                              locate_folds=locate_folds, keep_states=False,
+                              progress=fold_progress)
+        path.folds = [{"g": f.lam, "arclength": f.s, "kind": f.kind} for f in cpath.folds]
+        path.cutbacks = cpath.rejected
+        path.status = ("failed" if cpath.status == "failed" else
+                       "stopped" if cpath.message.startswith("max_steps") else "converged")
+        path.message = cpath.message
         path.wall_time_s = time.perf_counter() - t0
         return path
 
