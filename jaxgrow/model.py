@@ -47,7 +47,8 @@ from .mesh import AnnulusMesh
 from .solvers.continuation import (ContinuationOptions, ContinuationProblem, continue_path,
                                    initial_point)
 from .solvers.continuation import step as continuation_step
-from .solvers.linear import SparseMatrix, require_float64, sparse_solve
+from .solvers.eigen import EigenResult, smallest_eigenpairs
+from .solvers.linear import SparseMatrix, require_float64, sparse_matvec, sparse_solve
 from .solvers.newton import (
     NewtonOptions,
     NewtonProblem,
@@ -140,13 +141,16 @@ class GrowthPath:
     projected: list = dataclasses.field(default_factory=list)
     extra: dict = dataclasses.field(default_factory=dict)
     folds: list = dataclasses.field(default_factory=list)
+    critical_modes: list = dataclasses.field(default_factory=list)  # (N, 2) per fold/bifurcation
+    fold_states: list = dataclasses.field(default_factory=list)  # (N, 2) displacement per fold
     cutbacks: int = 0
     status: str = "running"
     message: str = ""
     wall_time_s: float = 0.0
 
     def as_dict(self) -> dict:
-        d = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("u", "extra")}
+        d = {k: v for k, v in dataclasses.asdict(self).items()
+             if k not in ("u", "extra", "critical_modes", "fold_states")}
         d.update(self.extra)
         return d
 
@@ -493,7 +497,8 @@ class ConfinedTube:
                direction: float = 1.0, g_min: float | None = None, max_steps: int = 5000,
                y_weight: float | None = None, options: ContinuationOptions | None = None,
                stop: Callable | None = None, progress: Callable[[str], None] | None = None,
-               keep_states: bool = True, locate_folds: bool = True) -> GrowthPath:
+               keep_states: bool = True, locate_folds: bool = True,
+               stability: int = 0) -> GrowthPath:
         """Pseudo-arc-length continuation of the equilibrium path in (u, g) (uniform g).
 
         Unlike :meth:`grow`, g may decrease along the path: a snap-through or snap-back is
@@ -506,6 +511,14 @@ class ConfinedTube:
         step is rejected when it exceeds 3 ds, see
         :func:`jaxgrow.solvers.continuation.continue_path`). Algorithm and metric:
         :mod:`jaxgrow.solvers.continuation`.
+
+        ``stability`` = k > 0: at every accepted point the k eigenvalues of smallest |λ| of
+        the Hessian (:meth:`lowest_modes`) go to ``extra["lowest_eigenvalues"]`` and the
+        number of negative ones to ``extra["n_negative"]``. Where that number changes over a
+        step with no fold, a bifurcation is listed in ``path.folds`` (kind "bifurcation", g
+        interpolated linearly in s at the zero of the crossing eigenvalue, ``mode``: its
+        circumferential wavenumber, :meth:`mode_number`); the eigenvector of every fold and
+        bifurcation (from the nearer point) is in ``path.critical_modes``.
         """
         params = self.params if params is None else params
         if not (math.isfinite(g_max) and g_max > 0):
@@ -538,6 +551,14 @@ class ConfinedTube:
             path.extra.setdefault("arclength", []).append(cp.s[-1])
             path.extra.setdefault("tangent_g", []).append(tg)
             path.extra.setdefault("step_jump", []).append(cp.jump[-1])
+            if stability > 0:
+                r = self.lowest_modes(pt.y, g, params, stability, args=a)
+                lam = np.asarray(r.values)
+                path.extra.setdefault("lowest_eigenvalues", []).append(lam.tolist())
+                path.extra.setdefault("n_negative", []).append(int(np.sum(lam < 0)))
+                modes.append((lam, np.asarray(r.vectors)))
+
+        modes = []
 
         def stop_rule(pt):
             g = float(pt.lam)
@@ -557,12 +578,86 @@ class ConfinedTube:
                               locate_folds=locate_folds, keep_states=False,
                               progress=fold_progress)
         path.folds = [{"g": f.lam, "arclength": f.s, "kind": f.kind} for f in cpath.folds]
+        path.fold_states = [np.asarray(f.y).reshape(-1, 2) for f in cpath.folds]
+        if stability > 0:
+            self._classify_critical_points(path, modes, params)
         path.cutbacks = cpath.rejected
         path.status = ("failed" if cpath.status == "failed" else
                        "stopped" if cpath.message.startswith("max_steps") else "converged")
         path.message = cpath.message
         path.wall_time_s = time.perf_counter() - t0
         return path
+
+    # ------------------------------------------------------------------ stability
+    def _stability_operators(self, y, params, g, args):
+        """(H X, H⁻¹ X) for blocks X (n_dofs, m), and the diagonal shift inside H."""
+        H = self.hessian(y, params, self.growth(g))
+        return (lambda X: sparse_matvec(H, X), lambda X: sparse_solve(H, X),
+                1e-10 * params.kappa)
+
+    def _lowest_impl(self, y, params, g, args, k):
+        matvec, solve, shift = self._stability_operators(y, params, g, args)
+        rot = rotation_generator(y, params.X)
+        null = (rot / jnp.linalg.norm(rot))[:, None]
+        res = smallest_eigenpairs(matvec, solve, y.shape[0], k=k, null=null)
+        return res._replace(values=res.values - shift)
+
+    def lowest_modes(self, y, g: float, params: TubeParams | None = None, k: int = 4,
+                     args=None) -> EigenResult:
+        """The k eigenpairs of smallest |λ| of the Hessian at state y, growth g (units of μ:
+        energy μB² per unit depth over squared displacement B²).
+
+        The exact Hessian (no PSD projection) with its diagonal shift ε = 1e-10 κ removed
+        from the eigenvalues, and the rigid rotation (an exact zero mode) projected out; block
+        inverse iteration with Rayleigh–Ritz, see :mod:`jaxgrow.solvers.eigen`. A negative
+        value means the state is unstable along that eigenvector."""
+        params = self.params if params is None else params
+        y = jnp.asarray(y, jnp.float64)
+        args = self._continuation_args(y, params) if args is None else args
+        if not hasattr(self, "_lowest_jit"):
+            self._lowest_jit = jax.jit(self._lowest_impl, static_argnums=4)
+        return self._lowest_jit(y, params, jnp.asarray(g, jnp.float64), args, int(k))
+
+    def mode_number(self, vector, params: TubeParams | None = None) -> int:
+        """Dominant circumferential wavenumber n of a mode: the largest |FFT| coefficient
+        (n ≥ 1) of the radial component of ``vector`` at the inner-surface nodes, ordered by
+        reference angle."""
+        params = self.params if params is None else params
+        X = np.asarray(params.X)[np.asarray(self.mesh.inner_nodes)]
+        v = np.asarray(vector).reshape(-1, 2)[np.asarray(self.mesh.inner_nodes)]
+        theta = np.arctan2(X[:, 1], X[:, 0])
+        order = np.argsort(theta)
+        radial = np.sum(v * X, axis=1)[order] / np.linalg.norm(X, axis=1)[order]
+        spec = np.abs(np.fft.rfft(radial))
+        return int(np.argmax(spec[1:]) + 1)
+
+    def _classify_critical_points(self, path, modes, params):
+        """Bifurcations from sign changes of the lowest eigenvalues (see :meth:`follow`)."""
+        s = np.asarray(path.extra["arclength"])
+        g = np.asarray(path.g)
+        found = list(path.folds)
+        for i in range(1, len(modes)):
+            n0, n1 = path.extra["n_negative"][i - 1], path.extra["n_negative"][i]
+            if n0 == n1:
+                continue
+            fold = [f for f in path.folds if s[i - 1] < f["arclength"] <= s[i] + 1e-15]
+            lam0, _ = modes[i - 1]
+            lam1, vec1 = modes[i]
+            j = int(np.argmin(np.abs(lam1)))
+            # the crossing eigenvalue: smallest |λ| at the later point, matched by sign flip
+            l0 = lam0[int(np.argmin(np.abs(lam0)))]
+            t = float(np.clip(l0 / (l0 - lam1[j]), 0.0, 1.0)) if l0 != lam1[j] else 0.5
+            mode = self.mode_number(vec1[:, j], params)
+            if fold:
+                fold[0].setdefault("mode", mode)
+                path.critical_modes.append(vec1[:, j].reshape(-1, 2))
+                continue
+            found.append({"g": float(g[i - 1] + t * (g[i] - g[i - 1])),
+                          "arclength": float(s[i - 1] + t * (s[i] - s[i - 1])),
+                          "kind": "bifurcation", "mode": mode,
+                          "negative_before": int(n0), "negative_after": int(n1)})
+            path.critical_modes.append(vec1[:, j].reshape(-1, 2))
+        path.folds = sorted(found, key=lambda f: f["arclength"])
 
     def growth_rate_of_gradient(self, y, params, g):
         """∂²E/∂y∂g (n_dofs,): how the internal force changes with uniform isotropic g."""

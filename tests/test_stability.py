@@ -1,0 +1,69 @@
+"""Stability of tube states: lowest Hessian eigenvalues against a dense eigensolver, and the
+mode number of a mode of known wavenumber."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxgrow as jg
+from jaxgrow.contact_tube import ContactTube
+from jaxgrow.model import rotation_generator
+
+
+@pytest.mark.parametrize("cls", [jg.ConfinedTube, ContactTube])
+def test_lowest_modes_match_dense_eigensolver(cls):
+    tube = cls(jg.annulus_mesh(0.6, n_theta=24, n_r=3))
+    path = tube.grow(1.05, dg=0.05)
+    assert path.status == "converged"
+    y = jnp.asarray(path.u[-1].ravel())
+    res = tube.lowest_modes(y, 1.05, k=4)
+    # dense reference: the Hessian column by column through the same operator, shift removed,
+    # rotation projected out
+    args = tube._continuation_args(y, tube.params)
+    matvec, _, shift = tube._stability_operators(y, tube.params, 1.05, args)
+    H = np.asarray(matvec(jnp.eye(y.size))) - shift * np.eye(y.size)
+    rot = np.array(rotation_generator(y, tube.params.X))
+    rot /= np.linalg.norm(rot)
+    P = np.eye(y.size) - np.outer(rot, rot)
+    ev = np.linalg.eigvalsh(P @ H @ P)
+    ev = ev[np.argsort(np.abs(ev))][1:5]  # drop the projected rotation (0)
+    np.testing.assert_allclose(np.asarray(res.values), ev, rtol=1e-7)
+    # and H is symmetric (autodiff Hessian assembled correctly)
+    assert np.max(np.abs(H - H.T)) <= 1e-12 * np.max(np.abs(H))
+
+
+def test_mode_number_of_a_pure_fourier_mode():
+    mesh = jg.annulus_mesh(0.6, n_theta=64, n_r=4)
+    tube = jg.ConfinedTube(mesh)
+    X = mesh.nodes
+    th = np.arctan2(X[:, 1], X[:, 0])
+    for n in (1, 7, 19):
+        v = (np.cos(n * th + 0.3))[:, None] * X / np.linalg.norm(X, axis=1)[:, None]
+        assert tube.mode_number(v.ravel()) == n
+
+
+def test_thin_tube_fold_two_detectors_agree():
+    """A thin confined tube (A/B = 0.9, small random imperfection, coarse mesh) reaches a fold
+    of g (a limit point where the wall-supported state stops existing). Two independent
+    detectors: the sign change of dg/ds (located by bisection to |dg/ds| ≤ 1e-10) and the
+    lowest Hessian eigenvalue crossing zero. At the bisected fold state the lowest eigenvalue
+    must vanish (relative to its value on the stable path) and the count of negative
+    eigenvalues goes 0 → 1 over the fold step."""
+    mesh = jg.annulus_mesh(0.9, n_theta=48, n_r=6).with_imperfection(0.01, seed=0)
+    tube = jg.ConfinedTube(mesh)
+    path = tube.follow(2.2, ds=0.05, ds_max=0.1, stability=2,
+                       stop=lambda pt: "past the fold" if float(pt.tlam) < 0 else None)
+    assert path.message == "past the fold", path.message
+    assert len(path.folds) == 1 and path.folds[0]["kind"] == "max"
+    g_fold = path.folds[0]["g"]
+    assert path.g[-2] < g_fold and path.g[-1] < g_fold  # the fold is the largest g reached
+    neg = path.extra["n_negative"]
+    assert neg[-1] == 1 and all(n == 0 for n in neg[:-1])
+    lam_fold = float(tube.lowest_modes(path.fold_states[0].ravel(), g_fold, k=1).values[0])
+    lam_stable = float(path.extra["lowest_eigenvalues"][0][0])
+    # the corrector's Jacobian carries the diagonal shift ε = 1e-10 κ, so the bisection finds
+    # the zero of λ + ε: |λ| ≈ ε = 3e-6 here, i.e. 3e-4 of λ on the stable path (in g: since
+    # λ ~ c·√(g_fold − g) with c ≈ 0.9, the offset is (ε/c)² ~ 1e-11)
+    shift = 1e-10 * tube.params.kappa
+    assert abs(lam_fold + shift) <= 1e-5 * abs(lam_stable)
+    assert abs(lam_fold) <= 1e-3 * abs(lam_stable)
