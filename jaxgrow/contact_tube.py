@@ -35,7 +35,7 @@ import numpy as np
 from . import self_contact as sc
 from .mesh import AnnulusMesh
 from .model import ConfinedTube, Growth, TubeParams, DEFAULT_KAPPA
-from .solvers.linear import SparseMatrix, sparse_matvec, sparse_solve
+from .solvers.linear import SparseMatrix, sparse_solve
 from .solvers.psd import project_psd_blocks
 from .solvers.newton import NewtonOptions, NewtonProblem, NewtonStatus, newton_solve
 
@@ -377,12 +377,9 @@ class ContactTube(ConfinedTube):
         return (args[0], self.build_contact(y, args[0]))
 
     def _stability_operators(self, y, params, g, args):
-        # the dummy unknowns form a decoupled identity block: act on the real dofs only
+        # the dummy unknowns form a decoupled identity block: the analysis pads and restricts
         H = self.contact_hessian(y, params, self.growth(g), args[1])
-        pad = lambda X: jnp.concatenate([X, jnp.zeros((self.n_dummy,) + X.shape[1:])])  # noqa: E731
-        n = y.shape[0]
-        return (lambda X: sparse_matvec(H, pad(X))[:n], lambda X: self._linear_solve(H, X),
-                1e-10 * params.kappa)
+        return H, y.shape[0] + self.n_dummy
 
     def _continuation_extra(self, args):
         return {"contact": args[1], "rebuilds": 0}

@@ -48,7 +48,8 @@ from .solvers.continuation import (ContinuationOptions, ContinuationProblem, con
                                    initial_point)
 from .solvers.continuation import step as continuation_step
 from .solvers.eigen import EigenResult, smallest_eigenpairs
-from .solvers.linear import SparseMatrix, require_float64, sparse_matvec, sparse_solve
+from .solvers.linear import (SparseMatrix, factorize, require_float64, sparse_matvec,
+                             sparse_solve)
 from .solvers.newton import (
     NewtonOptions,
     NewtonProblem,
@@ -590,17 +591,28 @@ class ConfinedTube:
 
     # ------------------------------------------------------------------ stability
     def _stability_operators(self, y, params, g, args):
-        """(H X, H⁻¹ X) for blocks X (n_dofs, m), and the diagonal shift inside H."""
-        H = self.hessian(y, params, self.growth(g))
-        return (lambda X: sparse_matvec(H, X), lambda X: sparse_solve(H, X),
-                1e-10 * params.kappa)
+        """(H, n_total): the Hessian the stability analysis uses and its size (real dofs
+        first, then any decoupled padding unknowns)."""
+        return self.hessian(y, params, self.growth(g)), y.shape[0]
 
-    def _lowest_impl(self, y, params, g, args, k):
-        matvec, solve, shift = self._stability_operators(y, params, g, args)
+    def _eigen(self, H, n_total, y, params, k, oversample=4, max_iterations=60):
+        """Smallest-|λ| eigenpairs of H (one factorisation reused by every iteration), the
+        diagonal shift removed and the rigid rotation deflated."""
+        n = y.shape[0]
+        solve_f, free = factorize(H, n_total)
+        pad = lambda X: jnp.concatenate([X, jnp.zeros((n_total - n,) + X.shape[1:])])  # noqa: E731
         rot = rotation_generator(y, params.X)
         null = (rot / jnp.linalg.norm(rot))[:, None]
-        res = smallest_eigenpairs(matvec, solve, y.shape[0], k=k, null=null)
-        return res._replace(values=res.values - shift)
+        res = smallest_eigenpairs(lambda X: sparse_matvec(H, pad(X))[:n],
+                                  lambda X: solve_f(pad(X))[:n], n, k=k, null=null,
+                                  oversample=oversample, max_iterations=max_iterations)
+        status = free(res)
+        res = jax.tree_util.tree_map(lambda a: a + 0 * status.astype(a.dtype).sum(), res)
+        return res._replace(values=res.values - 1e-10 * params.kappa)
+
+    def _lowest_impl(self, y, params, g, args, k):
+        H, n_total = self._stability_operators(y, params, g, args)
+        return self._eigen(H, n_total, y, params, k)
 
     def lowest_modes(self, y, g: float, params: TubeParams | None = None, k: int = 4,
                      args=None) -> EigenResult:
@@ -630,6 +642,37 @@ class ConfinedTube:
         radial = np.sum(v * X, axis=1)[order] / np.linalg.norm(X, axis=1)[order]
         spec = np.abs(np.fft.rfft(radial))
         return int(np.argmax(spec[1:]) + 1)
+
+    def bilateral_hessian(self, y, params: TubeParams, growth: Growth,
+                          stiffness_rel: float = 1e8) -> SparseMatrix:
+        """Hessian with the outer surface held on the wall bilaterally (frictionless): the
+        wall blocks gain a radial penalty k·n nᵀ (n = x/|x| at each outer node, k =
+        ``stiffness_rel``·μ), so an outer node can slide along the wall but not leave it.
+        The barrier's own blocks stay: at a wall-supported state they carry the contact
+        pressure's curvature term (tangential stiffness p/|x|) that a bilateral wall has too."""
+        h_el, h_wall = self.hessian_blocks(y, params, growth)
+        x = (params.X + y.reshape(-1, 2))[self.outer_nodes]
+        nrm = x / jnp.linalg.norm(x, axis=1, keepdims=True)
+        h_wall = h_wall + stiffness_rel * params.mu * nrm[:, :, None] * nrm[:, None, :]
+        vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=1e-10 * params.kappa)
+        return SparseMatrix(self._rows, self._cols, vals)
+
+    def _bilateral_impl(self, y, params, g, k, stiffness_rel):
+        H = self.bilateral_hessian(y, params, self.growth(g), stiffness_rel)
+        return self._eigen(H, y.shape[0], y, params, k, oversample=12, max_iterations=300)
+
+    def bilateral_lowest_modes(self, y, g: float, params: TubeParams | None = None, k: int = 4,
+                               stiffness_rel: float = 1e8) -> EigenResult:
+        """:meth:`lowest_modes` of :meth:`bilateral_hessian` (linear wrinkling analysis).
+
+        Near a wrinkling onset many modes (pairs cos/sin, neighbouring n) have nearly equal
+        eigenvalues, so the block carries 12 extra columns and up to 300 iterations."""
+        params = self.params if params is None else params
+        if not hasattr(self, "_bilateral_jit"):
+            self._bilateral_jit = jax.jit(self._bilateral_impl, static_argnums=(3,))
+        return self._bilateral_jit(jnp.asarray(y, jnp.float64), params,
+                                   jnp.asarray(g, jnp.float64), int(k),
+                                   jnp.asarray(stiffness_rel, jnp.float64))
 
     def _classify_critical_points(self, path, modes, params):
         """Bifurcations from sign changes of the lowest eigenvalues (see :meth:`follow`)."""

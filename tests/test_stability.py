@@ -20,8 +20,10 @@ def test_lowest_modes_match_dense_eigensolver(cls):
     # dense reference: the Hessian column by column through the same operator, shift removed,
     # rotation projected out
     args = tube._continuation_args(y, tube.params)
-    matvec, _, shift = tube._stability_operators(y, tube.params, 1.05, args)
-    H = np.asarray(matvec(jnp.eye(y.size))) - shift * np.eye(y.size)
+    Hs, n_total = tube._stability_operators(y, tube.params, 1.05, args)
+    full = np.zeros((n_total, n_total))
+    full[np.asarray(Hs.rows), np.asarray(Hs.cols)] = np.asarray(Hs.values)
+    H = full[: y.size, : y.size] - 1e-10 * tube.params.kappa * np.eye(y.size)
     rot = np.array(rotation_generator(y, tube.params.X))
     rot /= np.linalg.norm(rot)
     P = np.eye(y.size) - np.outer(rot, rot)

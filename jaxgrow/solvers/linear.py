@@ -12,7 +12,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
-__all__ = ["SparseMatrix", "sparse_solve", "sparse_matvec", "require_float64"]
+__all__ = ["SparseMatrix", "sparse_solve", "sparse_matvec", "require_float64", "factorize"]
 
 
 class SparseMatrix(tuple):
@@ -65,3 +65,23 @@ def sparse_solve(matrix: SparseMatrix, rhs):
 def sparse_matvec(matrix: SparseMatrix, x):
     """A @ x."""
     return _klujax().dot(matrix.rows, matrix.cols, matrix.values, x)
+
+
+def factorize(matrix: SparseMatrix, n: int):
+    """One KLU factorisation of an n×n matrix for many solves, inside a jitted function.
+
+    Returns (solve, free): ``solve(b)`` for b of shape (n,) or (n, k) reuses the factors;
+    ``free(result)`` releases them and must be called exactly once, with every result that
+    used ``solve`` passed in (so the release runs after them). Forward only (no autodiff):
+    for derivatives use :func:`sparse_solve`."""
+    k = _klujax()
+    sym = k.analyze(matrix.rows, matrix.cols, n)
+    num = k.factor(matrix.rows, matrix.cols, matrix.values, sym)
+
+    def solve(b):
+        return k.solve_with_numeric(num, b, sym)
+
+    def free(result):
+        return k.free_numeric(num, result)
+
+    return solve, free

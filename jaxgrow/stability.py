@@ -1,0 +1,126 @@
+"""Linear wrinkling onset of the confined tube by finite elements, checked against the ODE.
+
+:func:`fe_wrinkling` follows the axisymmetric branch of a tube on a mesh without imperfection
+(Newton in g: the branch stays an equilibrium past its instability because nothing breaks
+the symmetry) and watches the smallest eigenvalues of the Hessian with the outer surface held
+on the wall bilaterally (:meth:`jaxgrow.model.ConfinedTube.bilateral_lowest_modes`). The onset
+g_w is the first g at which one of them is negative, located by bisection between the last
+stable and the first unstable state; the mode number n is the dominant circumferential
+wavenumber of the crossing eigenvector. :func:`jaxgrow.wrinkling.wrinkling_onset` computes the
+same quantity from the 1D incremental equations (an independent discretisation).
+
+Which eigenvalues: the k = 8 of smallest |λ| (block inverse iteration). Just past the onset
+the crossing eigenvalue is among them; far past it, more negative ones may no longer be (a
+state can then look stable), which is why the scan slows down as the lowest eigenvalue
+approaches zero and the bisection works inside the first bracket it finds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable
+
+import numpy as np
+
+from . import theory, wrinkling
+from .mesh import annulus_mesh
+from .model import ConfinedTube
+from .solvers.newton import NewtonStatus
+
+__all__ = ["fe_wrinkling", "stability_report"]
+
+
+def _lowest(tube, y, g, k=8):
+    res = tube.bilateral_lowest_modes(y, g, k=k)
+    vals = np.asarray(res.values)
+    j = int(np.argmin(vals))
+    return float(vals[j]), tube.mode_number(np.asarray(res.vectors)[:, j])
+
+
+def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
+                 pattern: str = "alternating", kappa: float = 3e4, dg: float = 0.01, dg_min: float = 1e-3, bisections: int = 10,
+                 progress: Callable[[str], None] | None = None) -> dict:
+    """FE wrinkling onset: {"g_w", "mode", "bracket", "scan", ...}.
+
+    Scans g upward from contact. The step is dg, but never more than half the distance to
+    the zero of the lowest eigenvalue extrapolated linearly from the last two states (and
+    not below dg_min), so that the crossing eigenvalue is still among the few of smallest
+    |λ| when it first turns negative. The first bracket (stable, unstable) is bisected
+    ``bisections`` times."""
+    t0 = time.perf_counter()
+    tube = ConfinedTube(annulus_mesh(ab, n_theta=n_theta, n_r=n_r, pattern=pattern), gap=gap,
+                        kappa=kappa)
+    g_hi = float(theory.g_close(ab, gap)) * (1 - 1e-6)
+    g = float(theory.g_contact(ab, gap)) + dg
+    y = tube.initial_displacement()
+    scan, bracket, y_prev = [], None, None
+    while g < g_hi:
+        st = tube.solve(y, g=g)
+        if int(st.status) != NewtonStatus.CONVERGED:
+            raise RuntimeError(f"axisymmetric solve at g={g:.5f} failed: "
+                               "the onset lies beyond what this mesh can follow")
+        y = np.asarray(st.y)
+        lam, n = _lowest(tube, y, g)
+        scan.append((g, lam, n))
+        if progress is not None:
+            progress(f"g={g:.5f}  lowest bilateral eigenvalue={lam:+.3e}  mode n={n}")
+        if lam < 0:
+            if len(scan) == 1:
+                raise RuntimeError(f"already unstable at the first g={g:.5f}")
+            bracket = [scan[-2][0], g]
+            break
+        y_prev = y
+        step = dg
+        if len(scan) >= 2:
+            (g1, l1, _), (g2, l2, _) = scan[-2], scan[-1]
+            slope = (l2 - l1) / (g2 - g1)
+            if slope < 0:
+                step = min(dg, max(dg_min, 0.5 * l2 / -slope))
+        g = min(g + step, g_hi)
+    if bracket is None:
+        return {"g_w": None, "mode": None, "bracket": None, "scan": scan,
+                "n_theta": n_theta, "n_r": n_r, "wall_time_s": time.perf_counter() - t0}
+    lo, hi, y_lo = bracket[0], bracket[1], y_prev
+    mode = scan[-1][2]
+    for _ in range(bisections):
+        mid = 0.5 * (lo + hi)
+        st = tube.solve(y_lo, g=mid)
+        if int(st.status) != NewtonStatus.CONVERGED:
+            break
+        lam, n = _lowest(tube, np.asarray(st.y), mid)
+        if progress is not None:
+            progress(f"  bisect g={mid:.6f}  lowest={lam:+.3e}  n={n}")
+        if lam < 0:
+            hi, mode = mid, n
+        else:
+            lo, y_lo = mid, np.asarray(st.y)
+    return {"g_w": 0.5 * (lo + hi), "mode": int(mode), "bracket": [lo, hi], "scan": scan,
+            "n_theta": n_theta, "n_r": n_r, "pattern": pattern, "kappa": tube.kappa_rel,
+            "wall_time_s": time.perf_counter() - t0}
+
+
+def stability_report(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
+                     n_max: int = 60, K: int = 40, pattern: str = "alternating",
+                     kappa: float = 3e4, progress=None) -> dict:
+    """FE and ODE wrinkling onsets side by side (the ``jaxgrow stability`` JSON)."""
+    g_ode, n_ode, table = wrinkling.wrinkling_onset(ab, gap, n_max=n_max, K=K)
+    fe = fe_wrinkling(ab, gap, n_theta=n_theta, n_r=n_r, pattern=pattern, kappa=kappa,
+                      progress=progress)
+    finite = {n: g for n, g in table.items() if g is not None}
+    flat = sorted(n for n, g in finite.items() if g_ode is not None and g <= g_ode * (1 + 1e-3))
+    out = {
+        "ab": ab, "gap": gap,
+        "g_w": fe["g_w"], "mode": fe["mode"],
+        "g_w_ode": g_ode, "mode_ode": n_ode,
+        "relative_difference": (None if fe["g_w"] is None or g_ode is None
+                                else fe["g_w"] / g_ode - 1.0),
+        "ode_modes_within_0.1_percent": flat,
+        "ode_g_by_mode": {str(n): g for n, g in finite.items()},
+        "fe": fe,
+        "stretch_ratio_inner_at_g_w_ode": (None if g_ode is None else
+                                           float(theory.stretch_ratio_inner(g_ode, ab, gap))),
+    }
+    if out["relative_difference"] is not None and not math.isfinite(out["relative_difference"]):
+        out["relative_difference"] = None
+    return out

@@ -1,0 +1,138 @@
+"""The 1D wrinkling eigenproblem (jaxgrow.wrinkling) against a 2D brute-force second variation,
+Biot's half-space limit, spectral convergence, and the finite elements (slow)."""
+
+import json
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxgrow import theory, wrinkling
+
+
+def brute_force_second_variation(c, g, n, ab, K, nR=200, nT=None):
+    """∫∫ [μ/2 |∇δx|² − q det ∇δx] dA on a tensor grid, with ∇δx the Cartesian gradient of the
+    field δx(X) = U cos nΘ e_r + V sin nΘ e_θ obtained by autodiff, and V from the
+    constraint written as tr(F₀⁻¹ ∇δx) = 0 with F₀ = ∂x₀/∂X of x₀ = r(R) X/R (autodiff too).
+    Returns (Q, max |tr(F₀⁻¹∇δx)|)."""
+    nT = nT or 8 * n + 8
+    xi, w = np.polynomial.legendre.leggauss(nR)
+    R = 0.5 * (1 - ab) * (xi + 1) + ab
+    wR = 0.5 * (1 - ab) * w
+    T = 2 * np.pi * np.arange(nT) / nT
+    wT = 2 * np.pi / nT
+
+    def U_of(Rs):  # the basis (1 − ξ)P_k(ξ) with coefficients c, as a jnp function of R
+        x = 2 * (Rs - ab) / (1 - ab) - 1
+        p_prev, p = jnp.ones_like(x), x
+        out = c[0] * (1 - x) * p_prev
+        if len(c) > 1:
+            out = out + c[1] * (1 - x) * p
+        for k in range(2, len(c)):
+            p_prev, p = p, ((2 * k - 1) * x * p - (k - 1) * p_prev) / k
+            out = out + c[k] * (1 - x) * p
+        return out
+
+    def r_of(Rs):
+        return jnp.sqrt(1.0 + g**2 * (Rs**2 - 1.0))
+
+    def V_of(Rs):
+        beta = r_of(Rs) ** 2 / (g**2 * Rs)
+        return -(beta * jax.grad(U_of)(Rs) + U_of(Rs)) / n
+
+    def dx(X):
+        Rs = jnp.linalg.norm(X)
+        th = jnp.arctan2(X[1], X[0])
+        er = jnp.array([jnp.cos(th), jnp.sin(th)])
+        et = jnp.array([-jnp.sin(th), jnp.cos(th)])
+        return U_of(Rs) * jnp.cos(n * th) * er + V_of(Rs) * jnp.sin(n * th) * et
+
+    def x0(X):
+        Rs = jnp.linalg.norm(X)
+        return r_of(Rs) * X / Rs
+
+    grad_dx = jax.jit(jax.vmap(jax.jacfwd(dx)))
+    grad_x0 = jax.jit(jax.vmap(jax.jacfwd(x0)))
+    RR, TT = np.meshgrid(R, T, indexing="ij")
+    X = np.stack([RR * np.cos(TT), RR * np.sin(TT)], -1).reshape(-1, 2)
+    D = np.asarray(grad_dx(jnp.asarray(X)))
+    F0 = np.asarray(grad_x0(jnp.asarray(X)))
+    r = np.asarray(r_of(RR.ravel()))
+    q = (g * RR.ravel() / r) ** 2 - theory.sigma_rr(r, g, ab)
+    dens = 0.5 * np.sum(D**2, axis=(1, 2)) - q * np.linalg.det(D)
+    weights = (wR[:, None] * RR * wT).ravel()
+    constraint = np.einsum("kij,kji->k", np.linalg.inv(F0), D)
+    return float(np.sum(dens * weights)), float(np.max(np.abs(constraint)))
+
+
+@pytest.mark.parametrize("n", [3, 8])
+def test_quadratic_form_equals_brute_force_2d_integral(n):
+    ab, g, K = 0.6, 1.12, 8
+    c = np.random.default_rng(n).standard_normal(K) * 0.1
+    Kn, _, _ = wrinkling.mode_matrices(g, n, ab, K=K)
+    q_brute, con = brute_force_second_variation(jnp.asarray(c), g, n, ab, K)
+    assert con < 1e-10  # the eliminated V satisfies the linearised incompressibility
+    assert float(c @ Kn @ c) == pytest.approx(q_brute, rel=1e-9)
+
+
+def test_wall_term_is_pressure_work_on_second_order_radial_displacement():
+    """π p_c V(B)² with p_c = −σrr(Rc): V(B) from the basis (brute force: V_of at R = B)."""
+    ab, g, n, K = 0.7, 1.2, 5, 6
+    c = np.random.default_rng(1).standard_normal(K)
+    _, Kw, _ = wrinkling.mode_matrices(g, n, ab, K=K)
+    xi = 1.0  # R = B
+    P = [np.polynomial.legendre.legval(xi, np.eye(K)[k]) for k in range(K)]
+    dU = sum(ck * (-2.0 / (1 - ab)) * pk for ck, pk in zip(c, P))  # d/dR of (1 − ξ)P_k at ξ = 1
+    V_B = -(1.0 / g**2) * dU / n  # β(B) = Rc²/(g²B) = 1/g² without a gap
+    p_c = -theory.sigma_rr(1.0, g, ab)
+    assert float(c @ Kw @ c) == pytest.approx(np.pi * p_c * V_B**2, rel=1e-12)
+    assert p_c > 0
+
+
+def test_spectral_convergence_in_K():
+    g30 = wrinkling.critical_g_mode(8, 0.6, K=30, tol=1e-12)
+    g60 = wrinkling.critical_g_mode(8, 0.6, K=60, tol=1e-12)
+    assert abs(g30 - g60) < 1e-9
+
+
+def test_short_waves_approach_biot_half_space():
+    """For n → ∞ the mode lives in a boundary layer where the strain is uniform: the onset
+    stretch ratio at the inner surface tends to Biot's 3.383 from below (longer waves
+    feel the curvature and the confinement and go first)."""
+    ratios = [theory.stretch_ratio_inner(wrinkling.critical_g_mode(n, 0.6, K=80, tol=1e-9), 0.6)
+              for n in (40, 100, 200)]
+    assert ratios[0] < ratios[1] < ratios[2] < wrinkling.BIOT_STRETCH_RATIO
+    assert ratios[2] == pytest.approx(wrinkling.BIOT_STRETCH_RATIO, rel=1e-2)
+
+
+def test_stable_just_after_contact():
+    for n in (1, 2, 5, 20):
+        assert wrinkling.lowest_eigenvalue(1.001, n, 0.6) > 0
+
+
+def test_cli_ode_only_json():
+    out = subprocess.run([sys.executable, "-m", "jaxgrow", "stability", "--ab", "0.6",
+                          "--ode-only", "--n-max", "6", "--json"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert set(d) >= {"g_w", "mode", "g_w_ode", "mode_ode"}
+    g_ref, n_ref, _ = wrinkling.wrinkling_onset(0.6, n_max=6)
+    assert d["g_w_ode"] == pytest.approx(g_ref, rel=1e-12) and d["mode_ode"] == n_ref
+    bad = subprocess.run([sys.executable, "-m", "jaxgrow", "stability", "--ab", "1.2", "--json"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--ab" in bad.stderr
+
+
+@pytest.mark.slow
+def test_fe_wrinkling_matches_ode_at_ab_06():
+    """Default mesh (128 × 16), κ/μ = 3e4: the FE onset within 1% of the ODE; the mode within
+    the ODE's flat minimum (modes whose onset is within 0.1% of the minimum)."""
+    from jaxgrow.stability import stability_report
+
+    r = stability_report(0.6, n_max=30, K=30)
+    assert abs(r["relative_difference"]) < 1e-2
+    assert r["mode"] in r["ode_modes_within_0.1_percent"] or abs(r["mode"] - r["mode_ode"]) <= 2
