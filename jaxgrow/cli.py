@@ -79,6 +79,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="IPC self-contact of the boundary (creases, folds); adds events and phase to the summary")
     g.add_argument("--snapshots", help="comma-separated g values at which to write a VTU and a PNG "
                    "(plus snapshots.pvd for ParaView)")
+    g.add_argument("--arclength", action="store_true",
+                   help="pseudo-arc-length continuation instead of steps in g: follows folds "
+                   "(g may decrease) and records the arc length and the folds found")
+    g.add_argument("--ds", type=_number(), default=0.01,
+                   help="initial arc-length step with --arclength (default 0.01; grows up to 5×)")
+    g.add_argument("--stability", type=_number(int), default=0,
+                   help="with --arclength: record the K smallest-|λ| Hessian eigenvalues per point "
+                   "and classify folds/bifurcations (default 0: off)")
     g.add_argument("--out", required=True, help="output folder (created)")
     g.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     g.set_defaults(func=_cmd_grow)
@@ -167,6 +175,16 @@ def _validate_grow(args):
         bad = [v for v in args.snapshot_g if not (math.isfinite(v) and 1.0 <= v <= args.g_max)]
         if bad:
             raise UsageError(f"--snapshots values must lie in [1, --g-max={args.g_max}]; got {bad}")
+    if args.arclength:
+        if args.snapshot_g:
+            raise UsageError("--snapshots does not work with --arclength yet (continuation does "
+                             "not land on given g values)")
+        if not (0.0 < args.ds <= 0.1):
+            raise UsageError(f"--ds must lie in (0, 0.1]; got {args.ds}")
+    if not 0 <= args.stability <= 32:
+        raise UsageError(f"--stability must lie in [0, 32]; got {args.stability}")
+    if args.stability and not args.arclength:
+        raise UsageError("--stability needs --arclength")
     _check_out(args.out)
 
 
@@ -230,7 +248,11 @@ def _cmd_grow(args) -> int:
     if progress:
         progress(f"jaxgrow grow: A/B={args.ab} δ/h={args.gap} g 1 → {args.g_max} in {args.steps} "
                  f"steps, {mesh.n_dofs} dofs (first step includes compilation)")
-    path = tube.grow(args.g_max, dg=dg, progress=progress, g_stops=args.snapshot_g)
+    if args.arclength:
+        path = tube.follow(args.g_max, ds=args.ds, ds_min=1e-7, ds_max=5 * args.ds,
+                           stability=args.stability, progress=progress)
+    else:
+        path = tube.grow(args.g_max, dg=dg, progress=progress, g_stops=args.snapshot_g)
     os.makedirs(args.out, exist_ok=True)
     snapshot_files = _write_snapshots(args, tube, path) if args.snapshot_g else []
     g_last = path.g[-1] if path.g else 1.0
@@ -255,6 +277,8 @@ def _cmd_grow(args) -> int:
         theory={k: float(getattr(theory, k)(args.ab, args.gap)) for k in ("g_contact", "g_crease", "g_close")},
         parameters={
             "ab": args.ab, "gap": args.gap, "g_max": args.g_max, "steps": args.steps, "dg": dg,
+            "arclength": bool(args.arclength), "ds": args.ds if args.arclength else None,
+            "stability": args.stability,
             "mesh": {"n_theta": mesh.n_theta, "n_r": mesh.n_r, "pattern": mesh.pattern,
                      "grading": mesh.grading, "n_nodes": mesh.n_nodes, "n_elements": mesh.n_elements,
                      "n_dofs": mesh.n_dofs},
@@ -274,9 +298,22 @@ def _cmd_grow(args) -> int:
             "residual": "‖∇E‖₂ / (μ sqrt(|Ω₀|)) at convergence",
             "backtracks": "line-search halvings in the step's Newton solve",
             "cutbacks": "failed steps retried with half the increment",
-            "events": "g of first occurrence (null: none). crease: an inner-surface node within the "
-                      "contact barrier distance of a non-adjacent inner-surface edge; detach: an outer "
-                      "node farther than 0.01 h from the wall; lumen_closed: lumen area below 1% of πA²",
+            "events": "g of first occurrence (null: none). crease: the lumen-side angle between the "
+                      "two inner-surface edges at some inner node is below 90° (the surface has "
+                      "folded); crease_contact: an inner-surface node within the contact barrier "
+                      "distance of a non-adjacent inner-surface edge; detach: an outer node farther "
+                      "than 0.01 h from the wall; lumen_closed: lumen area below 1% of πA²",
+            "arclength": "with --arclength: arc length s at each point, ds² = |Δu|²/N + Δg² "
+                         "(N nodes)",
+            "tangent_g": "with --arclength: dg/ds at each point (negative: g decreasing)",
+            "step_jump": "with --arclength: metric distance from the previous point (≤ 3 ds)",
+            "folds": "with --arclength: limit points of g (kind max/min, located by bisection to "
+                     "|dg/ds| ≤ 1e-10) and, with --stability, bifurcations (a change in the "
+                     "number of negative eigenvalues with no fold; g interpolated in s) with the "
+                     "dominant circumferential mode number",
+            "lowest_eigenvalues": "with --stability K: the K smallest-|λ| eigenvalues of the "
+                                  "Hessian (units μ), rigid rotation excluded",
+            "n_negative": "with --stability: how many of those are negative",
             "phase": "crease, crease-then-detach, detach, detach-then-crease or none (order of events)",
         },
         provenance=provenance(),

@@ -45,7 +45,7 @@ from .energy import (
 from .material import cauchy_stress, von_mises
 from .mesh import AnnulusMesh
 from .solvers.continuation import (ContinuationOptions, ContinuationProblem, continue_path,
-                                   initial_point)
+                                   initial_point, switch_branch)
 from .solvers.continuation import step as continuation_step
 from .solvers.eigen import EigenResult, smallest_eigenpairs
 from .solvers.linear import (SparseMatrix, factorize, require_float64, sparse_matvec,
@@ -499,7 +499,7 @@ class ConfinedTube:
                y_weight: float | None = None, options: ContinuationOptions | None = None,
                stop: Callable | None = None, progress: Callable[[str], None] | None = None,
                keep_states: bool = True, locate_folds: bool = True,
-               stability: int = 0) -> GrowthPath:
+               stability: int = 0, branch: tuple | None = None) -> GrowthPath:
         """Pseudo-arc-length continuation of the equilibrium path in (u, g) (uniform g).
 
         Unlike :meth:`grow`, g may decrease along the path: a snap-through or snap-back is
@@ -517,9 +517,18 @@ class ConfinedTube:
         the Hessian (:meth:`lowest_modes`) go to ``extra["lowest_eigenvalues"]`` and the
         number of negative ones to ``extra["n_negative"]``. Where that number changes over a
         step with no fold, a bifurcation is listed in ``path.folds`` (kind "bifurcation", g
-        interpolated linearly in s at the zero of the crossing eigenvalue, ``mode``: its
-        circumferential wavenumber, :meth:`mode_number`); the eigenvector of every fold and
-        bifurcation (from the nearer point) is in ``path.critical_modes``.
+        located by bisection of the step, ``mode``: the circumferential wavenumber of the
+        crossing eigenvector, :meth:`mode_number`); a change whose bisected eigenvalue is not
+        ≈ 0 (|λ| > 10⁻³ × the largest of the k at the step's start: a negative eigenvalue left
+        or entered the k computed) is only counted in ``extra["ignored_count_changes"]``. The
+        k values are those of smallest |λ|, not all negative ones, so ``n_negative`` is the
+        inertia only while it is small. The eigenvector of every fold and bifurcation is in
+        ``path.critical_modes``.
+
+        ``branch = (y_b, g_b, mode, eps)`` starts instead on the branch bifurcating from the
+        state y_b at g_b along ``mode`` (e.g. a bifurcation's entries of ``path.fold_states``
+        and ``path.critical_modes``), at metric distance eps from it (the sign picks the half
+        of a pitchfork); see :func:`jaxgrow.solvers.continuation.switch_branch`.
         """
         params = self.params if params is None else params
         if not (math.isfinite(g_max) and g_max > 0):
@@ -529,17 +538,29 @@ class ConfinedTube:
         opts = (ContinuationOptions(rtol=self.options.rtol, y_weight=w) if options is None
                 else options._replace(y_weight=w))
         t0 = time.perf_counter()
-        y0 = self.initial_displacement(params) if y_start is None else jnp.asarray(y_start)
-        state, _ = self._step_solve(jnp.asarray(y0, jnp.float64), params, g_start)
         path = GrowthPath()
-        if int(state.status) != NewtonStatus.CONVERGED:
-            path.status = "failed"
-            path.message = f"initial solve at g={g_start}: {status_message(state.status)}"
-            return path
         problem = self.continuation_problem()
-        args = self._continuation_args(state.y, params)
-        start = initial_point(problem, state.y, g_start, args, direction, opts)
         step_fn = jax.jit(lambda pt, h, a, st: continuation_step(problem, pt, h, a, opts, st))
+        if branch is None:
+            y0 = self.initial_displacement(params) if y_start is None else jnp.asarray(y_start)
+            state, _ = self._step_solve(jnp.asarray(y0, jnp.float64), params, g_start)
+            if int(state.status) != NewtonStatus.CONVERGED:
+                path.status = "failed"
+                path.message = f"initial solve at g={g_start}: {status_message(state.status)}"
+                return path
+            args = self._continuation_args(state.y, params)
+            start = initial_point(problem, state.y, g_start, args, direction, opts)
+        else:
+            y_b, g_b, mode, eps = branch
+            y_b = jnp.asarray(np.asarray(y_b).ravel(), jnp.float64)
+            args = self._continuation_args(y_b, params)
+            start, state = switch_branch(problem, y_b, g_b, jnp.asarray(np.asarray(mode).ravel()),
+                                         float(eps), args, opts, step_fn=step_fn)
+            if int(state.status) != NewtonStatus.CONVERGED:
+                path.status = "failed"
+                path.message = "branch switch: the corrector did not converge"
+                return path
+            g_min = min(g_min, float(g_b) - 0.5)
 
         def on_accept(pt, a, cp):
             first = len(cp.lam) == 1
@@ -555,11 +576,27 @@ class ConfinedTube:
             if stability > 0:
                 r = self.lowest_modes(pt.y, g, params, stability, args=a)
                 lam = np.asarray(r.values)
+                n_neg = int(np.sum(lam < 0))
                 path.extra.setdefault("lowest_eigenvalues", []).append(lam.tolist())
-                path.extra.setdefault("n_negative", []).append(int(np.sum(lam < 0)))
+                path.extra.setdefault("n_negative", []).append(n_neg)
                 modes.append((lam, np.asarray(r.vectors)))
+                last = prev.get("pt")
+                if (last is not None and n_neg != prev["n_neg"]
+                        and np.sign(float(last.tlam)) == np.sign(tg)):
+                    found = self._bisect_bifurcation(
+                        step_fn, last, cp.ds[-1], a, prev["n_neg"], n_neg, cp.s[-1] - cp.ds[-1],
+                        params, stability)
+                    # a genuine crossing has |λ| ≈ 0 at the bisected point; a change in the count
+                    # of negatives among the k smallest-|λ| can also mean that a negative one
+                    # left (or entered) that set: such changes are counted, not listed
+                    if abs(found[0]["eigenvalue"]) <= 1e-3 * prev["scale"]:
+                        bifurcations.append(found)
+                    else:
+                        path.extra["ignored_count_changes"] = (
+                            path.extra.get("ignored_count_changes", 0) + 1)
+                prev.update(pt=pt, n_neg=n_neg, scale=float(np.max(np.abs(lam))))
 
-        modes = []
+        modes, bifurcations, prev = [], [], {}
 
         def stop_rule(pt):
             g = float(pt.lam)
@@ -581,7 +618,15 @@ class ConfinedTube:
         path.folds = [{"g": f.lam, "arclength": f.s, "kind": f.kind} for f in cpath.folds]
         path.fold_states = [np.asarray(f.y).reshape(-1, 2) for f in cpath.folds]
         if stability > 0:
-            self._classify_critical_points(path, modes, params)
+            self._attach_fold_modes(path, modes, params)
+            for rec, y_b, vec in bifurcations:
+                path.folds.append(rec)
+                path.fold_states.append(y_b)
+                path.critical_modes.append(vec)
+            order = np.argsort([f["arclength"] for f in path.folds], kind="stable")
+            path.folds = [path.folds[i] for i in order]
+            path.fold_states = [path.fold_states[i] for i in order]
+            path.critical_modes = [path.critical_modes[i] for i in order]
         path.cutbacks = cpath.rejected
         path.status = ("failed" if cpath.status == "failed" else
                        "stopped" if cpath.message.startswith("max_steps") else "converged")
@@ -674,33 +719,47 @@ class ConfinedTube:
                                    jnp.asarray(g, jnp.float64), int(k),
                                    jnp.asarray(stiffness_rel, jnp.float64))
 
-    def _classify_critical_points(self, path, modes, params):
-        """Bifurcations from sign changes of the lowest eigenvalues (see :meth:`follow`)."""
+    def _attach_fold_modes(self, path, modes, params):
+        """For each fold: the eigenvector of the smallest |λ| at the first point past it."""
         s = np.asarray(path.extra["arclength"])
-        g = np.asarray(path.g)
-        found = list(path.folds)
-        for i in range(1, len(modes)):
-            n0, n1 = path.extra["n_negative"][i - 1], path.extra["n_negative"][i]
-            if n0 == n1:
-                continue
-            fold = [f for f in path.folds if s[i - 1] < f["arclength"] <= s[i] + 1e-15]
-            lam0, _ = modes[i - 1]
-            lam1, vec1 = modes[i]
-            j = int(np.argmin(np.abs(lam1)))
-            # the crossing eigenvalue: smallest |λ| at the later point, matched by sign flip
-            l0 = lam0[int(np.argmin(np.abs(lam0)))]
-            t = float(np.clip(l0 / (l0 - lam1[j]), 0.0, 1.0)) if l0 != lam1[j] else 0.5
-            mode = self.mode_number(vec1[:, j], params)
-            if fold:
-                fold[0].setdefault("mode", mode)
-                path.critical_modes.append(vec1[:, j].reshape(-1, 2))
-                continue
-            found.append({"g": float(g[i - 1] + t * (g[i] - g[i - 1])),
-                          "arclength": float(s[i - 1] + t * (s[i] - s[i - 1])),
-                          "kind": "bifurcation", "mode": mode,
-                          "negative_before": int(n0), "negative_after": int(n1)})
-            path.critical_modes.append(vec1[:, j].reshape(-1, 2))
-        path.folds = sorted(found, key=lambda f: f["arclength"])
+        for f in path.folds:
+            i = min(int(np.searchsorted(s, f["arclength"])), len(modes) - 1)
+            lam, vec = modes[i]
+            j = int(np.argmin(np.abs(lam)))
+            f["mode"] = self.mode_number(vec[:, j], params)
+            path.critical_modes.append(vec[:, j].reshape(-1, 2))
+
+    def _bisect_bifurcation(self, step_fn, pt, h, args, n0, n1, s0, params, k, halvings=14):
+        """Bisect the step (pt, length h) for the first change of the number of negative
+        eigenvalues from n0. Returns (record, state (N, 2), eigenvector (N, 2)) at the first
+        point found past the change (within h·2⁻ʰᵃˡᵛⁱⁿᵍˢ of it in arc length)."""
+        lo, hi = 0.0, h
+        best = None
+        for _ in range(halvings):
+            mid = 0.5 * (lo + hi)
+            new, st = step_fn(pt, mid, args, None)
+            if int(st.status) != NewtonStatus.CONVERGED:
+                break
+            r = self.lowest_modes(new.y, float(new.lam), params, k, args=args)
+            lam = np.asarray(r.values)
+            if int(np.sum(lam < 0)) == n0:
+                lo = mid
+            else:
+                hi = mid
+                j = int(np.argmin(np.abs(lam)))
+                best = (new, np.asarray(r.vectors)[:, j], float(lam[j]))
+        if best is None:  # nothing converged past the change: the step's end point
+            new, _ = step_fn(pt, h, args, None)
+            r = self.lowest_modes(new.y, float(new.lam), params, k, args=args)
+            lam = np.asarray(r.values)
+            j = int(np.argmin(np.abs(lam)))
+            best = (new, np.asarray(r.vectors)[:, j], float(lam[j]))
+        new, vec, lam_b = best
+        rec = {"g": float(new.lam), "arclength": float(s0 + hi), "kind": "bifurcation",
+               "mode": self.mode_number(vec, params), "negative_before": int(n0),
+               "negative_after": int(n1), "eigenvalue": lam_b,
+               "arclength_bracket": float(hi - lo)}
+        return rec, np.asarray(new.y).reshape(-1, 2), vec.reshape(-1, 2)
 
     def growth_rate_of_gradient(self, y, params, g):
         """∂²E/∂y∂g (n_dofs,): how the internal force changes with uniform isotropic g."""

@@ -39,7 +39,8 @@ def _lowest(tube, y, g, k=8):
 
 
 def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
-                 pattern: str = "alternating", kappa: float = 3e4, dg: float = 0.01, dg_min: float = 1e-3, bisections: int = 10,
+                 pattern: str = "alternating", kappa: float = 3e4, dg: float = 0.01,
+                 dg_min: float = 1e-3, bisections: int = 10, g_start: float | None = None,
                  progress: Callable[[str], None] | None = None) -> dict:
     """FE wrinkling onset: {"g_w", "mode", "bracket", "scan", ...}.
 
@@ -47,13 +48,19 @@ def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
     the zero of the lowest eigenvalue extrapolated linearly from the last two states (and
     not below dg_min), so that the crossing eigenvalue is still among the few of smallest
     |λ| when it first turns negative. The first bracket (stable, unstable) is bisected
-    ``bisections`` times."""
+    ``bisections`` times. ``g_start``: begin the scan there (reached by a plain growth path
+    without eigenvalues; it must lie before the onset) instead of just after contact."""
     t0 = time.perf_counter()
     tube = ConfinedTube(annulus_mesh(ab, n_theta=n_theta, n_r=n_r, pattern=pattern), gap=gap,
                         kappa=kappa)
     g_hi = float(theory.g_close(ab, gap)) * (1 - 1e-6)
     g = float(theory.g_contact(ab, gap)) + dg
     y = tube.initial_displacement()
+    if g_start is not None and g_start > g:
+        pre = tube.grow(float(g_start), dg=0.02)
+        if pre.status != "converged":
+            raise RuntimeError(f"growth to g_start={g_start} failed: {pre.message}")
+        g, y = float(g_start), pre.u[-1].ravel()
     scan, bracket, y_prev = [], None, None
     while g < g_hi:
         st = tube.solve(y, g=g)

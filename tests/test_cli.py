@@ -163,9 +163,29 @@ def test_grow_self_contact_snapshots_and_imperfection(tmp_path, capsys):
 @pytest.mark.parametrize("change, word", [(("--imperfection", "0.5"), "--imperfection"),
                                           (("--mode", "-1"), "--mode"),
                                           (("--snapshots", "1.2"), "--snapshots"),
-                                          (("--snapshots", "a,b"), "--snapshots")])
+                                          (("--snapshots", "a,b"), "--snapshots"),
+                                          (("--stability", "2"), "--stability"),
+                                          (("--arclength", "--ds", "0.5"), "--ds"),
+                                          (("--arclength", "--snapshots", "1.02"), "--snapshots")])
 def test_grow_bad_contact_options(tmp_path, capsys, change, word):
     out = tmp_path / "run"
     code, _, err = run(capsys, *GROW, *change, "--out", str(out))
     assert code == 2 and word in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_grow_arclength_summary(tmp_path, capsys):
+    """--arclength: the summary carries s, dg/ds, the eigenvalue record; g reaches g_max along a
+    fold-free path, and the points agree with the closed form as a Newton path does."""
+    out = tmp_path / "arc"
+    code, _, err = run(capsys, "grow", "--ab", "0.6", "--g-max", "1.05", "--n-theta", "48",
+                       "--n-r", "6", "--arclength", "--ds", "0.02", "--stability", "2",
+                       "--out", str(out))
+    assert code == 0, err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "converged" and s["g"][-1] >= 1.05 and s["folds"] == []
+    assert np.all(np.diff(s["g"]) > 0) and np.all(np.diff(s["arclength"]) > 0)
+    assert len(s["lowest_eigenvalues"]) == len(s["g"]) and all(n == 0 for n in s["n_negative"])
+    rel = np.abs(np.array(s["inner_radius"]) / np.array(s["inner_radius_theory"]) - 1)
+    assert rel.max() < 2e-3
+    assert s["parameters"]["arclength"] is True and "tangent_g" in s["definitions"]

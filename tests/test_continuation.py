@@ -127,6 +127,36 @@ def test_feasibility_cap_keeps_iterates_inside():
     assert min(seen) > 0.1
 
 
+def pitchfork_energy(y, lam):
+    """E = ½(1 − λ)x² + x⁴/4 + ½z² − λz: primary branch (0, λ), supercritical pitchfork at
+    λ = 1 with the branch x² = λ − 1, z = λ."""
+    x, z = y[0], y[1]
+    return 0.5 * (1 - lam) * x**2 + x**4 / 4 + 0.5 * z**2 - lam * z
+
+
+def test_branch_switching_at_a_pitchfork():
+    from jaxgrow.solvers.continuation import switch_branch
+
+    prob = dense_problem(pitchfork_energy)
+    opts = ContinuationOptions(rtol=1e-12)
+    # the primary branch passes λ = 1 without a fold: H = diag(1 − λ, 1) becomes singular
+    pt = initial_point(prob, jnp.array([0.0, 0.5]), 0.5, None, options=opts)
+    path = continue_path(prob, pt, None, ds=0.1, ds_min=1e-6, ds_max=0.2, options=opts,
+                         stop=lambda p: "λ > 1.5" if float(p.lam) > 1.5 else None)
+    assert path.folds == [] and np.allclose([float(y[0]) for y in path.states], 0.0)
+    for sign in (+1.0, -1.0):
+        new, state = switch_branch(prob, jnp.array([0.0, 1.0]), 1.0, jnp.array([1.0, 0.0]),
+                                   sign * 0.05, None, opts)
+        assert int(state.status) == CorrectorStatus.CONVERGED
+        assert float(new.y[0]) == pytest.approx(sign * 0.05, rel=1e-9)
+        branch = continue_path(prob, new, None, ds=0.05, ds_min=1e-6, ds_max=0.1, options=opts,
+                               stop=lambda p: "λ > 2" if float(p.lam) > 2 else None)
+        x = np.array([float(y[0]) for y in branch.states])
+        lam = np.asarray(branch.lam)
+        np.testing.assert_allclose(x**2, lam - 1.0, atol=1e-10)  # the bifurcated branch
+        assert np.all(sign * x > 0) and lam[-1] > 2  # it went away from the bifurcation
+
+
 # ---------------------------------------------------------------------------- on the tube
 def test_tube_follow_matches_newton_and_closed_form():
     """Arc-length points of the axisymmetric path are equilibria: a Newton solve at the same g

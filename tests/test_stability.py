@@ -69,3 +69,32 @@ def test_thin_tube_fold_two_detectors_agree():
     shift = 1e-10 * tube.params.kappa
     assert abs(lam_fold + shift) <= 1e-5 * abs(lam_stable)
     assert abs(lam_fold) <= 1e-3 * abs(lam_stable)
+
+
+@pytest.mark.slow
+def test_bifurcation_on_path_equals_bilateral_wrinkling_onset():
+    """Two routes to the first bifurcation of the axisymmetric branch (A/B = 0.6, perfect
+    48×6 mesh): arc-length continuation with the exact Hessian (log-barrier wall) and its
+    eigenvalue-count bisection, and the Newton-in-g scan of the bilateral-wall Hessian
+    (jaxgrow.stability). With the outer surface pressed onto the wall the barrier acts as a
+    bilateral support, so the two onsets agree (measured: 1.1745766 and 1.1745768)."""
+    from jaxgrow.stability import fe_wrinkling
+
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, n_theta=48, n_r=6))
+    path = tube.follow(1.18, ds=0.02, ds_max=0.05, stability=4)
+    bif = [f for f in path.folds if f["kind"] == "bifurcation"]
+    assert bif, path.folds
+    fe = fe_wrinkling(0.6, n_theta=48, n_r=6)
+    assert bif[0]["g"] == pytest.approx(fe["g_w"], abs=2e-5)
+    assert bif[0]["mode"] == fe["mode"]
+    assert abs(bif[0]["eigenvalue"]) < 1e-4
+    # branch switching from there: the first point off the axisymmetric branch is an
+    # equilibrium whose shape carries the critical mode
+    y_b, mode = path.fold_states[path.folds.index(bif[0])], path.critical_modes[path.folds.index(bif[0])]
+    # (a larger eps converges only linearly: the other member of the cos/sin pair is still
+    # nearly neutral there)
+    branch = tube.follow(1.18, branch=(y_b, bif[0]["g"], mode, 1e-4), ds=1e-4, ds_max=1e-3,
+                         max_steps=3)
+    assert branch.g, branch.message
+    du = branch.u[0] - y_b
+    assert tube.mode_number(du.ravel()) == bif[0]["mode"]

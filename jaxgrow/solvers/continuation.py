@@ -46,7 +46,7 @@ import numpy as np
 __all__ = ["ContinuationProblem", "ContinuationOptions", "PathPoint", "CorrectorState",
            "CorrectorStatus", "initial_point", "tangent_at", "corrector_init",
            "corrector_step", "corrector_solve", "step", "continue_path", "ContinuationPath",
-           "Fold"]
+           "Fold", "switch_branch"]
 
 
 class CorrectorStatus(enum.IntEnum):
@@ -253,6 +253,34 @@ def step(problem: ContinuationProblem, point: PathPoint, ds, args,
     state = corrector_solve(problem, state, point, ds, args, options)
     ty, tlam = tangent_at(problem, state.y, state.lam, args, point.ty, point.tlam, options)
     return PathPoint(state.y, state.lam, ty, tlam), state
+
+
+def switch_branch(problem: ContinuationProblem, y_b, lam_b, mode, eps, args,
+                  options: ContinuationOptions = ContinuationOptions(), step_fn=None):
+    """A first point on the branch that bifurcates from (y_b, λ_b) along ``mode`` (pure y).
+
+    The bifurcating branch leaves (y_b, λ_b) tangent to (φ, 0) for a symmetric (pitchfork)
+    bifurcation, and near it for a transcritical one. One corrector solve on the hyperplane
+    w²·φ̂·(y − y_b) = eps (φ̂ = φ/(w|φ|)) lands on it: the primary branch crosses that
+    hyperplane only far away (its tangent is orthogonal to φ at the bifurcation). ``eps`` is
+    the metric distance; its sign picks one of the two halves of a pitchfork.
+
+    Returns (PathPoint with its tangent oriented away from the bifurcation, CorrectorState)."""
+    w = options.y_weight
+    y_b = jnp.asarray(y_b)
+    phi = jnp.asarray(mode).reshape(y_b.shape)
+    phi = phi / (w * jnp.linalg.norm(phi))
+    lam_b = jnp.asarray(lam_b, y_b.dtype)
+    base = PathPoint(y_b, lam_b, phi, jnp.zeros((), y_b.dtype))
+    if step_fn is None:
+        new, state = step(problem, base, eps, args, options)
+    else:
+        new, state = step_fn(base, eps, args, None)
+    sign = jnp.sign(eps)
+    # orient the new tangent away from the bifurcation point
+    return new._replace(ty=jnp.where(sign * w**2 * jnp.vdot(new.ty, phi) < 0, -new.ty, new.ty),
+                        tlam=jnp.where(sign * w**2 * jnp.vdot(new.ty, phi) < 0, -new.tlam,
+                                       new.tlam)), state
 
 
 # ---------------------------------------------------------------------------- driver
