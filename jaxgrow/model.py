@@ -651,7 +651,8 @@ class ConfinedTube:
         res = smallest_eigenpairs(lambda X: sparse_matvec(H, pad(X))[:n],
                                   lambda X: solve_f(pad(X))[:n], n, k=k, null=null,
                                   oversample=oversample, max_iterations=max_iterations)
-        status = free(res)
+        status = free(res)  # releases the factors after every solve that produced res
+        # make the outputs depend on the release so that it is never pruned or reordered
         res = jax.tree_util.tree_map(lambda a: a + 0 * status.astype(a.dtype).sum(), res)
         return res._replace(values=res.values - 1e-10 * params.kappa)
 

@@ -361,8 +361,7 @@ def continue_path(problem: ContinuationProblem, point: PathPoint, args, *, ds: f
             new, state = step_fn(pt, h, a, state)
             if int(state.status) != CorrectorStatus.NEEDS_REFRESH:
                 return new, state, a
-            a = refresh_args(state.y, a)
-            # the rebuilt args may change the tangent's orientation reference: keep pt's
+            a = refresh_args(state.y, a)  # then resume the same corrector (same hyperplane)
         return new, state, a
 
     def record(pt, state, h, jump, s):
