@@ -144,6 +144,7 @@ class GrowthPath:
     folds: list = dataclasses.field(default_factory=list)
     critical_modes: list = dataclasses.field(default_factory=list)  # (N, 2) per fold/bifurcation
     fold_states: list = dataclasses.field(default_factory=list)  # (N, 2) displacement per fold
+    last_point: object = None  # the last accepted PathPoint of an arc-length run (to resume)
     cutbacks: int = 0
     status: str = "running"
     message: str = ""
@@ -151,9 +152,17 @@ class GrowthPath:
 
     def as_dict(self) -> dict:
         d = {k: v for k, v in dataclasses.asdict(self).items()
-             if k not in ("u", "extra", "critical_modes", "fold_states")}
+             if k not in ("u", "extra", "critical_modes", "fold_states", "last_point")}
         d.update(self.extra)
         return d
+
+
+@dataclasses.dataclass
+class _StartRecord:
+    """Iteration count and residual recorded for a resumed run's first point."""
+
+    iteration: int
+    residual: float
 
 
 class ConfinedTube:
@@ -499,7 +508,8 @@ class ConfinedTube:
                y_weight: float | None = None, options: ContinuationOptions | None = None,
                stop: Callable | None = None, progress: Callable[[str], None] | None = None,
                keep_states: bool = True, locate_folds: bool = True,
-               stability: int = 0, branch: tuple | None = None) -> GrowthPath:
+               stability: int = 0, branch: tuple | None = None,
+               start=None) -> GrowthPath:
         """Pseudo-arc-length continuation of the equilibrium path in (u, g) (uniform g).
 
         Unlike :meth:`grow`, g may decrease along the path: a snap-through or snap-back is
@@ -529,6 +539,10 @@ class ConfinedTube:
         state y_b at g_b along ``mode`` (e.g. a bifurcation's entries of ``path.fold_states``
         and ``path.critical_modes``), at metric distance eps from it (the sign picks the half
         of a pitchfork); see :func:`jaxgrow.solvers.continuation.switch_branch`.
+
+        ``start``: resume from a :class:`~jaxgrow.solvers.continuation.PathPoint` (e.g.
+        ``path.last_point`` of an earlier run, or one read back with
+        :func:`~jaxgrow.solvers.continuation.load_point`); the arc length restarts at 0.
         """
         params = self.params if params is None else params
         if not (math.isfinite(g_max) and g_max > 0):
@@ -541,7 +555,11 @@ class ConfinedTube:
         path = GrowthPath()
         problem = self.continuation_problem()
         step_fn = jax.jit(lambda pt, h, a, st: continuation_step(problem, pt, h, a, opts, st))
-        if branch is None:
+        if start is not None:
+            start = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float64), start)
+            args = self._continuation_args(start.y, params)
+            state = _StartRecord(iteration=0, residual=float("nan"))
+        elif branch is None:
             y0 = self.initial_displacement(params) if y_start is None else jnp.asarray(y_start)
             state, _ = self._step_solve(jnp.asarray(y0, jnp.float64), params, g_start)
             if int(state.status) != NewtonStatus.CONVERGED:
@@ -628,6 +646,7 @@ class ConfinedTube:
             path.fold_states = [path.fold_states[i] for i in order]
             path.critical_modes = [path.critical_modes[i] for i in order]
         path.cutbacks = cpath.rejected
+        path.last_point = cpath.last
         path.status = ("failed" if cpath.status == "failed" else
                        "stopped" if cpath.message.startswith("max_steps") else "converged")
         path.message = cpath.message

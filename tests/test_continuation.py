@@ -180,3 +180,43 @@ def test_tube_follow_matches_newton_and_closed_form():
         assert int(st.status) == NewtonStatus.CONVERGED
         y = path.u[k].ravel()
         assert np.linalg.norm(np.asarray(st.y) - y) <= 1e-6 * np.linalg.norm(y)
+
+
+def test_resume_from_a_saved_point_gives_the_same_folds(tmp_path):
+    """A run stopped after 12 steps, saved to disk (atomically), loaded and resumed finds the
+    same folds as an uninterrupted run."""
+    from jaxgrow.solvers.continuation import load_point, save_point
+
+    prob = dense_problem(cubic_energy)
+    u0 = -1.5
+    stop = lambda p: "u > 1.5" if float(p.y[0]) > 1.5 else None  # noqa: E731
+    kw = dict(ds=0.05, ds_min=1e-6, ds_max=0.1, stop=stop)
+    pt = initial_point(prob, jnp.array([u0]), u0**3 - u0, None)
+    whole = continue_path(prob, pt, None, max_steps=400, **kw)
+    first = continue_path(prob, pt, None, max_steps=12, **kw)
+    assert first.message.startswith("max_steps")
+    save_point(tmp_path / "point.npz", first.last)
+    assert [p.name for p in tmp_path.iterdir()] == ["point.npz"]  # no temporary left behind
+    rest = continue_path(prob, load_point(tmp_path / "point.npz"), None, max_steps=400, **kw)
+    folds = [f.lam for f in first.folds + rest.folds]
+    np.testing.assert_allclose(folds, [f.lam for f in whole.folds], atol=1e-9)
+    assert rest.message == whole.message
+    with pytest.raises(ValueError, match="not a saved path point"):
+        np.savez(tmp_path / "other.npz", y=np.zeros(1))
+        load_point(tmp_path / "other.npz")
+
+
+def test_tube_follow_resumes_from_last_point():
+    import jaxgrow as jg
+    from jaxgrow import theory
+
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, n_theta=32, n_r=4))
+    a = tube.follow(1.2, ds=0.02, max_steps=3)
+    assert a.status == "stopped" and a.last_point is not None
+    b = tube.follow(1.06, ds=0.02, start=a.last_point)
+    assert b.status == "converged" and b.g[0] == pytest.approx(a.g[-1], abs=1e-14)
+    np.testing.assert_allclose(b.u[0], a.u[-1], atol=1e-14)
+    g = np.asarray(b.g)
+    assert g[-1] >= 1.06 and np.all(np.diff(g) > 0)
+    err = np.abs(np.asarray(b.inner_radius) / theory.inner_radius(g, 0.6) - 1)
+    assert err.max() < 2e-2

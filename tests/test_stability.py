@@ -10,7 +10,8 @@ from jaxgrow.contact_tube import ContactTube
 from jaxgrow.model import rotation_generator
 
 
-@pytest.mark.parametrize("cls", [jg.ConfinedTube, ContactTube])
+@pytest.mark.parametrize("cls", [jg.ConfinedTube,
+                                 pytest.param(ContactTube, marks=pytest.mark.slow)])
 def test_lowest_modes_match_dense_eigensolver(cls):
     tube = cls(jg.annulus_mesh(0.6, n_theta=24, n_r=3))
     path = tube.grow(1.05, dg=0.05)

@@ -46,7 +46,7 @@ import numpy as np
 __all__ = ["ContinuationProblem", "ContinuationOptions", "PathPoint", "CorrectorState",
            "CorrectorStatus", "initial_point", "tangent_at", "corrector_init",
            "corrector_step", "corrector_solve", "step", "continue_path", "ContinuationPath",
-           "Fold", "switch_branch"]
+           "Fold", "switch_branch", "save_point", "load_point"]
 
 
 class CorrectorStatus(enum.IntEnum):
@@ -281,6 +281,36 @@ def switch_branch(problem: ContinuationProblem, y_b, lam_b, mode, eps, args,
     return new._replace(ty=jnp.where(sign * w**2 * jnp.vdot(new.ty, phi) < 0, -new.ty, new.ty),
                         tlam=jnp.where(sign * w**2 * jnp.vdot(new.ty, phi) < 0, -new.tlam,
                                        new.tlam)), state
+
+
+def save_point(file, point: PathPoint) -> None:
+    """Write a path point (y, λ and the unit tangent) to an ``.npz`` file, written to a temporary
+    name first and renamed, so that a killed run never leaves a half-written file."""
+    import os
+    import tempfile
+
+    file = os.fspath(file)
+    folder = os.path.dirname(os.path.abspath(file))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".npz")
+    os.close(fd)
+    try:
+        np.savez(tmp, y=np.asarray(point.y), lam=np.asarray(point.lam),
+                 ty=np.asarray(point.ty), tlam=np.asarray(point.tlam))
+        os.replace(tmp, file)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def load_point(file) -> PathPoint:
+    """Read a point written by :func:`save_point` (resume a run from it with
+    :func:`continue_path` or ``tube.follow(start=...)``)."""
+    with np.load(file) as d:
+        missing = {"y", "lam", "ty", "tlam"} - set(d.files)
+        if missing:
+            raise ValueError(f"{file}: not a saved path point (missing {sorted(missing)})")
+        return PathPoint(jnp.asarray(d["y"]), jnp.asarray(d["lam"]), jnp.asarray(d["ty"]),
+                         jnp.asarray(d["tlam"]))
 
 
 # ---------------------------------------------------------------------------- driver
