@@ -203,6 +203,8 @@ class ConfinedTube:
         self.problem = self._newton_problem()
         self._solve = jax.jit(self._solve_impl)
         self._tangent = jax.jit(self._tangent_impl)
+        self._lowest_jit = jax.jit(self._lowest_impl, static_argnums=4)
+        self._bilateral_jit = jax.jit(self._bilateral_impl, static_argnums=(3,))
 
     # ------------------------------------------------------------------ parameters
     def make_params(self, mesh: AnnulusMesh | None = None, gap: float | None = None) -> TubeParams:
@@ -597,7 +599,12 @@ class ConfinedTube:
                 n_neg = int(np.sum(lam < 0))
                 path.extra.setdefault("lowest_eigenvalues", []).append(lam.tolist())
                 path.extra.setdefault("n_negative", []).append(n_neg)
-                modes.append((lam, np.asarray(r.vectors)))
+                # a fold found in this step is listed before its first point past it (this one):
+                # its critical mode is this point's eigenvector of smallest |λ|
+                for f in cp.folds[len(fold_modes):]:
+                    j = int(np.argmin(np.abs(lam)))
+                    vec = np.asarray(r.vectors)[:, j]
+                    fold_modes.append((self.mode_number(vec, params), vec.reshape(-1, 2)))
                 last = prev.get("pt")
                 if (last is not None and n_neg != prev["n_neg"]
                         and np.sign(float(last.tlam)) == np.sign(tg)):
@@ -614,7 +621,7 @@ class ConfinedTube:
                             path.extra.get("ignored_count_changes", 0) + 1)
                 prev.update(pt=pt, n_neg=n_neg, scale=float(np.max(np.abs(lam))))
 
-        modes, bifurcations, prev = [], [], {}
+        fold_modes, bifurcations, prev = [], [], {}
 
         def stop_rule(pt):
             g = float(pt.lam)
@@ -636,7 +643,9 @@ class ConfinedTube:
         path.folds = [{"g": f.lam, "arclength": f.s, "kind": f.kind} for f in cpath.folds]
         path.fold_states = [np.asarray(f.y).reshape(-1, 2) for f in cpath.folds]
         if stability > 0:
-            self._attach_fold_modes(path, modes, params)
+            for f, (mode, vec) in zip(path.folds, fold_modes):
+                f["mode"] = mode
+                path.critical_modes.append(vec)
             for rec, y_b, vec in bifurcations:
                 path.folds.append(rec)
                 path.fold_states.append(y_b)
@@ -691,8 +700,6 @@ class ConfinedTube:
         params = self.params if params is None else params
         y = jnp.asarray(y, jnp.float64)
         args = self._continuation_args(y, params) if args is None else args
-        if not hasattr(self, "_lowest_jit"):
-            self._lowest_jit = jax.jit(self._lowest_impl, static_argnums=4)
         return self._lowest_jit(y, params, jnp.asarray(g, jnp.float64), args, int(k))
 
     def mode_number(self, vector, params: TubeParams | None = None) -> int:
@@ -733,21 +740,9 @@ class ConfinedTube:
         Near a wrinkling onset many modes (pairs cos/sin, neighbouring n) have nearly equal
         eigenvalues, so the block carries 12 extra columns and up to 300 iterations."""
         params = self.params if params is None else params
-        if not hasattr(self, "_bilateral_jit"):
-            self._bilateral_jit = jax.jit(self._bilateral_impl, static_argnums=(3,))
         return self._bilateral_jit(jnp.asarray(y, jnp.float64), params,
                                    jnp.asarray(g, jnp.float64), int(k),
                                    jnp.asarray(stiffness_rel, jnp.float64))
-
-    def _attach_fold_modes(self, path, modes, params):
-        """For each fold: the eigenvector of the smallest |λ| at the first point past it."""
-        s = np.asarray(path.extra["arclength"])
-        for f in path.folds:
-            i = min(int(np.searchsorted(s, f["arclength"])), len(modes) - 1)
-            lam, vec = modes[i]
-            j = int(np.argmin(np.abs(lam)))
-            f["mode"] = self.mode_number(vec[:, j], params)
-            path.critical_modes.append(vec[:, j].reshape(-1, 2))
 
     def _bisect_bifurcation(self, step_fn, pt, h, args, n0, n1, s0, params, k, halvings=14):
         """Bisect the step (pt, length h) for the first change of the number of negative
