@@ -28,6 +28,9 @@ __all__ = [
     "wall_energy",
     "wall_barrier_parameters",
     "wall_max_step",
+    "clip_to_wall",
+    "polar_step",
+    "wall_max_step_polar",
     "inversion_max_step",
 ]
 
@@ -86,6 +89,41 @@ def wall_max_step(x_outer, dx_outer, radius):
     b = 2.0 * jnp.sum(x_outer * dx_outer, -1)
     c = jnp.sum(x_outer**2, -1) - radius**2
     return jnp.min(_smallest_positive_root(a, b, c))
+
+
+def polar_step(x_outer, dx_outer, alpha):
+    """Outer nodes moved by α along dx on polar paths about the wall centre:
+    x(α) = (r + α·dr)(e_r cos φ + e_θ sin φ), φ = α·dθ/r, with dr, dθ the radial and
+    tangential components of dx. The tangent at α = 0 is dx, and a node sliding along the
+    wall (dr = 0) keeps its distance to it; a straight step x + α·dx would cut the chord and
+    leave the circle for α > sqrt(2 Rc d)/|dθ| (d the distance to the wall), which pins
+    nodes pressed onto the wall. (n, 2), (n, 2), () -> (n, 2)."""
+    r = jnp.linalg.norm(x_outer, axis=-1)
+    e_r = x_outer / r[:, None]
+    e_t = jnp.stack([-e_r[:, 1], e_r[:, 0]], axis=-1)
+    dr = jnp.sum(dx_outer * e_r, -1)
+    dt = jnp.sum(dx_outer * e_t, -1)
+    phi = alpha * dt / r
+    return (r + alpha * dr)[:, None] * (e_r * jnp.cos(phi)[:, None] + e_t * jnp.sin(phi)[:, None])
+
+
+def wall_max_step_polar(x_outer, dx_outer, radius):
+    """Largest α with r + α·dr < Rc for every outer node (exact for :func:`polar_step`)."""
+    r = jnp.linalg.norm(x_outer, axis=-1)
+    dr = jnp.sum(dx_outer * x_outer, -1) / r
+    return jnp.min(jnp.where(dr > 0, (radius - r) / jnp.where(dr > 0, dr, 1.0), jnp.inf))
+
+
+def clip_to_wall(x_outer, dx_outer, radius):
+    """Predictor steps of the outer nodes pulled back radially so that none closes more than
+    half of its gap to the wall: x_i + dx_i is scaled toward the origin onto the circle of
+    radius Rc − (Rc − |x_i|)/2 wherever it lies beyond it. (n, 2), (n, 2), () -> (n, 2)."""
+    xp = x_outer + dx_outer
+    r = jnp.linalg.norm(x_outer, axis=-1)
+    rp = jnp.linalg.norm(xp, axis=-1)
+    cap = radius - 0.5 * (radius - r)
+    scale = jnp.where(rp > cap, cap / jnp.maximum(rp, 1e-300), 1.0)
+    return xp * scale[:, None] - x_outer
 
 
 def inversion_max_step(x, dx, triangles):

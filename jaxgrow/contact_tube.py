@@ -39,7 +39,7 @@ from .solvers.linear import SparseMatrix, sparse_solve
 from .solvers.psd import project_psd_blocks
 from .solvers.newton import NewtonOptions, NewtonProblem, NewtonStatus, newton_solve
 
-__all__ = ["ContactData", "ContactTube", "SNAP_OPTIONS"]
+__all__ = ["ContactData", "ContactTube", "SNAP_OPTIONS", "path_events", "phase_of"]
 
 #: Default Newton options with self-contact: through a snap (crease nucleation, a lobe
 #: detaching) the projected-Newton iterations converge only linearly and the state travels
@@ -226,11 +226,22 @@ class ContactTube(ConfinedTube):
         x = (params.X + y.reshape(-1, 2))[self._bn]
         return sc.skin_max_step(x, p.reshape(-1, 2)[self._bn], contact.x_build, 0.5 * self.skin)
 
-    def contact_max_step(self, y, p, params, contact):
+    def contact_max_step(self, y, p, params, contact, polar: bool = False):
+        """Step bound along p: wall and inversion (along :meth:`retract`'s path when
+        ``polar``, else the straight step), point–edge CCD and the candidate skin."""
         x = params.X + y.reshape(-1, 2)
         a_pairs = sc.max_step_pairs(x, p.reshape(-1, 2), contact.pairs, contact.mask)
-        return jnp.minimum(jnp.minimum(self.max_step(y, p, params), a_pairs),
-                           self._skin_max_step(y, p, params, contact))
+        a_tube = self.newton_max_step(y, p, params) if polar else self.max_step(y, p, params)
+        return jnp.minimum(jnp.minimum(a_tube, a_pairs), self._skin_max_step(y, p, params, contact))
+
+    def segment_ok(self, y, y_new, params, contact):
+        """True when the straight motion from y to y_new crosses no candidate pair (CCD with
+        the usual margin) and stays within the skin: the check a curved line-search path
+        (:meth:`retract`) needs, as its bounds were computed along the straight step."""
+        dx = (y_new - y).reshape(-1, 2)
+        x = params.X + y.reshape(-1, 2)
+        a_pairs = sc.max_step_pairs(x, dx, contact.pairs, contact.mask)
+        return (a_pairs >= 1.0) & (self._skin_max_step(y, y_new - y, params, contact) >= 1.0)
 
     def _needs_refresh(self, y, params, contact):
         x = (params.X + y.reshape(-1, 2))[self._bn]
@@ -244,9 +255,11 @@ class ContactTube(ConfinedTube):
             hessian_psd=lambda y, a: self.contact_hessian_psd(y, *a),
             linear_solve=self._linear_solve,
             residual_scale=lambda a: a[0].force_scale,
-            max_step=lambda y, p, a: self.contact_max_step(y, p, a[0], a[2]),
+            max_step=lambda y, p, a: self.contact_max_step(y, p, a[0], a[2], polar=True),
             project=lambda y, p, a: self._project_rotation(y, p, a[0]),
             refresh=lambda y, a: self._needs_refresh(y, a[0], a[2]),
+            retract=lambda y, p, alpha, a: self.retract(y, p, alpha, a[0]),
+            segment_ok=lambda y, y_new, a: self.segment_ok(y, y_new, a[0], a[2]),
         )
 
     # ------------------------------------------------------------------ proximal relaxation
@@ -466,38 +479,58 @@ class ContactTube(ConfinedTube):
 
     def events(self, path, detach_threshold: float = 0.01, closure_fraction: float = 0.01,
                crease_angle_deg: float = 90.0):
-        """Events of a growth path (g of first occurrence, or None) and the phase.
+        """Events of a growth path (g of first occurrence, or None) and the phase: see
+        :func:`path_events` (this tube's A/B; the records ``_step_record`` makes)."""
+        return path_events(path.g, path.extra, self.mesh.ab, detach_threshold,
+                           closure_fraction, crease_angle_deg)
 
-        crease: the inner surface has folded: at some node the lumen angle between its two
-        edges (:meth:`groove_angles`) is below ``crease_angle_deg`` (90°). On the default
-        mesh this angle falls from ~130° to ~45° within one step when the crease snaps in,
-        so any threshold between 60° and 110° gives the same g to within that step.
-        crease_contact: an inner-surface node within d̂_s of a non-adjacent inner-surface
-        edge (the crease's flanks have closed onto each other; on a P1 mesh this happens
-        later than the fold, as the flanks close gradually). detach: some outer node farther
-        than ``detach_threshold``·h from the wall. lumen_closed: lumen area below
-        ``closure_fraction`` of its reference value πA². The phase uses crease and detach.
-        """
-        e, g = path.extra, np.asarray(path.g)
-        h = 1.0 - self.mesh.ab
 
-        def first(flags):
-            flags = np.asarray(flags)
-            return float(g[np.argmax(flags)]) if flags.any() else None
+def phase_of(crease, detach) -> str:
+    """The morphology from the g of the first crease and of detachment (None: not seen):
+    "none", "crease", "detach", "crease-then-detach" or "detach-then-crease"."""
+    if crease is None and detach is None:
+        return "none"
+    if detach is None:
+        return "crease"
+    if crease is None:
+        return "detach"
+    return "crease-then-detach" if crease <= detach else "detach-then-crease"
 
-        ev = {
-            "crease": first(np.asarray(e["min_groove_angle_deg"]) < crease_angle_deg),
-            "crease_contact": first(np.asarray(e["active_inner_contacts"]) > 0),
-            "detach": first(np.asarray(e["max_wall_gap"]) > detach_threshold * h),
-            "lumen_closed": first(np.asarray(e["lumen_area"]) < closure_fraction * math.pi * self.mesh.ab**2),
-        }
-        c, d = ev["crease"], ev["detach"]
-        if c is None and d is None:
-            phase = "none"
-        elif d is None:
-            phase = "crease"
-        elif c is None:
-            phase = "detach"
-        else:
-            phase = "crease-then-detach" if c <= d else "detach-then-crease"
-        return ev, phase
+
+def path_events(g, records, ab: float, detach_threshold: float = 0.01,
+                closure_fraction: float = 0.01, crease_angle_deg: float = 90.0):
+    """Events of a growth path (g of first occurrence, or None) and its phase.
+
+    Args:
+        g: (n,) growth ratios of the accepted states, increasing.
+        records: per-state lists ``min_groove_angle_deg``, ``active_inner_contacts``,
+            ``max_wall_gap`` (units of B) and ``lumen_area`` (units of B²), as
+            :meth:`ContactTube._step_record` makes them.
+        ab: A/B of the reference tube (h = 1 − A/B, reference lumen area πA²).
+
+    crease: the inner surface has folded: at some node the lumen angle between its two
+    edges (:meth:`ContactTube.groove_angles`) is below ``crease_angle_deg`` (90°). On the
+    default mesh this angle falls from ~130° to ~45° within one step when the crease snaps
+    in, so any threshold between 60° and 110° gives the same g to within that step.
+    crease_contact: an inner-surface node within d̂_s of a non-adjacent inner-surface edge
+    (the crease's flanks have closed onto each other; on a P1 mesh this happens later than
+    the fold, as the flanks close gradually). detach: some outer node farther than
+    ``detach_threshold``·h from the wall. lumen_closed: lumen area below
+    ``closure_fraction`` of its reference value πA². The phase (:func:`phase_of`) uses
+    crease and detach.
+    """
+    g = np.asarray(g, float)
+    h = 1.0 - ab
+
+    def first(flags):
+        flags = np.asarray(flags)
+        return float(g[np.argmax(flags)]) if flags.any() else None
+
+    ev = {
+        "crease": first(np.asarray(records["min_groove_angle_deg"]) < crease_angle_deg),
+        "crease_contact": first(np.asarray(records["active_inner_contacts"]) > 0),
+        "detach": first(np.asarray(records["max_wall_gap"]) > detach_threshold * h),
+        "lumen_closed": first(np.asarray(records["lumen_area"])
+                              < closure_fraction * math.pi * ab**2),
+    }
+    return ev, phase_of(ev["crease"], ev["detach"])

@@ -33,7 +33,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import theory
-from .contact import inversion_max_step, wall_barrier_parameters, wall_energy, wall_max_step
+from .contact import (clip_to_wall, inversion_max_step, polar_step, wall_barrier_parameters,
+                      wall_energy, wall_max_step, wall_max_step_polar)
 from .energy import (
     ElementGeometry,
     block_pattern,
@@ -278,6 +279,25 @@ class ConfinedTube:
         a_inv = inversion_max_step(x, dx, self.triangles)
         return jnp.minimum(a_wall, a_inv)
 
+    def retract(self, y, p, alpha, params: TubeParams):
+        """Newton's line-search path: y + αp, except that outer nodes move on polar paths
+        about the wall centre (:func:`jaxgrow.contact.polar_step`), so that a node pressed
+        onto the wall can slide along it; the tangent at α = 0 is p."""
+        x = params.X + y.reshape(-1, 2)
+        d = p.reshape(-1, 2)
+        on = self.outer_nodes
+        x_new = (x + alpha * d).at[on].set(polar_step(x[on], d[on], alpha))
+        return (x_new - params.X).ravel()
+
+    def newton_max_step(self, y, p, params: TubeParams):
+        """Step bound along :meth:`retract`'s path: exact for the wall; the inversion bound
+        is that of the straight step (the energy is +inf for an inverted element, so a
+        trial point past it is rejected by the line search anyway)."""
+        x = params.X + y.reshape(-1, 2)
+        dx = p.reshape(-1, 2)
+        a_wall = wall_max_step_polar(x[self.outer_nodes], dx[self.outer_nodes], params.wall_radius)
+        return jnp.minimum(a_wall, inversion_max_step(x, dx, self.triangles))
+
     def _project_rotation(self, y, p, params: TubeParams):
         return project_out(p, rotation_generator(y, params.X))
 
@@ -288,7 +308,8 @@ class ConfinedTube:
             hessian=lambda y, a: self.hessian(y, *a),
             linear_solve=sparse_solve,
             residual_scale=lambda a: a[0].force_scale,
-            max_step=lambda y, p, a: self.max_step(y, p, a[0]),
+            max_step=lambda y, p, a: self.newton_max_step(y, p, a[0]),
+            retract=lambda y, p, alpha, a: self.retract(y, p, alpha, a[0]),
             project=lambda y, p, a: self._project_rotation(y, p, a[0]),
         )
 
@@ -385,7 +406,8 @@ class ConfinedTube:
     def grow(self, g_max: float, dg: float = 0.01, g_start: float = 1.0,
              params: TubeParams | None = None, min_dg: float = 1e-5,
              progress: Callable[[str], None] | None = None, raise_on_failure: bool = False,
-             keep_states: bool = True, g_stops=()) -> GrowthPath:
+             keep_states: bool = True, g_stops=(), y_start=None,
+             stop: Callable[["GrowthPath"], str | None] | None = None) -> GrowthPath:
         """Increase uniform isotropic g from g_start to g_max in steps dg (cut back on failure).
 
         Each step starts from the tangent predictor y + Δg·dy/dg (see :meth:`tangent`),
@@ -397,6 +419,10 @@ class ConfinedTube:
 
         ``progress`` receives one line per accepted step (the CLI passes a stderr printer).
         ``g_stops``: growth ratios the path must land on exactly (e.g. snapshots).
+        ``y_start``: the first Newton solve (at g_start) starts from this (2N,) state instead
+        of the stress-free one (e.g. a state computed elsewhere at g_start).
+        ``stop(path)``: called after each accepted step; a returned string ends the path
+        with ``status`` "stopped" and that string as the message.
         """
         params = self.params if params is None else params
         if not (math.isfinite(g_max) and g_max > g_start):
@@ -419,7 +445,8 @@ class ConfinedTube:
                 raise SolveFailed(msg, path)
             return path
 
-        y0 = self.initial_displacement(params)
+        y0 = self.initial_displacement(params) if y_start is None else jnp.asarray(
+            y_start, jnp.float64)
         state, extra = self._step_solve(y0, params, g_start)
         if int(state.status) != NewtonStatus.CONVERGED:
             return fail(f"initial solve at g={g_start}: {status_message(state.status)}")
@@ -437,6 +464,11 @@ class ConfinedTube:
                 y_prev, g_prev, y_cur, g = y_cur, g, state.y, g_try
                 record(g, state, extra_new)
                 step = min(dg, 2.0 * step)
+                reason = None if stop is None else stop(path)
+                if reason:
+                    path.status, path.message = "stopped", str(reason)
+                    path.wall_time_s = time.perf_counter() - t0
+                    return path
                 continue
             path.cutbacks += 1
             step *= 0.5
@@ -808,16 +840,10 @@ class ConfinedTube:
         after a gap closes) pushes outer nodes through the wall; scaling the whole predictor
         down instead would undo the relaxation of the interior, and Newton then spends
         hundreds of wall-capped iterations restoring it."""
-        X = np.asarray(params.X)
-        rc = float(params.wall_radius)
         on = np.asarray(self.mesh.outer_nodes)
-        x = (X + y.reshape(-1, 2))[on]
-        xp = x + dy.reshape(-1, 2)[on]
-        r, rp = np.linalg.norm(x, axis=1), np.linalg.norm(xp, axis=1)
-        cap = rc - 0.5 * (rc - r)
-        scale = np.where(rp > cap, cap / np.maximum(rp, 1e-300), 1.0)
+        x = (np.asarray(params.X) + y.reshape(-1, 2))[on]
         dy = dy.reshape(-1, 2).copy()
-        dy[on] = xp * scale[:, None] - x
+        dy[on] = np.asarray(clip_to_wall(jnp.asarray(x), jnp.asarray(dy[on]), params.wall_radius))
         return dy.ravel()
 
     # hooks for subclasses (self-contact): one load step's solve, the predictor's step bound,

@@ -211,3 +211,44 @@ def test_inversion_max_step_scales_inversely_with_step(scale):
     a1 = float(inversion_max_step(X, dx, tris))
     assert np.isfinite(a1)
     assert float(inversion_max_step(X, scale * dx, tris)) * scale == pytest.approx(a1, rel=1e-8)
+
+
+# --- polar line-search path for nodes on the wall ------------------------------------------
+
+polar_step = jax.jit(contact.polar_step)
+wall_max_step_polar = jax.jit(contact.wall_max_step_polar)
+
+
+def test_polar_step_tangent_and_radius():
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(7, 2))
+    dx = 0.5 * rng.normal(size=(7, 2))
+    h = 1e-6  # tangent at α = 0 is dx (central difference, error O(h²))
+    fd = (np.asarray(polar_step(x, dx, h)) - np.asarray(polar_step(x, dx, -h))) / (2 * h)
+    np.testing.assert_allclose(fd, dx, rtol=1e-8, atol=1e-8)
+    # radius changes exactly by α·dr, angle by α·dθ/r
+    a = 0.37
+    r = np.linalg.norm(x, axis=1)
+    assert np.all(r + a * np.sum(dx * x, 1) / r > 0)  # the path stays away from the origin
+    dr = np.sum(dx * x, 1) / r
+    dt = (x[:, 0] * dx[:, 1] - x[:, 1] * dx[:, 0]) / r
+    xn = np.asarray(polar_step(x, dx, a))
+    np.testing.assert_allclose(np.linalg.norm(xn, axis=1), r + a * dr, rtol=1e-13)
+    ang = np.unwrap(np.arctan2(xn[:, 1], xn[:, 0]) - np.arctan2(x[:, 1], x[:, 0]))
+    np.testing.assert_allclose(np.mod(ang + np.pi, 2 * np.pi) - np.pi, a * dt / r, atol=1e-13)
+
+
+def test_sliding_node_is_pinned_by_straight_steps_but_not_by_polar_ones():
+    # a node d = 1e-12 inside a wall of radius 1 moving tangentially at unit speed: a straight
+    # step leaves the circle at α = sqrt(2Rd + d²)… ≈ 1.4e-6 (the chord), the polar path never
+    Rc, d = 1.0, 1e-12
+    x = jnp.array([[Rc - d, 0.0]])
+    dx = jnp.array([[0.0, 1.0]])
+    a_lin = float(wall_max_step(x, dx, Rc))
+    np.testing.assert_allclose(a_lin, np.sqrt(Rc**2 - (Rc - d) ** 2), rtol=1e-3)
+    assert float(wall_max_step_polar(x, dx, Rc)) == np.inf
+    # moving outward at speed v: exact polar bound d / v
+    dx = jnp.array([[2.0, 5.0]])
+    np.testing.assert_allclose(float(wall_max_step_polar(x, dx, Rc)), d / 2.0, rtol=1e-3)
+    xn = np.asarray(polar_step(x, dx, 0.999 * d / 2.0))
+    assert np.linalg.norm(xn) < Rc

@@ -421,3 +421,55 @@ def test_divergence_stops_the_solve():
     np.testing.assert_allclose(float(st.residual), 48.0, rtol=1e-12)
     st = solve(problem, [1.0], None, NewtonOptions(divergence=np.inf, max_iterations=20))
     assert int(st.status) == NewtonStatus.MAX_ITERATIONS
+
+
+# --- residual at its round-off floor -------------------------------------------------------
+
+def stiff_quadratic(y, args):
+    A, b = args  # ∇f = A·y − b carries round-off ≈ ‖A‖·ε·|y|
+    return 0.5 * y @ A @ y - b @ y
+
+
+STIFF = make_problem(stiff_quadratic)
+
+
+def test_convergence_at_round_off_floor():
+    # A ≈ 1e12·(I + small SPD), minimiser c ≈ 1: the gradient A·y − b carries round-off
+    # ≈ 1e12·ε ≈ 1e-4, so with residual scale 1 neither rtol nor floor_rtol can be met; with
+    # scale 1e4 the floor criterion (full Newton step at round-off, residual ≤ 1e-7·1e4)
+    # stops it
+    rng = np.random.default_rng(0)
+    M = rng.normal(size=(50, 50))
+    A = 1e12 * (np.eye(50) + 0.01 * M @ M.T)
+    c = rng.uniform(0.5, 1.5, 50)
+    args = (jnp.asarray(A), jnp.asarray(A @ c))
+    prob = STIFF._replace(residual_scale=lambda a: 1e4)
+    st = solve(prob, np.zeros(50), args, NewtonOptions(rtol=1e-12, floor_rtol=1e-7))
+    assert int(st.status) == NewtonStatus.CONVERGED
+    assert 1e-12 < float(st.residual) <= 1e-7   # above rtol: stopped by the floor test
+    np.testing.assert_allclose(np.asarray(st.y), c, rtol=0, atol=1e-13)
+    # without the floor test the same solve spins until max_iterations
+    st = solve(prob, np.zeros(50), args, NewtonOptions(rtol=1e-12, floor_rtol=0.0,
+                                                       max_iterations=20))
+    assert int(st.status) == NewtonStatus.MAX_ITERATIONS
+    # a residual above floor_rtol is never called converged, even with a round-off step
+    st = solve(STIFF, np.zeros(50), args, NewtonOptions(rtol=1e-12, max_iterations=20))
+    assert int(st.status) == NewtonStatus.MAX_ITERATIONS
+
+
+def test_retract_path_is_used_by_the_line_search():
+    # minimise (|y| − 2)² + 0.1·(angle − 1)² in the plane along the unit-speed polar path:
+    # the solver must converge to the known minimiser (r = 2, angle = 1) with curved trial
+    # points, and every accepted iterate lies on such a path (radius changes only radially)
+    def f(y, args):
+        r = jnp.linalg.norm(y)
+        return (r - 2.0) ** 2 + 0.1 * (jnp.arctan2(y[1], y[0]) - 1.0) ** 2
+
+    from jaxgrow.contact import polar_step
+
+    prob = make_problem(f)._replace(
+        retract=lambda y, p, a, args: polar_step(y[None], p[None], a)[0])
+    st = solve(prob, (1.0, 0.2), None)
+    assert int(st.status) == NewtonStatus.CONVERGED
+    np.testing.assert_allclose(np.asarray(st.y), 2.0 * np.array([np.cos(1.0), np.sin(1.0)]),
+                               atol=1e-10)

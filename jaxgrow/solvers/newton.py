@@ -16,11 +16,17 @@ One iteration:
 2. Step bound α_max = max_step(y, p) (e.g. the exact time of first contact or inversion);
    the line search starts at α = min(1, safety·α_max), so no trial point leaves the feasible
    set whatever the size of p.
-3. Backtracking (halving) until Armijo f(y + αp) ≤ f(y) + c₁α∇f·p holds, or the decrease is
+3. Backtracking (halving) until Armijo f(y(α)) ≤ f(y) + c₁α∇f·p holds, or the decrease is
    below the round-off of f (then the step is taken if f did not grow beyond round-off).
+   The trial point is y(α) = y + αp, or ``retract(y, p, α)`` where the problem gives a
+   curved path with the same tangent p at α = 0 (e.g. nodes sliding along a curved wall);
+   a trial point for which ``segment_ok(y, y(α))`` is false counts as infeasible.
    A step of α = 0 (zero feasible step) is never accepted: the solve stops with
    LINE_SEARCH_FAILED instead of spinning in place until max_iterations.
-4. Converged when ‖∇f‖₂ ≤ rtol·scale(args); DIVERGED when the scaled residual exceeds
+4. Converged when ‖∇f‖₂ ≤ rtol·scale(args), or when the residual is at its round-off floor:
+   the full Newton step is itself at round-off (‖p‖ ≤ 64ε(‖y‖ + 1)) and ‖∇f‖₂ ≤
+   floor_rtol·scale (with stiff barriers and κ/μ ~ 10⁴ the floor can exceed rtol, and
+   iterating on cannot lower it; the reported residual says where it stopped); DIVERGED when the scaled residual exceeds
    ``divergence``·max(residual at the start, 1) (a start point so poor that the iterates
    pile up against a barrier: the caller should take a smaller load step, not iterate on).
 5. If the problem offers ``refresh`` and refresh(y_new, args) is true, the solve stops with
@@ -96,6 +102,10 @@ class NewtonProblem(NamedTuple):
         hessian_psd: like ``hessian`` but positive semi-definite; used when the Newton
             direction is not a descent direction. None: go straight to the gradient fallback.
         refresh: (y, args) -> bool, true when ``args`` must be rebuilt around y. None: never.
+        retract: (y, p, α, args) -> the line search's trial point, a path with tangent p at
+            α = 0 (``max_step`` must bound α along that path). None: y + αp.
+        segment_ok: (y, y_trial, args) -> bool, false when the straight segment from y to
+            the trial point is not admissible (e.g. crosses a contact); None: always true.
     """
 
     value: Callable
@@ -107,6 +117,8 @@ class NewtonProblem(NamedTuple):
     project: Callable | None = None
     hessian_psd: Callable | None = None
     refresh: Callable | None = None
+    retract: Callable | None = None
+    segment_ok: Callable | None = None
 
 
 class NewtonOptions(NamedTuple):
@@ -116,6 +128,7 @@ class NewtonOptions(NamedTuple):
     armijo: float = 1e-4
     safety: float = 0.9
     divergence: float = 1e5
+    floor_rtol: float = 1e-7
 
 
 class NewtonState(NamedTuple):
@@ -174,6 +187,8 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
     if problem.project is not None:
         p = jnp.where(good, p, problem.project(y, p, args))
     slope = jnp.vdot(g, p)
+    eps = jnp.finfo(y.dtype).eps
+    at_floor = good & (jnp.linalg.norm(p) <= 64.0 * eps * (jnp.linalg.norm(y) + 1.0))
 
     alpha_max = jnp.inf if problem.max_step is None else problem.max_step(y, p, args)
     alpha0 = jnp.minimum(1.0, options.safety * alpha_max)
@@ -190,16 +205,26 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
         alpha, f_new, k = carry
         return (~accept(alpha, f_new)) & (k < options.max_backtracks)
 
+    def trial(alpha):
+        return y + alpha * p if problem.retract is None else problem.retract(y, p, alpha, args)
+
+    def evaluate(alpha):
+        y_t = trial(alpha)
+        f_t = problem.value(y_t, args)
+        if problem.segment_ok is not None:
+            f_t = jnp.where(problem.segment_ok(y, y_t, args), f_t, jnp.inf)
+        return f_t
+
     def ls_body(carry):
         alpha, _, k = carry
         alpha = 0.5 * alpha
-        return alpha, problem.value(y + alpha * p, args), k + 1
+        return alpha, evaluate(alpha), k + 1
 
-    f0 = problem.value(y + alpha0 * p, args)
+    f0 = evaluate(alpha0)
     alpha, f_trial, k = jax.lax.while_loop(ls_cond, ls_body, (alpha0, f0, jnp.zeros((), jnp.int32)))
     ok = accept(alpha, f_trial)
 
-    y_new = jnp.where(ok, y + alpha * p, y)
+    y_new = jnp.where(ok, trial(alpha), y)
     f_new, g_new = problem.value_and_grad(y_new, args)
     res = _scaled_norm(problem, g_new, args)
     it = state.iteration + 1
@@ -212,7 +237,7 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
             ~ok,
             NewtonStatus.LINE_SEARCH_FAILED,
             jnp.where(
-                res <= options.rtol,
+                (res <= options.rtol) | (at_floor & (res <= options.floor_rtol)),
                 NewtonStatus.CONVERGED,
                 jnp.where(
                     res > options.divergence * jnp.maximum(state.residual0, 1.0),
