@@ -118,9 +118,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     s.set_defaults(func=_cmd_stability)
 
-    from . import inverse_cli
+    from . import inverse_cli, sweep_cli
 
     inverse_cli.add_parser(sub)
+    sweep_cli.add_parser(sub)
     return p
 
 

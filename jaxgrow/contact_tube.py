@@ -45,6 +45,9 @@ __all__ = ["ContactData", "ContactTube", "SNAP_OPTIONS", "path_events", "phase_o
 #: detaching) the projected-Newton iterations converge only linearly and the state travels
 #: far, so a step gets up to 300 iterations (a step that cannot progress fails fast anyway).
 SNAP_OPTIONS = NewtonOptions(max_iterations=300)
+#: iteration cap of the plain Newton solves with which :meth:`ContactTube.relax` tests whether
+#: it has reached an equilibrium (every fourth outer iteration): a probe, not a solve
+PROBE_ITERATIONS = 40
 
 
 @jax.tree_util.register_dataclass
@@ -128,6 +131,7 @@ class ContactTube(ConfinedTube):
         self.nnz_cap = self.pattern.nnz + 36 * self.capacity + self.n_dummy
         self.contact_problem = self._contact_problem()
         self._csolve = jax.jit(self._csolve_impl)
+        self._csolve_probe = jax.jit(self._csolve_probe_impl)
         self._ctangent = jax.jit(self._ctangent_impl)
         self.prox_problem = self._prox_problem()
         self._psolve = jax.jit(self._psolve_impl)
@@ -289,7 +293,7 @@ class ContactTube(ConfinedTube):
     def _psolve_impl(self, y0, params, growth, contact, prox):
         return newton_solve(self.prox_problem, y0, (params, growth, contact, prox), self.options)
 
-    def relax(self, y0, params=None, g=None, c0_rel=1e-3, max_outer=400, max_iterations=6000,
+    def relax(self, y0, params=None, g=None, c0_rel=1e-3, max_outer=1000, max_iterations=30000,
               progress=None):
         """Proximal-point relaxation at fixed g, for snaps (a crease nucleating, a lobe detaching).
 
@@ -300,7 +304,8 @@ class ContactTube(ConfinedTube):
         is divided by 4 after an easy subproblem (≤ 8 iterations) and doubled after an
         unfinished one (whose progress is kept: every accepted iterate lowers E). Every
         fourth outer iteration, and once c is negligible, a plain Newton solve from y_k is
-        tried; the relaxation stops when it converges (y_k is near an equilibrium of E), or
+        tried (at most PROBE_ITERATIONS iterations: a probe, so that a long snap does not
+        spend its budget on it); the relaxation stops when it converges (y_k is near an equilibrium of E), or
         gives up when two outer iterations in a row do not move (iterates jammed against a
         barrier). Returns (state, contact, n_outer, total Newton
         iterations); check ``state.status``."""
@@ -315,7 +320,7 @@ class ContactTube(ConfinedTube):
         for k in range(max_outer):
             contact = self.build_contact(y, params)
             if c < 1e-9 * c_scale or k % 4 == 3:  # near an equilibrium of E already?
-                state, contact, _ = self.solve_contact(y, params, growth)
+                state, contact, _ = self.solve_contact(y, params, growth, probe=True)
                 total += int(state.iteration)
                 if int(state.status) == NewtonStatus.CONVERGED:
                     return state, contact, k, total
@@ -346,22 +351,30 @@ class ContactTube(ConfinedTube):
     def _csolve_impl(self, y0, params, growth, contact):
         return newton_solve(self.contact_problem, y0, (params, growth, contact), self.options)
 
-    def solve_contact(self, y0, params=None, growth=None, g=None, max_refresh=500):
+    def _csolve_probe_impl(self, y0, params, growth, contact):
+        opts = self.options._replace(max_iterations=PROBE_ITERATIONS)
+        return newton_solve(self.contact_problem, y0, (params, growth, contact), opts)
+
+    def solve_contact(self, y0, params=None, growth=None, g=None, max_refresh=500,
+                      probe: bool = False):
         """Newton solve with candidate rebuilds; returns (state, contact data, n_rebuilds).
 
         ``options.max_iterations`` bounds the iterations of the whole solve, all rebuilds
-        together."""
+        together; ``probe``: at most PROBE_ITERATIONS (a quick test whether y0 lies near an
+        equilibrium)."""
+        cap = PROBE_ITERATIONS if probe else self.options.max_iterations
+        solve = self._csolve_probe if probe else self._csolve
         params = self.params if params is None else params
         growth = self.growth(g) if growth is None else growth
         y = jnp.asarray(y0, jnp.float64)
         total_it = 0
         for k in range(max_refresh):
             contact = self.build_contact(y, params)
-            state = self._csolve(y, params, growth, contact)
+            state = solve(y, params, growth, contact)
             total_it += int(state.iteration)
             if int(state.status) != NewtonStatus.NEEDS_REFRESH:
                 return state._replace(iteration=jnp.asarray(total_it)), contact, k
-            if total_it >= self.options.max_iterations:  # the budget is for the whole solve
+            if total_it >= cap:  # the budget is for the whole solve
                 status = jnp.asarray(NewtonStatus.MAX_ITERATIONS, jnp.int32)
                 return state._replace(iteration=jnp.asarray(total_it), status=status), contact, k
             y = state.y

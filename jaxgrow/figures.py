@@ -16,7 +16,7 @@ from .mesh import annulus_mesh
 from .model import ConfinedTube
 from .plotting import new_figure, save
 
-__all__ = ["base_figures", "inner_hoop_stress"]
+__all__ = ["base_figures", "inner_hoop_stress", "phase_figure", "gap_figure"]
 
 
 def inner_hoop_stress(rings, inner_radius):
@@ -136,3 +136,104 @@ def base_figures(out_dir, quick=False, progress=None):
     write_json(fj, data)
     files.append(fj)
     return files
+
+
+# ---------------------------------------------------------------------- sweeps (Figs 10, 12)
+PHASE_COLOURS = {"crease": "#cfe3f5", "crease-then-detach": "#e2d4f0", "detach": "#f6d2cc",
+                 "detach-then-crease": "#f5e6c8", "none": "#eeeeee", "undetermined": "#ffffff"}
+PHASE_LETTERS = {"crease": "A", "crease-then-detach": "B", "detach": "C"}
+
+
+def _load_rows(results_json):
+    import json
+
+    with open(results_json) as fh:
+        return json.load(fh)
+
+
+def _event_markers(ax, x, rows, scale=None):
+    s = (lambda r: 1.0) if scale is None else scale
+    for key, style, label in (("g_crease", dict(marker="o", color="C0"), "crease (observed)"),
+                              ("g_detach", dict(marker="^", color="C3"), "detach (observed)")):
+        pts = [(xi, r[key] / s(r)) for xi, r in zip(x, rows) if r[key] is not None]
+        if pts:
+            ax.plot(*zip(*pts), ls="none", ms=7, label=label, **style)
+    ends = [(xi, r["g_end"] / s(r)) for xi, r in zip(x, rows)
+            if not r["complete"] and r["g_end"] is not None]
+    if ends:
+        ax.plot(*zip(*ends), ls="none", marker="x", color="0.4", ms=8,
+                label="run ended (incomplete)")
+
+
+def phase_figure(results_json, out_png):
+    """Phase diagram over A/B from a ``jaxgrow phase`` results table (the paper's Fig. 10):
+    shaded bands A (crease only), B (crease then detach), C (detach), observed crease and
+    detachment ratios, and the closed-form (Hong) crease curve with the lumen-closure ratio."""
+    data = _load_rows(results_json)
+    rows = sorted(data["cases"], key=lambda r: r["ab"])
+    ab = np.array([r["ab"] for r in rows])
+    gap = rows[0]["gap"]
+    fig, ax = new_figure(6.4, 4.4)
+    edges = np.concatenate([[ab[0] - 0.5 * (ab[1] - ab[0]) if len(ab) > 1 else ab[0] - 0.025],
+                            0.5 * (ab[1:] + ab[:-1]),
+                            [ab[-1] + 0.5 * (ab[-1] - ab[-2]) if len(ab) > 1 else ab[0] + 0.025]])
+    for r, lo, hi in zip(rows, edges[:-1], edges[1:]):
+        ax.axvspan(lo, hi, color=PHASE_COLOURS.get(r["phase"], "white"), lw=0,
+                   hatch=None if r["complete"] else "//", alpha=1.0)
+        letter = PHASE_LETTERS.get(r["phase"], "?" if not r["complete"] else "–")
+        ax.text(0.5 * (lo + hi), 0.985, letter, transform=ax.get_xaxis_transform(), ha="center",
+                va="top", fontsize=10, weight="bold")
+    s = np.linspace(edges[0], edges[-1], 200)
+    s = s[(s > 0) & (s < 1)]
+    ax.plot(s, theory.g_crease(s, gap), "k-", label="crease, closed form (λr/λθ = 2.4)")
+    ax.plot(s, theory.g_close(s, gap), "k:", label="lumen closure")
+    _event_markers(ax, ab, rows)
+    ax.set_xlim(edges[0], edges[-1])
+    g_hi = max([r["g_end"] or 1.0 for r in rows] + [float(theory.g_crease(ab.max(), gap))])
+    ax.set_ylim(0.98 * float(theory.g_contact(ab.min(), gap)), 1.05 * g_hi)
+    ax.set_xlabel("A/B")
+    ax.set_ylabel("growth ratio g")
+    st = data["settings"]
+    ax.set_title(f"δ/h = {gap:g}; mesh {st['n_theta']}×{st['n_r']}, imperfection "
+                 f"{st['imperfection']:g} h   (A crease, B crease→detach, C detach)", fontsize=9)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, 0.93))
+    save(fig, out_png)
+    return out_png
+
+
+def gap_figure(results_json, out_png):
+    """Critical growth ratios against δ/h from a ``jaxgrow gap`` results table (the paper's
+    Fig. 12), and the same divided by g₀ = 1 + δ/B: in the quasi-static model they should be
+    flat (the problem after contact is the zero-gap one magnified by g₀)."""
+    data = _load_rows(results_json)
+    rows = sorted(data["cases"], key=lambda r: r["gap"])
+    d = np.array([r["gap"] for r in rows])
+    ab = rows[0]["ab"]
+    fig, axes = new_figure(9.6, 4.0, ncols=2)
+    ds = np.linspace(0.0, max(d.max(), 1e-3), 200)
+    ax = axes[0]
+    for r, lo, hi in zip(rows, np.r_[d[0], 0.5 * (d[1:] + d[:-1])], np.r_[0.5 * (d[1:] + d[:-1]), d[-1]]):
+        ax.axvspan(lo, hi, color=PHASE_COLOURS.get(r["phase"], "white"), lw=0)
+    ax.plot(ds, theory.g_crease(ab, ds), "k-", label="crease, closed form")
+    ax.plot(ds, theory.g_contact(ab, ds), "k--", label="contact g₀ = 1 + δ/B")
+    _event_markers(ax, d, rows)
+    ax.set_xlabel("δ/h")
+    ax.set_ylabel("growth ratio g")
+    ax.set_title(f"A/B = {ab:g}", fontsize=9)
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    ax.axhline(float(theory.g_crease(ab, 0.0)), color="k", label="crease, closed form, δ = 0")
+    _event_markers(ax, d, rows, scale=lambda r: r["g_contact"])
+    ax.set_xlabel("δ/h")
+    ax.set_ylabel("g / g₀")
+    lines = []
+    for key, name in (("g_crease_scaled", "crease"), ("g_detach_scaled", "detach")):
+        v = [r[key] for r in rows if r[key] is not None]
+        if len(v) > 1:
+            lines.append(f"{name}: max/min − 1 = {100 * (max(v) / min(v) - 1):.2f} %")
+    if lines:
+        ax.text(0.02, 0.02, "\n".join(lines), transform=ax.transAxes, fontsize=8, va="bottom")
+    ax.set_title("scaled by the growth ratio at contact", fontsize=9)
+    ax.legend(fontsize=8)
+    save(fig, out_png)
+    return out_png

@@ -16,9 +16,10 @@ def _plt():
     return plt
 
 
-def new_figure(width=5.0, height=3.6):
+def new_figure(width=5.0, height=3.6, ncols=1):
+    """A figure and its axes (one, or an array of ``ncols`` side by side)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(width, height), dpi=120)
+    fig, ax = plt.subplots(1, ncols, figsize=(width, height), dpi=120)
     return fig, ax
 
 

@@ -1,0 +1,183 @@
+"""Sweeps (jaxgrow.sweep, jaxgrow phase / gap): batching, resumability, the gap scaling."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from jaxgrow import sweep, theory
+from jaxgrow.sweep import Case, SweepSettings
+
+TINY = SweepSettings(n_theta=32, n_r=4)
+
+
+def test_parse_range():
+    assert sweep.parse_range("0.5:0.9:5") == pytest.approx([0.5, 0.6, 0.7, 0.8, 0.9])
+    assert sweep.parse_range("0.6") == [0.6]
+    assert sweep.parse_range("0,0.4, 0.8") == [0.0, 0.4, 0.8]
+    for bad in ("0.5:0.9", "a:b:3", "0.5:0.9:0", "x"):
+        with pytest.raises(ValueError, match="start:stop:count"):
+            sweep.parse_range(bad)
+
+
+def test_bad_settings_and_cases_are_refused():
+    with pytest.raises(ValueError, match="dg"):
+        SweepSettings(dg=0.0)
+    with pytest.raises(ValueError, match="imperfection"):
+        SweepSettings(imperfection=0.3)
+    with pytest.raises(ValueError):
+        Case(1.2)
+    with pytest.raises(ValueError):
+        Case(0.6, -0.1)
+
+
+@pytest.fixture(scope="module")
+def smooth_pair():
+    cases = [Case(0.6), Case(0.7), Case(0.6, 0.8)]
+    return cases, sweep.smooth_stage(cases, TINY, "vmap"), sweep.smooth_stage(cases, TINY,
+                                                                               "sequential")
+
+
+def test_vmapped_smooth_stage_equals_sequential(smooth_pair):
+    cases, vm, sq = smooth_pair
+    for c, a, b in zip(cases, vm, sq):
+        assert a["g"] == b["g"], c            # the same steps, accepted at the same g
+        assert a["reason"][:20] == b["reason"][:20]
+        np.testing.assert_allclose(a["y"], b["y"], rtol=0, atol=1e-8)
+        np.testing.assert_allclose(a["min_groove_angle_deg"], b["min_groove_angle_deg"],
+                                   atol=1e-6)
+
+
+def test_smooth_stage_follows_the_closed_form_and_scales_with_the_gap(smooth_pair):
+    cases, vm, _ = smooth_pair
+    # every accepted state's lumen area against π a(g)² of the closed form (axisymmetric)
+    for c, s in zip(cases, vm):
+        g = np.asarray(s["g"][: max(3, len(s["g"]) // 2)])
+        a = theory.inner_radius(g, c.ab, c.gap)
+        np.testing.assert_allclose(s["lumen_area"][: len(g)], np.pi * a**2, rtol=2e-2)
+    # after contact the gap case is the zero-gap case magnified by g₀ = 1 + δ/B: at equal
+    # s = g/g₀ its lumen area is g₀² times larger, up to the barrier: d̂ and the start's d̂/2
+    # shrink are fixed in reference units, and the equilibrium wall gap (~d̂) moves a(g) by
+    # Rc·gap/a; measured 1.8e-4 relative at δ/h = 0.8 on this mesh
+    z, d = vm[0], vm[2]
+    g0 = cases[2].g_contact
+    n = min(len(z["g"]), len(d["g"]))
+    np.testing.assert_allclose(np.asarray(d["g"][:n]) / g0, z["g"][:n], rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(d["lumen_area"][:n]) / g0**2, z["lumen_area"][:n],
+                               rtol=5e-4)
+
+
+def test_failed_case_is_recorded_and_the_batch_goes_on(monkeypatch):
+    calls = []
+
+    def boom(case, settings, smooth=None, progress=None):
+        calls.append(case.key)
+        if case.ab == 0.6:
+            raise RuntimeError("injected failure")
+        return real(case, settings, smooth, progress)
+
+    real = sweep.run_case
+    monkeypatch.setattr(sweep, "run_case", boom)
+    s = SweepSettings(n_theta=32, n_r=4, g_max_fraction=0.88)
+    out = sweep.run_batch([Case(0.6), Case(0.5)], s)
+    assert calls == ["ab0.6000_gap0.0000", "ab0.5000_gap0.0000"]
+    assert out[0]["status"] == "failed" and "injected failure" in out[0]["message"]
+    assert out[0]["phase"] == "undetermined" and not out[0]["complete"]
+    # the other case ran: it stopped at g_max = 0.88·g_close, before any crease
+    assert out[1]["complete"] and out[1]["phase"] == "none"
+    assert out[1]["g_end"] == pytest.approx(0.88 * theory.g_close(0.5), rel=1e-12)
+
+
+def _run_cli(args, **kw):
+    return subprocess.run([sys.executable, "-m", "jaxgrow", *args], capture_output=True,
+                          text=True, **kw)
+
+
+def test_cli_rejects_bad_input(tmp_path, capsys):
+    from jaxgrow.cli import main
+
+    for args, what in ((["phase", "--ab", "0.5:1.2:3"], "--ab"),
+                       (["phase", "--ab", "0.6", "--gap", "-1"], "--gap"),
+                       (["gap", "--gap", "0:1:0"], "start:stop:count"),
+                       (["phase", "--ab", "0.6", "--n-theta", "33"], "--n-theta"),
+                       (["phase", "--ab", "0.6", "--workers", "2", "--scheduler", "x"], "not both")):
+        assert main([*args, "--out", str(tmp_path / "x")]) == 2, args
+        err = capsys.readouterr().err
+        assert what in err and err.count("\n") == 1, err
+    assert not (tmp_path / "x").exists()
+
+
+SMALL = ["--n-theta", "32", "--n-r", "4", "--g-max-fraction", "0.88", "--batch-size", "1"]
+
+
+def test_killed_sweep_resumes_to_the_same_results(tmp_path):
+    # uninterrupted reference run, in this process
+    cases = [Case(0.5), Case(0.6)]
+    s = SweepSettings(n_theta=32, n_r=4, g_max_fraction=0.88)
+    ref = tmp_path / "ref"
+    sweep.run_sweep(cases, s, ref, batch_size=1)
+    # the CLI, killed once its first case is written, then rerun with the same --out
+    out = tmp_path / "run"
+    args = ["phase", "--ab", "0.5,0.6", *SMALL, "--out", str(out), "--quiet"]
+    p = subprocess.Popen([sys.executable, "-m", "jaxgrow", *args], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    t0 = time.time()
+    while not list((out / "cases").glob("*.json")) and time.time() - t0 < 300:
+        time.sleep(0.2)
+    p.kill()
+    p.wait()
+    first = sorted(os.listdir(out / "cases"))
+    assert len([f for f in first if f.endswith(".json")]) == 1
+    r = _run_cli(args)
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((out / "sweep.json").read_text())
+    assert meta["skipped"] >= 1
+    for name in ("results.json", "results.csv"):
+        assert (out / name).read_text() == (ref / name).read_text(), name
+    assert not [f for f in os.listdir(out / "cases") if f.startswith(".tmp")]
+    rows = json.loads((out / "results.json").read_text())["cases"]
+    assert [r["ab"] for r in rows] == [0.5, 0.6]
+    assert (out / "phase.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_vmapped_sweep_and_single_runs_give_the_same_events():
+    cases = [Case(0.6), Case(0.65)]
+    batch = sweep.run_batch(cases, TINY, "vmap")
+    for c, b in zip(cases, batch):
+        single = sweep.run_case(c, TINY)
+        assert b["phase"] == single["phase"] == "crease"
+        for k, v in b["events"].items():
+            assert (v is None) == (single["events"][k] is None), k
+            if v is not None:
+                assert abs(v - single["events"][k]) <= 1e-8, (k, v, single["events"][k])
+
+
+@pytest.mark.slow
+def test_critical_g_scales_with_the_contact_growth_ratio():
+    # quasi-static, scale-free material: with a gap the problem after contact is the zero-gap
+    # one magnified by g₀ = 1 + δ/B, so crease/g₀ must not depend on δ/h
+    cases = [Case(0.6, d) for d in (0.0, 0.4, 0.8, 1.2)]
+    res = sweep.run_batch(cases, TINY, "vmap")
+    scaled = [r["events_scaled"]["crease"] for r in res]
+    assert all(v is not None for v in scaled)
+    assert max(scaled) / min(scaled) - 1 < 0.01
+    # and the zero-gap value sits above the energetic (Hong) threshold, below Biot's
+    assert 1.1251 < scaled[0] < 1.25
+
+
+@pytest.mark.slow
+def test_local_cluster_gives_the_same_results(tmp_path):
+    pytest.importorskip("dask.distributed")
+    args = ["phase", "--ab", "0.5,0.6", *SMALL, "--quiet"]
+    r1 = _run_cli([*args, "--out", str(tmp_path / "local")])
+    r2 = _run_cli([*args, "--workers", "2", "--out", str(tmp_path / "dask")])
+    assert r1.returncode == 0 and r2.returncode == 0, (r1.stderr, r2.stderr)
+    for name in ("results.json", "results.csv"):
+        assert (tmp_path / "local" / name).read_text() == (tmp_path / "dask" / name).read_text()
+    meta = json.loads((tmp_path / "dask" / "sweep.json").read_text())
+    assert meta["dask"]["workers"] == 2
