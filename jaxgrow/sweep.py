@@ -233,8 +233,9 @@ def smooth_stage(cases: Sequence[Case], settings: SweepSettings, method: str = "
     ``min_groove_angle_deg`` (per accepted state), ``reason`` (why it ended),
     ``newton_iterations`` (per step) and ``failed_at`` (g of the failed step or None).
 
-    ``method``: "vmap" advances the whole batch per call of one vmapped step; "sequential"
-    runs each case through the same step without vmap. Both take the same steps."""
+    ``method``: "vmap" advances the whole batch per call of one vmapped step (a batch of one
+    too, so a case gets bitwise the same states alone or in a batch); "sequential" runs each
+    case through the same step compiled without vmap (states equal to round-off)."""
     if method not in ("vmap", "sequential"):
         raise ValueError(f"method must be 'vmap' or 'sequential'; got {method!r}")
     meshes = [settings.mesh(c) for c in cases]
@@ -266,11 +267,12 @@ def smooth_stage(cases: Sequence[Case], settings: SweepSettings, method: str = "
     active = np.ones(B, bool)
     out = [dict(g=[], max_wall_gap=[], min_groove_angle_deg=[], lumen_area=[],
                 newton_iterations=[], reason="", failed_at=None) for _ in range(B)]
-    p_batch = _stack(params) if B > 1 else None
+    batched = method == "vmap"  # (a batch of one too: the same vmapped program)
+    p_batch = _stack(params) if batched else None
     while active.any():
         g_try = np.where(active, np.minimum(g0 * (1.0 + (k + 1) * settings.dg), g_max), g)
         args = (y_cur, y_prev, has_prev, g_prev, g, g_try)
-        if B > 1:
+        if batched:
             state, gap, ang, area = stepper.batched(*(jnp.asarray(a) for a in args), p_batch)
         else:
             res = stepper.single(*(jnp.asarray(a[0]) for a in args), params[0])
@@ -537,8 +539,12 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
       sweep ends with the same files as an uninterrupted one;
     - ``sweep.json``: provenance, the method and why, timings.
 
-    ``method``: "vmap", "sequential" or "auto" (vmap for batches of ≥ 2 cases: on the 2-core
-    CPU the vmapped smooth stage measured faster, see ``benchmarks/sweep.py``).
+    ``method``: "vmap", "sequential" or "auto" (= vmap: see ``benchmarks/sweep.py``). The
+    vmapped step gives bitwise the same states for a case whatever the batch it is in
+    (checked for batches of one and two on the CPU), so a sweep and a loop of single runs
+    agree exactly; "sequential" runs a differently compiled program whose states differ at
+    round-off (~1e-11), and a forward run through a snap can amplify that into a different
+    bisection outcome (seen: a crease at 1.2444 instead of 1.2478, A/B = 0.65 on 32×4).
     ``batch_size``: cases per batch (0: all remaining cases in one batch, or one per worker
     with ``client``). ``client``: a ``dask.distributed.Client``; each batch is one task.
     ``progress`` gets one line per finished case; ``case_progress`` the contact stage's
@@ -560,9 +566,9 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
         batch_size = max(1, math.ceil(len(todo) / max(n_workers, 1)))
     batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
     if method == "auto":
-        used, why = "vmap", ("auto: vmap (batches of ≥ 2 cases share one compiled smooth step; "
-                             "measured faster than sequential on the 2-core CPU, "
-                             "benchmarks/results/sweep.json)")
+        used, why = "vmap", ("auto: vmap (one compiled smooth step for every batch, bitwise "
+                             "the same states whatever the batch; timing against sequential "
+                             "in benchmarks/results/sweep.json)")
     else:
         used, why = method, "requested"
     n_total, n_done = len(cases), len(done)
@@ -585,12 +591,11 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
         progress(f"{skipped} of {n_total} cases already finished in {out_dir}; skipping them")
     if client is None:
         for b in batches:
-            finish(run_batch(b, settings, used if len(b) > 1 else "sequential", case_progress))
+            finish(run_batch(b, settings, used, case_progress))
     else:
         from dask.distributed import as_completed
 
-        futures = [client.submit(run_batch, b, settings, used if len(b) > 1 else "sequential",
-                                 pure=False) for b in batches]
+        futures = [client.submit(run_batch, b, settings, used, pure=False) for b in batches]
         for fut in as_completed(futures):
             finish(fut.result())
     if not batches:
