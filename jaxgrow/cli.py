@@ -92,11 +92,21 @@ def build_parser() -> argparse.ArgumentParser:
     g.set_defaults(func=_cmd_grow)
 
     f = sub.add_parser("figures", help="reproduce the paper's figures")
-    f.add_argument("which", choices=("base",), help="base: Figs 2, 3, 4 and 6 (axisymmetric state)")
+    f.add_argument("which", choices=("base", "evolution"), help="base: Figs 2, 3, 4 and 6 "
+                   "(axisymmetric state); evolution: Figs 7, 8, 9 (self-contact runs at "
+                   "A/B = 0.6, 0.9, 0.75, every accepted state checked)")
     f.add_argument("--out", required=True, help="output folder (created)")
     f.add_argument("--quick", action="store_true", help="coarser meshes (for a smoke test)")
     f.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     f.set_defaults(func=_cmd_figures)
+
+    pp = sub.add_parser("paper", help="every figure of the paper (Figs 2-4, 6-10, 12, 13) from "
+                        "real solves, with report.md/report.html comparing each to the closed "
+                        "form or the paper's claim")
+    pp.add_argument("--out", required=True, help="output folder (created; sweeps resume)")
+    pp.add_argument("--quick", action="store_true", help="coarse meshes and few cases (minutes)")
+    pp.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    pp.set_defaults(func=_cmd_paper)
 
     c = sub.add_parser("check", help="geometric validity of a VTU state: no inverted triangle, "
                        "no crossing boundary segments, no node at or outside the wall")
@@ -303,7 +313,8 @@ def _cmd_grow(args) -> int:
                       "two inner-surface edges at some inner node is below 90° (the surface has "
                       "folded); crease_contact: an inner-surface node within the contact barrier "
                       "distance of a non-adjacent inner-surface edge; detach: an outer node farther "
-                      "than 0.01 h from the wall; lumen_closed: lumen area below 1% of πA²",
+                      "than 0.01·g0·h from the wall after the tube has been on it (g0 = 1 + δ/B, "
+                      "the growth at contact); lumen_closed: lumen area below 1% of π(g0·A)²",
             "arclength": "with --arclength: arc length s at each point, ds² = |Δu|²/N + Δg² "
                          "(N nodes)",
             "tangent_g": "with --arclength: dg/ds at each point (negative: g decreasing)",
@@ -364,11 +375,22 @@ def _write_snapshots(args, tube, path) -> list:
 
 def _cmd_figures(args) -> int:
     _check_out(args.out)
-    from .figures import base_figures
+    from .figures import base_figures, evolution_figures
 
-    files = base_figures(args.out, quick=args.quick, progress=_progress(args.quiet))
+    make = base_figures if args.which == "base" else evolution_figures
+    files = make(args.out, quick=args.quick, progress=_progress(args.quiet))
     for f in files:
         print(f)
+    return 0
+
+
+def _cmd_paper(args) -> int:
+    _check_out(args.out)
+    from .paper import make_paper
+
+    data = make_paper(args.out, quick=args.quick, progress=_progress(args.quiet))
+    print(f"wrote {os.path.join(args.out, 'report.md')} and report.html "
+          f"({data['wall_time_s']:.0f} s)")
     return 0
 
 

@@ -494,8 +494,11 @@ class ContactTube(ConfinedTube):
                crease_angle_deg: float = 90.0):
         """Events of a growth path (g of first occurrence, or None) and the phase: see
         :func:`path_events` (this tube's A/B; the records ``_step_record`` makes)."""
+        from . import theory
+
         return path_events(path.g, path.extra, self.mesh.ab, detach_threshold,
-                           closure_fraction, crease_angle_deg)
+                           closure_fraction, crease_angle_deg,
+                           g_contact=float(theory.g_contact(self.mesh.ab, self.gap)))
 
 
 def phase_of(crease, detach) -> str:
@@ -510,8 +513,16 @@ def phase_of(crease, detach) -> str:
     return "crease-then-detach" if crease <= detach else "detach-then-crease"
 
 
+def _left_wall(max_gap, threshold):
+    """Per state: off the wall (largest gap above threshold) after an earlier state on it."""
+    on = max_gap <= threshold
+    was_on = np.concatenate([[False], np.cumsum(on)[:-1] > 0])
+    return (~on) & was_on
+
+
 def path_events(g, records, ab: float, detach_threshold: float = 0.01,
-                closure_fraction: float = 0.01, crease_angle_deg: float = 90.0):
+                closure_fraction: float = 0.01, crease_angle_deg: float = 90.0,
+                g_contact: float = 1.0):
     """Events of a growth path (g of first occurrence, or None) and its phase.
 
     Args:
@@ -520,6 +531,10 @@ def path_events(g, records, ab: float, detach_threshold: float = 0.01,
             ``max_wall_gap`` (units of B) and ``lumen_area`` (units of B²), as
             :meth:`ContactTube._step_record` makes them.
         ab: A/B of the reference tube (h = 1 − A/B, reference lumen area πA²).
+        g_contact: g₀ = 1 + δ/B, the growth at which the stress-free tube reaches the wall;
+            lengths are measured on the tube as it reaches the wall (thickness g₀h, lumen
+            area πg₀²A²), so the events of a tube with a gap are comparable with g₀ times
+            those without.
 
     crease: the inner surface has folded: at some node the lumen angle between its two
     edges (:meth:`ContactTube.groove_angles`) is below ``crease_angle_deg`` (90°). On the
@@ -528,12 +543,14 @@ def path_events(g, records, ab: float, detach_threshold: float = 0.01,
     crease_contact: an inner-surface node within d̂_s of a non-adjacent inner-surface edge
     (the crease's flanks have closed onto each other; on a P1 mesh this happens later than
     the fold, as the flanks close gradually). detach: some outer node farther than
-    ``detach_threshold``·h from the wall. lumen_closed: lumen area below
-    ``closure_fraction`` of its reference value πA². The phase (:func:`phase_of`) uses
+    ``detach_threshold``·g₀h from the wall after the tube has been on the wall (every outer
+    node within that distance) at an earlier state, so the free growth of a tube with a gap
+    is not counted. lumen_closed: lumen area below
+    ``closure_fraction`` of πg₀²A². The phase (:func:`phase_of`) uses
     crease and detach.
     """
     g = np.asarray(g, float)
-    h = 1.0 - ab
+    h = (1.0 - ab) * g_contact
 
     def first(flags):
         flags = np.asarray(flags)
@@ -542,8 +559,8 @@ def path_events(g, records, ab: float, detach_threshold: float = 0.01,
     ev = {
         "crease": first(np.asarray(records["min_groove_angle_deg"]) < crease_angle_deg),
         "crease_contact": first(np.asarray(records["active_inner_contacts"]) > 0),
-        "detach": first(np.asarray(records["max_wall_gap"]) > detach_threshold * h),
+        "detach": first(_left_wall(np.asarray(records["max_wall_gap"]), detach_threshold * h)),
         "lumen_closed": first(np.asarray(records["lumen_area"])
-                              < closure_fraction * math.pi * ab**2),
+                              < closure_fraction * math.pi * (g_contact * ab)**2),
     }
     return ev, phase_of(ev["crease"], ev["detach"])

@@ -16,7 +16,7 @@ from .mesh import annulus_mesh
 from .model import ConfinedTube
 from .plotting import new_figure, save
 
-__all__ = ["base_figures", "inner_hoop_stress", "phase_figure", "gap_figure"]
+__all__ = ["base_figures", "evolution_figures", "inner_hoop_stress", "phase_figure", "gap_figure"]
 
 
 def inner_hoop_stress(rings, inner_radius):
@@ -237,3 +237,103 @@ def gap_figure(results_json, out_png):
     ax.legend(fontsize=8)
     save(fig, out_png)
     return out_png
+
+
+# ---------------------------------------------------------------------- evolution (Figs 7-9)
+#: the paper's three evolution figures: A/B, the g the run goes to, its figure number, δ/h
+EVOLUTION_RUNS = ((0.6, 1.24, 7, 0.0), (0.75, 1.5, 9, 0.0), (0.9, 2.05, 8, 0.0))
+#: Fig. 13: the evolution of A/B = 0.6 with a gap δ/h = 0.8 (contact at g₀ = 1.32)
+GAP_EVOLUTION_RUN = ((0.6, 1.62, 13, 0.8),)
+
+
+def _pick_snapshots(g, events, g_ref, n=5):
+    """Indices of up to n states (sorted): the state nearest g_ref (e.g. the closed-form
+    crease onset), the last state before and the first at each event, and the last state;
+    filled up with evenly spaced states after g_ref."""
+    g = np.asarray(g)
+    last = len(g) - 1
+    picks = {int(np.argmin(np.abs(g - g_ref))), last}
+    for v in sorted(v for v in events.values() if v is not None):
+        k = int(np.argmin(np.abs(g - v)))
+        picks.update({max(k - 1, 0), k})
+    picks = sorted(picks)
+    if len(picks) > n:  # keep the first, the last, and the event states
+        picks = picks[: n - 1] + [last]
+    fill = [int(k) for k in np.linspace(picks[0], last, 2 * n) if int(k) not in picks]
+    while len(picks) < n and fill:
+        picks.append(fill.pop(len(fill) // 2))
+        picks = sorted(set(picks))
+    return picks
+
+
+def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,
+                      json_name="figures_evolution.json"):
+    """The paper's Figs 7–9: a self-contact run per A/B (default mesh 128×16, or 64×8 with
+    ``quick``; imperfection 0.01 h random, seed 0) and a strip of deformed states coloured by
+    von Mises stress with the wall drawn, the g of each panel in its title and the events in
+    the caption. Every accepted state is checked by :func:`jaxgrow.check.check_mesh_state`
+    (no inverted triangle, no crossing boundary segments, no node outside the wall); the
+    counts, the events and the run times go to ``figures_evolution.json``."""
+    import time
+
+    from .check import check_mesh_state
+    from .contact_tube import ContactTube
+    from .plotting import plot_mesh
+
+    os.makedirs(out_dir, exist_ok=True)
+    n_theta, n_r = (64, 8) if quick else (128, 16)
+    data = {"mesh": {"n_theta": n_theta, "n_r": n_r, "pattern": "alternating", "grading": 1.5},
+            "imperfection": {"amplitude": 0.01, "mode": None, "seed": 0},
+            "provenance": provenance(), "runs": {}}
+    files = []
+    for ab, g_max, fig_no, gap in runs:
+        mesh = annulus_mesh(ab, n_theta, n_r).with_imperfection(0.01, seed=0)
+        tube = ContactTube(mesh, gap=gap)
+        if progress:
+            progress(f"[figures] Fig {fig_no}: A/B={ab}, δ/h={gap}, g 1 → {g_max}, "
+                     f"{mesh.n_dofs} dofs, self-contact")
+        t0 = time.perf_counter()
+        path = tube.grow(g_max, dg=0.01, progress=progress)
+        wall_s = time.perf_counter() - t0
+        events, phase = tube.events(path)
+        rc = float(tube.params.wall_radius)
+        checks = [check_mesh_state(mesh, u, rc) for u in path.u]
+        bad = [float(g) for g, c in zip(path.g, checks) if not c.valid]
+        picks = _pick_snapshots(path.g, {k: events[k] for k in ("crease", "detach")},
+                                float(theory.g_crease(ab, gap)))
+        fig, axes = new_figure(3.0 * len(picks), 3.8, ncols=len(picks))
+        axes = np.atleast_1d(axes)
+        for ax, k in zip(axes, picks):
+            f = tube.element_fields(path.u[k], growth=tube.growth(path.g[k]))
+            plot_mesh(ax, mesh.nodes, mesh.triangles, path.u[k], f["von_mises"], wall_radius=rc,
+                      cmap="viridis")
+            ax.set_title(f"g = {path.g[k]:.4f}", fontsize=9)
+        ev = ", ".join(f"{k} at g = {v:.4f}" for k, v in events.items() if v is not None) or "none"
+        caption = (f"Fig {fig_no}: A/B = {ab}, δ/h = {gap:g}, mesh {n_theta}×{n_r}, imperfection "
+                   f"0.01 h; colour: "
+                   f"von Mises stress / μ (per panel scale). Panels at g = "
+                   + ", ".join(f"{path.g[k]:.4f}" for k in picks)
+                   + f". Events: {ev}; phase {phase}; run {path.status} at g = {path.g[-1]:.4f}; "
+                   f"{len(path.g)} accepted states, {len(bad)} invalid.")
+        name = os.path.join(out_dir, f"fig{fig_no}_evolution_ab{ab:g}"
+                            + (f"_gap{gap:g}" if gap else "") + ".png")
+        save(fig, name, caption=caption)
+        files.append(name)
+        data["runs"][f"fig{fig_no}"] = {
+            "ab": ab, "gap": gap, "g_contact": float(theory.g_contact(ab, gap)),
+            "g_crease_theory": float(theory.g_crease(ab, gap)),
+            "figure": os.path.basename(name), "g_max": g_max, "status": path.status,
+            "message": path.message, "g_end": path.g[-1], "events": events, "phase": phase,
+            "snapshot_g": [path.g[k] for k in picks], "accepted_states": len(path.g),
+            "invalid_states_g": bad, "cutbacks": path.cutbacks, "wall_time_s": wall_s,
+            "caption": caption,
+            "path": {"g": path.g, "max_wall_gap": path.extra["max_wall_gap"],
+                     "min_groove_angle_deg": path.extra["min_groove_angle_deg"],
+                     "lumen_area": path.extra["lumen_area"],
+                     "active_inner_contacts": path.extra["active_inner_contacts"],
+                     "active_outer_contacts": path.extra["active_outer_contacts"]},
+        }
+    fj = os.path.join(out_dir, json_name)
+    write_json(fj, data)
+    files.append(fj)
+    return files

@@ -249,7 +249,7 @@ def smooth_stage(cases: Sequence[Case], settings: SweepSettings, method: str = "
     g0 = np.array([c.g_contact for c in cases])
     dgs = settings.dg * g0
     g_max = np.array([settings.g_max(c) for c in cases])
-    h = np.array([1.0 - c.ab for c in cases])
+    h = np.array([(1.0 - c.ab) * c.g_contact for c in cases])
     gap_stop = 0.1 * settings.detach_threshold * h
     # start: the stress-free state at g₀ shrunk uniformly to d̂/2 inside the wall (for δ = 0
     # this is ConfinedTube.initial_displacement), solved by Newton at g₀ in the first call
@@ -325,8 +325,8 @@ def _contact_stage(case: Case, settings: SweepSettings, smooth: dict,
     g0 = case.g_contact
     mesh = settings.mesh(case)
     ct = ContactTube(mesh, gap=case.gap, kappa=settings.kappa, snap_dg=1e-3 * g0)
-    h = 1.0 - case.ab
-    lumen_min = settings.closure_fraction * math.pi * case.ab**2
+    h = (1.0 - case.ab) * g0  # thickness and lumen as the tube reaches the wall
+    lumen_min = settings.closure_fraction * math.pi * (g0 * case.ab)**2
 
     def stop(path):
         e = path.extra
@@ -388,11 +388,12 @@ def run_case(case: Case, settings: SweepSettings, smooth: dict | None = None,
         stage2 = {"steps": 0, "cutbacks": 0, "status": "skipped", "message": message,
                   "relaxation_steps": 0}
     events, phase = path_events(g_list, rec, case.ab, settings.detach_threshold,
-                                settings.closure_fraction, settings.crease_angle_deg)
+                                settings.closure_fraction, settings.crease_angle_deg,
+                                g_contact=case.g_contact)
     events_grid = dict(events)
     resolution = {}
     if path is not None and settings.refine_bisections > 0:
-        h = 1.0 - case.ab
+        h = (1.0 - case.ab) * case.g_contact
         tests = {"crease": lambda r: r["min_groove_angle_deg"] < settings.crease_angle_deg,
                  "detach": lambda r: r["max_wall_gap"] > settings.detach_threshold * h}
         for name, hit in tests.items():
@@ -539,12 +540,14 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
       sweep ends with the same files as an uninterrupted one;
     - ``sweep.json``: provenance, the method and why, timings.
 
-    ``method``: "vmap", "sequential" or "auto" (= vmap: see ``benchmarks/sweep.py``). The
+    ``method``: "vmap", "sequential" or "auto" (= sequential on this CPU, where vmap measured
+    3× slower: see ``benchmarks/sweep.py``; the reason is recorded in ``sweep.json``). The
     vmapped step gives bitwise the same states for a case whatever the batch it is in
-    (checked for batches of one and two on the CPU), so a sweep and a loop of single runs
-    agree exactly; "sequential" runs a differently compiled program whose states differ at
-    round-off (~1e-11), and a forward run through a snap can amplify that into a different
-    bisection outcome (seen: a crease at 1.2444 instead of 1.2478, A/B = 0.65 on 32×4).
+    (checked for batches of one and two on the CPU), so a vmapped sweep and a loop of
+    single vmapped runs agree exactly; "sequential" runs a differently compiled program
+    whose states differ from the vmapped ones at round-off (~1e-11), and a forward run
+    through a snap can amplify that into a different bisection outcome (seen: a crease at
+    1.2444 instead of 1.2478, A/B = 0.65 on 32×4).
     ``batch_size``: cases per batch (0: all remaining cases in one batch, or one per worker
     with ``client``). ``client``: a ``dask.distributed.Client``; each batch is one task.
     ``progress`` gets one line per finished case; ``case_progress`` the contact stage's
@@ -566,9 +569,12 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
         batch_size = max(1, math.ceil(len(todo) / max(n_workers, 1)))
     batches = [todo[i:i + batch_size] for i in range(0, len(todo), batch_size)]
     if method == "auto":
-        used, why = "vmap", ("auto: vmap (one compiled smooth step for every batch, bitwise "
-                             "the same states whatever the batch; timing against sequential "
-                             "in benchmarks/results/sweep.json)")
+        used, why = "sequential", (
+            "auto: sequential. Measured (benchmarks/results/sweep.json, 8 cases on 64x8, 2-core "
+            "CPU): the vmapped smooth stage took 3.0x as long as the sequential one, because a "
+            "vmapped batch advances in lock-step (every step runs as many Newton iterations as "
+            "its slowest member, and the batch as many steps as its longest path) and the KLU "
+            "solve runs on the CPU either way")
     else:
         used, why = method, "requested"
     n_total, n_done = len(cases), len(done)

@@ -99,3 +99,18 @@ def test_relax_returns_to_the_equilibrium_and_lowers_the_energy():
     from jaxgrow.model import project_out, rotation_generator
     d = np.asarray(project_out(state.y - y_eq, rotation_generator(y_eq, tube.params.X)))
     assert np.linalg.norm(d) <= 1e-6 * np.linalg.norm(np.asarray(y_eq))
+
+
+def test_path_events_count_detachment_only_after_contact():
+    from jaxgrow.contact_tube import path_events
+
+    g = [1.0, 1.1, 1.2, 1.3, 1.4, 1.5]
+    rec = {"max_wall_gap": [0.3, 0.1, 1e-6, 2e-6, 0.02, 0.05],     # a gap closes at 1.2
+           "min_groove_angle_deg": [179, 179, 170, 80, 60, 50],
+           "active_inner_contacts": [0, 0, 0, 0, 2, 3],
+           "lumen_area": [0.5, 0.4, 0.3, 0.2, 0.1, 0.001]}
+    ev, phase = path_events(g, rec, ab=0.6)   # h = 0.4: detach threshold 0.004
+    assert ev == {"crease": 1.3, "crease_contact": 1.4, "detach": 1.4, "lumen_closed": 1.5}
+    assert phase == "crease-then-detach"
+    rec["max_wall_gap"] = [0.3, 0.1, 0.05, 0.02, 0.01, 0.005]     # never reaches the wall
+    assert path_events(g, rec, ab=0.6)[0]["detach"] is None

@@ -31,6 +31,6 @@ def test_readme_has_two_setup_commands_matching_ci():
     text = README.read_text()
     sh = re.findall(r"```sh\n(.*?)```", text, flags=re.S)
     setup = [b.strip() for b in sh[:2]]
-    assert setup[0].startswith("python3 -m venv .venv") and "jaxgrow figures base" in setup[0]
+    assert setup[0].startswith("python3 -m venv .venv") and "jaxgrow paper --quick" in setup[0]
     ci = (README.parent / ".ci" / "run").read_text()
     assert setup[1] in ci

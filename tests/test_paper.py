@@ -1,0 +1,55 @@
+"""``jaxgrow paper`` and ``jaxgrow figures evolution``: whole-pipeline runs (slow tier)."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from jaxgrow import theory
+
+pytestmark = pytest.mark.slow
+
+
+def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
+    """The Contact issue's three runs at the default resolution (128×16, 0.01 h)."""
+    from jaxgrow.figures import evolution_figures
+
+    files = evolution_figures(tmp_path)
+    runs = json.loads((tmp_path / "figures_evolution.json").read_text())["runs"]
+    for name in files:
+        assert os.path.getsize(name) > 1000
+    for key, r in runs.items():
+        assert r["invalid_states_g"] == [], key      # the independent geometric checker
+        assert r["accepted_states"] > 20
+    thick, mid, thin = runs["fig7"], runs["fig9"], runs["fig8"]
+    # A/B = 0.6: creases within 5 % of the closed-form g_c, stays on the wall to g = 1.24
+    assert thick["status"] == "converged" and thick["g_end"] == pytest.approx(1.24)
+    assert abs(thick["events"]["crease"] / theory.g_crease(0.6) - 1) < 0.05
+    assert thick["events"]["detach"] is None
+    assert max(thick["path"]["active_inner_contacts"]) > 0   # the creases fold shut
+    # A/B = 0.9: detaches before any crease and runs on to g ≥ 1.8
+    assert thin["events"]["detach"] is not None
+    assert thin["events"]["crease"] is None or thin["events"]["crease"] > thin["events"]["detach"]
+    assert thin["g_end"] >= 1.8
+    # A/B = 0.75: a crease first, then detachment
+    assert mid["phase"] == "crease-then-detach", mid["events"]
+
+
+def test_paper_quick_writes_every_figure_and_the_report(tmp_path):
+    from jaxgrow.cli import main
+
+    assert main(["paper", "--quick", "--quiet", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "paper.json").read_text())
+    titles = [s["title"] for s in data["sections"]]
+    for n in (2, 3, 4, 6, 7, 8, 9, 10, 12, 13):
+        assert any(t.startswith(f"Fig. {n}:") for t in titles), n
+    for s in data["sections"]:
+        assert (tmp_path / s["figure"]).stat().st_size > 1000, s["figure"]
+    md = (tmp_path / "report.md").read_text()
+    assert md.count("![") == len(data["sections"])
+    assert "<img" in (tmp_path / "report.html").read_text()
+    # the Fig. 6 sentence quotes the error in figures_base.json
+    base = json.loads((tmp_path / "base" / "figures_base.json").read_text())
+    err = np.asarray(base["fig6"]["rel_error"])[np.asarray(base["fig6"]["g"]) <= 1.15 + 1e-9]
+    assert f"{err.max():.1e}" in md
