@@ -113,14 +113,7 @@ class ContactTube(ConfinedTube):
         np.add.at(w, self.boundary_edges[:, 0], 0.5 * lengths)
         np.add.at(w, self.boundary_edges[:, 1], 0.5 * lengths)
         self._node_weight = jnp.asarray(w)
-        # the inner loop as (node, previous node, next node), oriented counter-clockwise
-        e = np.asarray(mesh.inner_edges, np.int64)
-        xi = mesh.nodes[e[:, 0]]
-        ccw = np.sum(xi[:, 0] * np.roll(xi[:, 1], -1) - np.roll(xi[:, 0], -1) * xi[:, 1]) > 0
-        nxt = dict(zip(e[:, 0], e[:, 1])) if ccw else dict(zip(e[:, 1], e[:, 0]))
-        prv = {b: a for a, b in nxt.items()}
-        loop = np.asarray(sorted(nxt))
-        self._inner_loop = np.stack([loop, [prv[n] for n in loop], [nxt[n] for n in loop]], 1)
+        self._inner_loop = mesh.inner_loop()  # (node, previous, next), counter-clockwise
         n_b = self.boundary_nodes.size
         self._set_capacity(capacity or 8 * n_b)
 

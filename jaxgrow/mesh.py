@@ -90,6 +90,17 @@ class AnnulusMesh:
         d1, d2 = x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]
         return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
 
+    def inner_loop(self) -> np.ndarray:
+        """(n_theta, 3) int: each inner-surface node with its previous and next node along
+        the inner surface, counter-clockwise (for angles of the lumen at each node)."""
+        e = np.asarray(self.inner_edges, np.int64)
+        xi = self.nodes[e[:, 0]]
+        ccw = np.sum(xi[:, 0] * np.roll(xi[:, 1], -1) - np.roll(xi[:, 0], -1) * xi[:, 1]) > 0
+        nxt = dict(zip(e[:, 0], e[:, 1])) if ccw else dict(zip(e[:, 1], e[:, 0]))
+        prv = {b: a for a, b in nxt.items()}
+        loop = np.asarray(sorted(nxt))
+        return np.stack([loop, [prv[n] for n in loop], [nxt[n] for n in loop]], 1)
+
     def layer_radii(self) -> np.ndarray:
         """(n_r + 1,) reference radii of the node rings (without imperfection)."""
         return radial_positions(self.ab, self.n_r, self.grading)

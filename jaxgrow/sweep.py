@@ -184,24 +184,13 @@ def _lumen_area(x, loop):
     return 0.5 * jnp.abs(jnp.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
 
 
-def _inner_loop(mesh) -> np.ndarray:
-    """(n, 3) inner-surface nodes with their previous and next node, counter-clockwise."""
-    e = np.asarray(mesh.inner_edges, np.int64)
-    xi = mesh.nodes[e[:, 0]]
-    ccw = np.sum(xi[:, 0] * np.roll(xi[:, 1], -1) - np.roll(xi[:, 0], -1) * xi[:, 1]) > 0
-    nxt = dict(zip(e[:, 0], e[:, 1])) if ccw else dict(zip(e[:, 1], e[:, 0]))
-    prv = {b: a for a, b in nxt.items()}
-    loop = np.asarray(sorted(nxt))
-    return np.stack([loop, [prv[n] for n in loop], [nxt[n] for n in loop]], 1)
-
-
 class _SmoothStepper:
     """The smooth stage's step for one mesh topology: predictor + Newton, jit-compiled once
     for single cases and once vmapped over a batch."""
 
     def __init__(self, tube: ConfinedTube):
         self.tube = tube
-        self.loop = jnp.asarray(_inner_loop(tube.mesh), jnp.int32)
+        self.loop = jnp.asarray(tube.mesh.inner_loop(), jnp.int32)
         self.single = jax.jit(self._step)
         self.batched = jax.jit(jax.vmap(self._step))
 

@@ -232,3 +232,20 @@ def test_crossed_thin_layers_valid(ab, n_theta, n_r, grading):
     cross = lambda u, v: u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]  # noqa: E731
     np.testing.assert_allclose(cross(p11 - p00, c - p00), 0.0, atol=1e-15)
     np.testing.assert_allclose(cross(p01 - p10, c - p10), 0.0, atol=1e-15)
+
+
+def test_inner_loop_orders_the_inner_surface_counter_clockwise():
+    from jaxgrow.mesh import annulus_mesh
+
+    m = annulus_mesh(0.6, n_theta=40, n_r=4)
+    loop = m.inner_loop()
+    x = m.nodes
+    theta = lambda i: np.arctan2(x[i, 1], x[i, 0])  # noqa: E731
+    step = np.mod(theta(loop[:, 2]) - theta(loop[:, 0]), 2 * np.pi)
+    np.testing.assert_allclose(step, 2 * np.pi / 40, rtol=1e-12)   # next: one cell counter-clockwise
+    np.testing.assert_array_equal(loop[:, 1][np.argsort(loop[:, 0])], loop[np.argsort(loop[:, 2]), 0])
+    # the lumen-side angle at each node of the reference circle is 180° − 360°/n
+    a, b = x[loop[:, 1]] - x[loop[:, 0]], x[loop[:, 2]] - x[loop[:, 0]]
+    ang = np.degrees(np.mod(np.arctan2(b[:, 0] * a[:, 1] - b[:, 1] * a[:, 0], np.sum(a * b, 1)),
+                            2 * np.pi))
+    np.testing.assert_allclose(ang, 180 - 360 / 40, atol=1e-9)
