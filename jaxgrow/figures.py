@@ -11,7 +11,7 @@ import os
 import numpy as np
 
 from . import theory
-from .io import provenance, write_json
+from .io import provenance, write_json, write_vtu
 from .mesh import annulus_mesh
 from .model import ConfinedTube
 from .plotting import new_figure, save
@@ -299,6 +299,16 @@ def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,
         rc = float(tube.params.wall_radius)
         checks = [check_mesh_state(mesh, u, rc) for u in path.u]
         bad = [float(g) for g, c in zip(path.g, checks) if not c.valid]
+        bad_why = [{"g": float(g), "message": c.message, "n_crossings": c.n_crossings,
+                    "crossing_pairs": c.crossing_pairs[:8], "n_inverted": c.n_inverted,
+                    "n_outside": c.n_outside}
+                   for g, c in zip(path.g, checks) if not c.valid]
+        if bad_why:  # keep the states that fail, to be looked at (ParaView: Warp By Vector)
+            for item, k in zip(bad_why[:3], [i for i, c in enumerate(checks) if not c.valid]):
+                vtu = os.path.join(out_dir, f"invalid_fig{fig_no}_g{path.g[k]:.5f}.vtu")
+                write_vtu(vtu, mesh, path.u[k], {"layer": mesh.element_layer},
+                          field_data={"wall_radius": rc, "g": float(path.g[k])})
+                item["vtu"] = os.path.basename(vtu)
         picks = _pick_snapshots(path.g, {k: events[k] for k in ("crease", "detach")},
                                 float(theory.g_crease(ab, gap)))
         fig, axes = new_figure(3.0 * len(picks), 3.8, ncols=len(picks))
@@ -325,7 +335,8 @@ def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,
             "figure": os.path.basename(name), "g_max": g_max, "status": path.status,
             "message": path.message, "g_end": path.g[-1], "events": events, "phase": phase,
             "snapshot_g": [path.g[k] for k in picks], "accepted_states": len(path.g),
-            "invalid_states_g": bad, "cutbacks": path.cutbacks, "wall_time_s": wall_s,
+            "invalid_states_g": bad, "invalid_states": bad_why, "cutbacks": path.cutbacks,
+            "wall_time_s": wall_s,
             "caption": caption,
             "path": {"g": path.g, "max_wall_gap": path.extra["max_wall_gap"],
                      "min_groove_angle_deg": path.extra["min_groove_angle_deg"],
