@@ -44,6 +44,12 @@ def _number(kind=float):
     return parse
 
 
+def _out_quick_quiet(parser, out_help, quick_help):
+    parser.add_argument("--out", required=True, help=out_help)
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="jaxgrow", description="Growth of a neo-Hookean tube in a rigid circular "
                 "confinement: closed forms and finite-element solves (lengths in units of the "
@@ -95,17 +101,14 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("which", choices=("base", "evolution"), help="base: Figs 2, 3, 4 and 6 "
                    "(axisymmetric state); evolution: Figs 7, 8, 9 (self-contact runs at "
                    "A/B = 0.6, 0.9, 0.75, every accepted state checked)")
-    f.add_argument("--out", required=True, help="output folder (created)")
-    f.add_argument("--quick", action="store_true", help="coarser meshes (for a smoke test)")
-    f.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    _out_quick_quiet(f, "output folder (created)", "coarser meshes (for a smoke test)")
     f.set_defaults(func=_cmd_figures)
 
     pp = sub.add_parser("paper", help="every figure of the paper (Figs 2-4, 6-10, 12, 13) from "
                         "real solves, with report.md/report.html comparing each to the closed "
                         "form or the paper's claim")
-    pp.add_argument("--out", required=True, help="output folder (created; sweeps resume)")
-    pp.add_argument("--quick", action="store_true", help="coarse meshes and few cases (minutes)")
-    pp.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    _out_quick_quiet(pp, "output folder (created; sweeps resume)",
+                     "coarse meshes and few cases (minutes)")
     pp.set_defaults(func=_cmd_paper)
 
     c = sub.add_parser("check", help="geometric validity of a VTU state: no inverted triangle, "
