@@ -439,3 +439,30 @@ def test_grow_then_check_final_state(tmp_path, capfd):
     d = json.loads(stdout)
     assert code == 0 and d["valid"] and d["wall_radius_source"] == "field data" and err == ""
     assert d["min_area_ratio"] == pytest.approx(summary["min_J"][-1], rel=1e-8)
+
+
+def test_checker_flags_the_interlock_found_after_a_thin_tube_snap():
+    """A real state (A/B = 0.9, 96×12, 0.01 h, g = 2.025, just after the inward snap) in
+    which inner nodes 21 and 59 interlock at ~2e-5 (below the contact d̂ of 5.9e-4): each lies
+    on the far side of the other's edges while every point–edge distance stays positive. The
+    checker must call it invalid; the crossing is confirmed by plain orientation signs."""
+    import pathlib
+
+    from jaxgrow.mesh import annulus_mesh
+
+    data = np.load(pathlib.Path(__file__).parent / "data" / "interlock_ab0.9_96x12.npz")
+    mesh = annulus_mesh(0.9, 96, 12).with_imperfection(0.01, seed=0)
+    res = check_mesh_state(mesh, data["u"], None)
+    assert not res.valid
+    assert sorted(map(tuple, res.crossing_pairs.tolist())) == [(37, 74), (37, 75)]
+    x = mesh.nodes + data["u"].reshape(-1, 2)
+    edges = np.concatenate([mesh.inner_edges, mesh.outer_edges])
+
+    def orient(a, b, c):
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    for j in (74, 75):
+        (a, b), (c, d) = x[edges[37]], x[edges[j]]
+        assert orient(a, b, c) * orient(a, b, d) < 0 and orient(c, d, a) * orient(c, d, b) < 0
+    # the state before it (g = 2.024375) is valid
+    assert check_mesh_state(mesh, data["u_prev"], None).valid
