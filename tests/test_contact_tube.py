@@ -4,6 +4,7 @@ contact is active, and that its Hessian is the Hessian of its energy."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 import jaxgrow as jg
 from jaxgrow.contact_tube import ContactTube
@@ -23,6 +24,7 @@ def test_no_active_contact_equals_wall_only_tube():
     assert events == {"crease": None, "crease_contact": None, "detach": None, "lumen_closed": None}
 
 
+@pytest.mark.slow  # ~40 s: the default suite's 10-minute budget
 def test_padded_hessian_is_the_hessian_of_the_contact_energy():
     """With d̂ larger than an edge every next-but-one pair is active; the sparse, padded,
     deduplicated Hessian must equal the dense autodiff Hessian of the same energy, and the
