@@ -39,7 +39,8 @@ from .solvers.linear import SparseMatrix, sparse_solve
 from .solvers.psd import project_psd_blocks
 from .solvers.newton import NewtonOptions, NewtonProblem, NewtonStatus, newton_solve
 
-__all__ = ["ContactData", "ContactTube", "SNAP_OPTIONS", "path_events", "phase_of"]
+__all__ = ["ContactData", "ContactTube", "SNAP_OPTIONS", "path_events", "phase_of",
+           "lumen_angles_deg", "lumen_area"]
 
 #: Default Newton options with self-contact: through a snap (crease nucleation, a lobe
 #: detaching) the projected-Newton iterations converge only linearly and the state travels
@@ -450,8 +451,7 @@ class ContactTube(ConfinedTube):
         inner_edge = self._is_inner[pr[:, 1]] & self._is_inner[pr[:, 2]]
         active = np.nan_to_num(d, nan=np.inf) < self.contact_dhat
         x = np.asarray(params.X) + np.asarray(y).reshape(-1, 2)
-        xi = x[self.mesh.inner_nodes]
-        area = 0.5 * abs(np.sum(xi[:, 0] * np.roll(xi[:, 1], -1) - np.roll(xi[:, 0], -1) * xi[:, 1]))
+        area = float(lumen_area(x, self._inner_loop))
         gap = float(params.wall_radius) - np.linalg.norm(x[self.mesh.outer_nodes], axis=1)
         return {
             "active_inner_contacts": int(np.sum(active & inner_pt & inner_edge)),
@@ -473,10 +473,7 @@ class ContactTube(ConfinedTube):
         the solid, so at its tip the lumen angle falls toward 0 as its flanks fold shut."""
         params = self.params if params is None else params
         x = np.asarray(params.X) + np.asarray(y).reshape(-1, 2)
-        n, p, q = (x[self._inner_loop[:, k]] for k in range(3))
-        a, b = p - n, q - n
-        cross = b[:, 0] * a[:, 1] - b[:, 1] * a[:, 0]
-        return np.degrees(np.mod(np.arctan2(cross, np.sum(a * b, 1)), 2 * np.pi))
+        return np.asarray(lumen_angles_deg(x, self._inner_loop))
 
     def _progress_suffix(self, path) -> str:
         e = path.extra
@@ -492,6 +489,24 @@ class ContactTube(ConfinedTube):
         return path_events(path.g, path.extra, self.mesh.ab, detach_threshold,
                            closure_fraction, crease_angle_deg,
                            g_contact=float(theory.g_contact(self.mesh.ab, self.gap)))
+
+
+def lumen_angles_deg(x, loop):
+    """(n,) lumen-side angle (degrees) at each inner-surface node: the angle between its two
+    boundary edges measured on the lumen side (180° − 360°/n on the reference circle; it falls
+    toward 0 at the tip of a crease). x (N, 2) positions; loop (n, 3) node, previous, next
+    (:meth:`AnnulusMesh.inner_loop`). NumPy or JAX arrays (jnp, so it jits and vmaps)."""
+    n, p, q = x[loop[:, 0]], x[loop[:, 1]], x[loop[:, 2]]
+    a, b = p - n, q - n
+    cross = b[:, 0] * a[:, 1] - b[:, 1] * a[:, 0]
+    return jnp.degrees(jnp.mod(jnp.arctan2(cross, jnp.sum(a * b, 1)), 2 * jnp.pi))
+
+
+def lumen_area(x, loop):
+    """Area enclosed by the inner surface (shoelace over the ordered loop of
+    :meth:`AnnulusMesh.inner_loop`), units of B². x (N, 2); loop (n, 3)."""
+    p, q = x[loop[:, 0]], x[loop[:, 2]]
+    return 0.5 * jnp.abs(jnp.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
 
 
 def phase_of(crease, detach) -> str:

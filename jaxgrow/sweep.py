@@ -49,6 +49,7 @@ import numpy as np
 
 from . import theory
 from .contact import clip_to_wall
+from .contact_tube import lumen_angles_deg, lumen_area
 from .io import atomic_write, provenance, write_json
 from .mesh import annulus_mesh
 from .model import ConfinedTube, DEFAULT_KAPPA
@@ -169,21 +170,6 @@ def parse_range(text: str, name: str = "range") -> list[float]:
 
 
 # ---------------------------------------------------------------------- stage 1: smooth, batched
-def _groove_min_deg(x, loop):
-    """Smallest lumen-side angle (degrees) at the inner-surface nodes, as
-    :meth:`ContactTube.groove_angles`. x (N, 2); loop (n, 3) node, previous, next."""
-    n, p, q = x[loop[:, 0]], x[loop[:, 1]], x[loop[:, 2]]
-    a, b = p - n, q - n
-    cross = b[:, 0] * a[:, 1] - b[:, 1] * a[:, 0]
-    return jnp.min(jnp.degrees(jnp.mod(jnp.arctan2(cross, jnp.sum(a * b, 1)), 2 * jnp.pi)))
-
-
-def _lumen_area(x, loop):
-    """Area enclosed by the inner surface (shoelace over the ordered inner loop)."""
-    p, q = x[loop[:, 0]], x[loop[:, 2]]
-    return 0.5 * jnp.abs(jnp.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
-
-
 class _SmoothStepper:
     """The smooth stage's step for one mesh topology: predictor + Newton, jit-compiled once
     for single cases and once vmapped over a batch."""
@@ -208,7 +194,7 @@ class _SmoothStepper:
         state = t._solve_impl(y_pred, params, t.growth(g_try))
         xs = params.X + state.y.reshape(-1, 2)
         gap = jnp.max(params.wall_radius - jnp.linalg.norm(xs[on], axis=1))
-        return state, gap, _groove_min_deg(xs, self.loop), _lumen_area(xs, self.loop)
+        return state, gap, jnp.min(lumen_angles_deg(xs, self.loop)), lumen_area(xs, self.loop)
 
 
 def _stack(trees):
