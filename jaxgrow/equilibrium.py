@@ -132,6 +132,14 @@ def tube_params(tube: ConfinedTube, ab=None, gap=None, kappa=None) -> TubeParams
 
 
 PIN_STIFFNESS = 1.0  # k/μ of the rotation pin (any k > 0 gives the same equilibrium)
+#: Scaled residual above which the equilibrium solve takes projected-Newton steps (per-element
+#: PSD Hessians), below which exact Newton. A growth field that does not match the start shape
+#: (every non-uniform field from an axisymmetric start) leaves elements with volumetric stress
+#: κ(J − 1) ≫ μ whose Hessians are strongly indefinite; measured on 64×8, A/B 0.6, g 1.1, a
+#: Fourier field with amplitudes 0.02 from the uniform state: 589 → 24 iterations (single modes
+#: 3000 (failed) / 1108 / 418 → 11 / 9 / 14); exact-only gradient-fallback runs went to
+#: thousands. Projected Newton alone converges linearly (rate ≈ 0.9 below 1e-3), hence the switch.
+EQUILIBRIUM_PSD_RTOL = 1e-2
 
 
 def pinned_problem(tube: ConfinedTube, node: int | None = None, k: float = PIN_STIFFNESS):
@@ -171,13 +179,24 @@ def pinned_problem(tube: ConfinedTube, node: int | None = None, k: float = PIN_S
         vals = H.values.at[pos].add(k * params.mu * block.ravel())
         return type(H)(H.rows, H.cols, vals)
 
+    def hessian_psd(y, params, growth):  # the pin's block is PSD already
+        H = tube.hessian_psd(y, params, growth)
+        vals = H.values.at[pos].add(k * params.mu * block.ravel())
+        return type(H)(H.rows, H.cols, vals)
+
     problem = NewtonProblem(
         value=lambda y, a: energy(y, *a),
         value_and_grad=lambda y, a: jax.value_and_grad(energy)(y, *a),
         hessian=lambda y, a: hessian(y, *a),
+        hessian_psd=lambda y, a: hessian_psd(y, *a),
         linear_solve=sparse_solve,
         residual_scale=lambda a: a[0].force_scale,
-        max_step=lambda y, p, a: tube.max_step(y, p, a[0]),
+        # the tube's projected line search: outer nodes slide on polar paths along the wall
+        # (a straight step cuts the wall's chord and pins a node pressed onto it) and close at
+        # most a fraction of their gap to it per step (see ConfinedTube.retract_clipped)
+        max_step=lambda y, p, a: tube.newton_max_step_clipped(y, p, a[0]),
+        retract=lambda y, p, alpha, a: tube.retract_clipped(y, p, alpha, a[0]),
+        clipped=True,
         project=None,
     )
     return problem, energy, hessian
@@ -195,7 +214,8 @@ def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
     from .solvers.newton import newton_solve
 
     problem, energy, hessian = pinned_problem(tube)
-    options = tube.options
+    # projected Newton far from equilibrium (see EQUILIBRIUM_PSD_RTOL)
+    options = tube.options._replace(psd_rtol=min(tube.options.psd_rtol, EQUILIBRIUM_PSD_RTOL))
     f0 = jax.dtypes.float0
 
     @jax.custom_jvp

@@ -8,10 +8,11 @@ gradients by the implicit function theorem) → deformed inner contour c_i = X_i
 Observations (:class:`Observation`, lengths in units of B) and their whitened residuals r̃:
 
 - ``contour`` (M, 2) points on the deformed inner surface, no correspondence, any order:
-  r_m = signed distance from p_m to the model polygon c (> 0 on the wall side):
+  r_m = signed distance from p_m to the model curve (> 0 on the wall side), the polygon of the
+  trigonometric interpolant of c sampled ``contour_refine`` (default 4) times more finely:
   (p − a)·n on the closest segment [a, b] (outward unit normal n), or ±|p − vertex| when the
   closest point is a vertex; r̃_m = r_m / σ (σ = ``noise``, per-coordinate std of the points).
-- ``lumen_area`` (B²): shoelace area of c; r̃ = (area − obs)/σ_area.
+- ``lumen_area`` (B²): shoelace area of that model curve; r̃ = (area − obs)/σ_area.
 - ``inner_radius`` (B): mean |c_i|; r̃ = (a − obs)/σ_radius.
 - ``thickness`` (angles Θ_t (T,), values h_t (T,)): |x| of the outer minus the inner surface at
   lab angle Θ_t (periodic linear interpolation in the current polar angle); r̃ = (h − obs)/σ_h.
@@ -47,7 +48,7 @@ from .solvers.newton import NewtonStatus
 
 __all__ = ["Observation", "validate_contour", "InverseProblem", "FitResult",
            "NonIdentifiableWarning", "signed_distances", "polygon_area", "fit",
-           "MIN_CONTOUR_POINTS", "MAX_ANGULAR_GAP_DEG", "synthesize"]
+           "MIN_CONTOUR_POINTS", "MAX_ANGULAR_GAP_DEG", "synthesize", "trig_refine"]
 
 #: Fewest contour points accepted, and the largest angular gap (about their centroid) that
 #: still counts as a closed contour.
@@ -142,6 +143,31 @@ def polygon_area(c):
     return 0.5 * jnp.sum(c[:, 0] * cn[:, 1] - cn[:, 0] * c[:, 1])
 
 
+def trig_refine(c, m: int):
+    """(n·m, 2) the closed curve through c (n, 2) by trigonometric interpolation, sampled m
+    times more finely: z = x + iy is zero-padded in Fourier space (the Nyquist term split in
+    two), so the refined curve passes through every c_i (at every m-th sample).
+
+    Why. The deformed inner nodes are equally spaced in the reference angle, and a smooth lumen
+    is represented far better by their interpolant than by their polygon: observed points on
+    the true curve lie outside each chord by up to r(1 − cos(π/n)) (1.2e-3 r for n = 64), a
+    bias of ~2.5e-4 in a fitted uniform g on 64×8 that the refinement removes (measured:
+    −2.5e-4 → −1e-5). For a creased contour (corners) use m = 1: the interpolant rings."""
+    m = int(m)
+    if m <= 1:
+        return c
+    n = c.shape[0]
+    Z = jnp.fft.fft(c[:, 0] + 1j * c[:, 1])
+    h = n // 2
+    if n % 2 == 0:
+        Zp = jnp.concatenate([Z[:h], 0.5 * Z[h:h + 1], jnp.zeros(n * (m - 1) - 1, Z.dtype),
+                              0.5 * Z[h:h + 1], Z[h + 1:]])
+    else:
+        Zp = jnp.concatenate([Z[:h + 1], jnp.zeros(n * (m - 1), Z.dtype), Z[h + 1:]])
+    z = jnp.fft.ifft(Zp) * m
+    return jnp.stack([z.real, z.imag], axis=1)
+
+
 def signed_distances(points, c):
     """(M,) signed distance of points (M, 2) to the closed CCW polygon c (n, 2); > 0 outside
     the polygon (toward the wall). Smooth in c except where the closest segment switches."""
@@ -173,11 +199,17 @@ class InverseProblem:
         field: the parametrised growth field.
         observation: the data.
         reg: Tikhonov weight λ on |θ − prior|² (0: none). prior: (n_params,) θ_prior (default 0).
+        contour_refine: the model's inner contour is the trigonometric interpolant of its nodes
+            sampled ``contour_refine`` times more finely (:func:`trig_refine`; 1: the polygon
+            of the nodes, for contours with creases).
     """
 
     def __init__(self, tube: ConfinedTube, field: GrowthField, observation: Observation,
-                 reg: float = 0.0, prior=None):
+                 reg: float = 0.0, prior=None, contour_refine: int = 4):
         self.tube, self.field, self.obs = tube, field, observation
+        if int(contour_refine) != contour_refine or not 1 <= contour_refine <= 16:
+            raise ValueError(f"contour_refine must be an integer in [1, 16]; got {contour_refine}")
+        self.contour_refine = int(contour_refine)
         self.reg = float(reg)
         if not (math.isfinite(self.reg) and self.reg >= 0):
             raise ValueError(f"reg must be finite and ≥ 0; got {reg}")
@@ -210,10 +242,11 @@ class InverseProblem:
         o = self.obs
         inner, outer = self.contours(y)
         parts = []
+        model = trig_refine(inner, self.contour_refine)
         if self._contour is not None:
-            parts.append(signed_distances(self._contour, inner) / o.noise)
+            parts.append(signed_distances(self._contour, model) / o.noise)
         if o.lumen_area is not None:
-            parts.append(jnp.atleast_1d((polygon_area(inner) - o.lumen_area) / self._sig_area))
+            parts.append(jnp.atleast_1d((polygon_area(model) - o.lumen_area) / self._sig_area))
         if o.inner_radius is not None:
             a = jnp.mean(jnp.linalg.norm(inner, axis=1))
             parts.append(jnp.atleast_1d((a - o.inner_radius) / o.sigma_radius))

@@ -49,6 +49,7 @@ from .solvers.continuation import (ContinuationOptions, ContinuationProblem, con
                                    initial_point, switch_branch)
 from .solvers.continuation import step as continuation_step
 from .solvers.eigen import EigenResult, smallest_eigenpairs
+from .solvers.psd import project_psd_blocks
 from .solvers.linear import (SparseMatrix, factorize, require_float64, sparse_matvec,
                              sparse_solve)
 from .solvers.newton import (
@@ -63,6 +64,9 @@ from .solvers.newton import (
 __all__ = ["TubeParams", "Growth", "ConfinedTube", "GrowthPath", "SolveFailed"]
 
 DEFAULT_KAPPA = 3.0e4  # κ/μ; see README "Model choices": error from compressibility ≲ 1e-3
+#: Largest fraction of its gap to the wall an outer node may close in one Newton step
+#: (ConfinedTube.retract_clipped).
+WALL_CLOSE_FRACTION = 0.9
 
 
 def rotation_generator(y, X):
@@ -271,6 +275,16 @@ class ConfinedTube:
         vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=1e-10 * params.kappa)
         return SparseMatrix(self._rows, self._cols, vals)
 
+    def hessian_psd(self, y, params: TubeParams, growth: Growth) -> SparseMatrix:
+        """:meth:`hessian` with every element and wall block projected onto the PSD cone (a
+        convex model for projected Newton). Where growth does not match the current shape,
+        the volumetric stress κ(J − 1) ≫ μ makes the element Hessians strongly indefinite
+        (the geometric term κ(J − 1)∇²J), and the plain Newton direction is then often not a
+        descent direction."""
+        h_el, h_wall = project_psd_blocks(*self.hessian_blocks(y, params, growth))
+        vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=1e-10 * params.kappa)
+        return SparseMatrix(self._rows, self._cols, vals)
+
     def max_step(self, y, p, params: TubeParams):
         """Largest step along p that keeps every element un-inverted and every node inside."""
         x = params.X + y.reshape(-1, 2)
@@ -288,6 +302,35 @@ class ConfinedTube:
         on = self.outer_nodes
         x_new = (x + alpha * d).at[on].set(polar_step(x[on], d[on], alpha))
         return (x_new - params.X).ravel()
+
+    def retract_clipped(self, y, p, alpha, params: TubeParams):
+        """:meth:`retract`, except that an outer node closes at most a fraction
+        ``WALL_CLOSE_FRACTION`` of its gap to the wall in one step: its radius is capped at
+        r + f·(Rc − r) (a projected path; the Newton line search then uses the projected
+        Armijo rule, ``NewtonProblem.clipped``).
+
+        Why. The quadratic model of the log barrier misses its singularity, so where the bulk
+        pushes nodes onto the wall (e.g. the first iterates after a change of a non-uniform
+        growth field, whose volumetric stresses are O(κ)) the Newton step drives them past
+        it; bounding the whole step by the first node to reach the wall then gives steps of
+        α ~ 1e-2 for hundreds of iterations, while clipping only those nodes lets every
+        other node take its full step."""
+        x = params.X + y.reshape(-1, 2)
+        d = p.reshape(-1, 2)
+        on = self.outer_nodes
+        xo = polar_step(x[on], d[on], alpha)
+        r0 = jnp.linalg.norm(x[on], axis=-1)
+        r1 = jnp.linalg.norm(xo, axis=-1)
+        cap = r0 + WALL_CLOSE_FRACTION * (params.wall_radius - r0)
+        xo = xo * jnp.where(r1 > cap, cap / jnp.maximum(r1, 1e-300), 1.0)[:, None]
+        x_new = (x + alpha * d).at[on].set(xo)
+        return (x_new - params.X).ravel()
+
+    def newton_max_step_clipped(self, y, p, params: TubeParams):
+        """Step bound along :meth:`retract_clipped`'s path: the inversion bound only (the
+        path never reaches the wall)."""
+        x = params.X + y.reshape(-1, 2)
+        return inversion_max_step(x, p.reshape(-1, 2), self.triangles)
 
     def newton_max_step(self, y, p, params: TubeParams):
         """Step bound along :meth:`retract`'s path: exact for the wall; the inversion bound
@@ -308,8 +351,9 @@ class ConfinedTube:
             hessian=lambda y, a: self.hessian(y, *a),
             linear_solve=sparse_solve,
             residual_scale=lambda a: a[0].force_scale,
-            max_step=lambda y, p, a: self.newton_max_step(y, p, a[0]),
-            retract=lambda y, p, alpha, a: self.retract(y, p, alpha, a[0]),
+            max_step=lambda y, p, a: self.newton_max_step_clipped(y, p, a[0]),
+            retract=lambda y, p, alpha, a: self.retract_clipped(y, p, alpha, a[0]),
+            clipped=True,
             project=lambda y, p, a: self._project_rotation(y, p, a[0]),
         )
 

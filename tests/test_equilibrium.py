@@ -91,9 +91,9 @@ def test_radial_field_gradient(tube):
 
 @pytest.mark.slow
 def test_fourier_field_gradient():
-    # A softer, smoother setting in which Newton converges for non-axisymmetric growth
-    # (see README of the inverse module: κ/μ = 1e3, d̂ = 0.03 × layer).
-    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6), kappa=1e3, dhat_rel=3e-2)
+    # the default material (κ/μ = 3e4): the equilibrium solve takes projected-Newton steps
+    # while the non-uniform growth is far from balanced (EQUILIBRIUM_PSD_RTOL)
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6))
     eq, field = make_equilibrium(tube), gf.fourier(2)
     p, pts = tube.params, make_points()
     y_u = eq(p, field.growth(jnp.array([np.log(1.1), 0, 0, 0, 0.0]), p, tube.mesh),
@@ -154,3 +154,28 @@ def test_failed_solve_is_flagged(tube):
     assert int(res.status) != 0
     with pytest.raises(SolveFailed, match="max_iterations"):
         check_converged(res)
+
+
+def test_non_uniform_growth_solve_projected_phase_reaches_the_exact_newton_equilibrium():
+    # A Fourier growth field (amplitudes 0.02) switched on at the uniform g = 1.1 state, default
+    # κ/μ: the equilibrium solve (projected Newton above EQUILIBRIUM_PSD_RTOL, then exact)
+    # converges in a few tens of iterations, and to the same state as exact Newton with the
+    # PSD model only as a fallback (a second method; it needs many more iterations)
+    from jaxgrow.equilibrium import EQUILIBRIUM_PSD_RTOL, pinned_problem
+    from jaxgrow.solvers.newton import newton_solve
+
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6))
+    p = tube.params
+    problem, _, _ = pinned_problem(tube)
+    f = gf.fourier(3)
+    eq = jax.jit(make_equilibrium(tube, gauge=False))
+    y_u = eq(p, f.growth(f.from_natural([1.1] + [0.0] * 6), p, tube.mesh),
+             tube.initial_displacement(p)).y
+    g = f.growth(f.from_natural([1.1, 0.02, -0.015, 0.01, 0.02, -0.02, 0.01]), p, tube.mesh)
+    hybrid = eq(p, g, y_u)
+    assert int(hybrid.status) == 0 and int(hybrid.iterations) <= 40
+    opts = tube.options._replace(max_iterations=3000, psd_rtol=float("inf"))
+    exact = jax.jit(lambda y: newton_solve(problem, y, (p, g), opts))(y_u)
+    assert int(exact.status) == 0 and int(exact.iteration) > 3 * int(hybrid.iterations)
+    np.testing.assert_allclose(np.asarray(hybrid.y), np.asarray(exact.y), atol=1e-8)
+    assert EQUILIBRIUM_PSD_RTOL > tube.options.rtol

@@ -3,6 +3,7 @@ non-identifiable anisotropic split, and validation of observations."""
 
 import warnings
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -10,8 +11,7 @@ import jaxgrow as jg
 from jaxgrow import growth_fields as gf
 from jaxgrow import inverse as inv
 
-# The Inverse stage is work in progress (see the issue): its tests run in the slow tier.
-pytestmark = pytest.mark.slow
+# The fits take minutes: they run in the slow tier; the geometry and validation checks do not.
 
 
 @pytest.fixture(scope="module")
@@ -26,6 +26,7 @@ def fit_tube():
     return jg.ConfinedTube(jg.annulus_mesh(0.6, 64, 8))
 
 
+@pytest.mark.slow
 def test_uniform_growth_recovered(uniform_obs, fit_tube):
     prob = inv.InverseProblem(fit_tube, gf.uniform(), inv.Observation(contour=uniform_obs))
     res = inv.fit(prob)
@@ -38,6 +39,48 @@ def test_uniform_growth_recovered(uniform_obs, fit_tube):
     assert abs(res.value["g"] - g_cf) < 2e-3
 
 
+FOURIER_TRUE = [1.1, 0.02, -0.015, 0.01, 0.02, -0.02, 0.01]  # g0, a1, b1, a2, b2, a3, b3
+
+
+@pytest.fixture(scope="module")
+def fourier_obs():
+    # synthetic data on a finer mesh (128×16) than the fit (96×12), 192 points
+    fine = jg.ConfinedTube(jg.annulus_mesh(0.6, 128, 16))
+    f = gf.fourier(3)
+    return inv.synthesize(fine, f, f.from_natural(FOURIER_TRUE), n_points=192)
+
+
+@pytest.fixture(scope="module")
+def fourier_tube():
+    return jg.ConfinedTube(jg.annulus_mesh(0.6, 96, 12))
+
+
+@pytest.mark.slow
+def test_fourier_field_recovered(fourier_obs, fourier_tube):
+    f = gf.fourier(3)
+    res = inv.fit(inv.InverseProblem(fourier_tube, f, inv.Observation(contour=fourier_obs)))
+    err = np.array([res.value[n] - t for n, t in zip(f.names, FOURIER_TRUE)])
+    assert np.all(np.abs(err) < 1e-2)  # the acceptance bound
+    assert np.all(np.abs(err) < 1e-3)  # what the method gives on these meshes (max 4e-4)
+    assert res.identifiable
+    # the fit reproduces the data to far below their sampling scale
+    assert res.residual_rms < 2e-4
+
+
+@pytest.mark.slow
+def test_fourier_estimates_within_two_sigma_with_one_percent_noise(fourier_obs, fourier_tube):
+    f = gf.fourier(3)
+    sigma = 0.01 * float(np.mean(np.linalg.norm(fourier_obs, axis=1)))  # 1 % of the radius
+    noisy = fourier_obs + np.random.default_rng(0).normal(0.0, sigma, fourier_obs.shape)
+    res = inv.fit(inv.InverseProblem(fourier_tube, f, inv.Observation(contour=noisy,
+                                                                      noise=sigma)))
+    z = np.array([(res.value[n] - t) / res.sigma[n] for n, t in zip(f.names, FOURIER_TRUE)])
+    assert np.all(np.abs(z) < 2.0), dict(zip(f.names, z.round(2)))
+    # the residuals are at the noise level (a fit far from the data would leave more)
+    assert abs(res.residual_rms / sigma - 1) < 0.1
+
+
+@pytest.mark.slow
 def test_anisotropic_split_is_reported_non_identifiable(uniform_obs, fit_tube):
     prob = inv.InverseProblem(fit_tube, gf.anisotropic(), inv.Observation(contour=uniform_obs))
     with warnings.catch_warnings(record=True) as w:
@@ -72,3 +115,23 @@ def test_signed_distance_closed_form():
     d = np.asarray(inv.signed_distances(p, c))
     np.testing.assert_allclose(d, np.linalg.norm(p, axis=1) - 1.0, atol=2e-6)
     np.testing.assert_allclose(float(inv.polygon_area(c)), np.pi, rtol=1e-5)
+
+
+@pytest.mark.parametrize("n", [64, 63])
+def test_trig_refine_is_exact_for_a_curve_of_few_modes_and_interpolates(n):
+    # r(θ) = 1 + 0.1 cos 3θ sampled at n points: z(θ) = e^{iθ} + 0.05(e^{4iθ} + e^{-2iθ}) has
+    # three Fourier modes, so the interpolant is the curve itself (to round-off)
+    def curve(t):
+        r = 1 + 0.1 * np.cos(3 * t)
+        return np.stack([r * np.cos(t), r * np.sin(t)], 1)
+    t = 2 * np.pi * np.arange(n) / n
+    ref = np.asarray(inv.trig_refine(jnp.asarray(curve(t)), 4))
+    assert ref.shape == (4 * n, 2)
+    np.testing.assert_allclose(ref[::4], curve(t), atol=1e-13)
+    np.testing.assert_allclose(ref, curve(2 * np.pi * np.arange(4 * n) / (4 * n)), atol=1e-13)
+    # a polygon misses the curve's area by O(n⁻²): the refined one by 1/16 of the coarse one's
+    exact = np.pi * (1 + 0.1**2 / 2)
+    err_poly = abs(float(inv.polygon_area(jnp.asarray(curve(t)))) - exact)
+    err_ref = abs(float(inv.polygon_area(jnp.asarray(ref))) - exact)
+    assert err_poly > 1e-3
+    assert abs(err_ref * 16 / err_poly - 1) < 0.02

@@ -220,3 +220,34 @@ def test_predictor_clip_halves_at_most_the_wall_gap():
     assert np.any(np.isclose(gap1, 0.5 * gap0, rtol=1e-9))  # some were clipped
     inner = np.setdiff1d(np.arange(mesh.n_nodes), mesh.outer_nodes)
     np.testing.assert_array_equal(out.reshape(-1, 2)[inner], dy.reshape(-1, 2)[inner])
+
+
+def test_clipped_retraction_caps_the_wall_approach_and_is_the_polar_path_below_it():
+    from jaxgrow.model import WALL_CLOSE_FRACTION
+
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 16, 2))
+    p = tube.params
+    y = tube.initial_displacement(p)
+    rng = np.random.default_rng(3)
+    d = jnp.asarray(rng.normal(0, 0.05, y.shape))
+    on = tube.outer_nodes
+    r0 = np.linalg.norm(np.asarray(p.X + y.reshape(-1, 2))[on], axis=1)
+    rc = float(p.wall_radius)
+    for a in (1e-6, 0.1, 1.0, 10.0):
+        yc = tube.retract_clipped(y, d, a, p)
+        r = np.linalg.norm(np.asarray(p.X + yc.reshape(-1, 2))[on], axis=1)
+        assert np.all(r <= r0 + WALL_CLOSE_FRACTION * (rc - r0) * (1 + 1e-12))
+        yp = np.asarray(tube.retract(y, d, a, p))
+        unclipped = np.linalg.norm(np.asarray(p.X + yp.reshape(-1, 2))[on], axis=1) <= \
+            r0 + WALL_CLOSE_FRACTION * (rc - r0)
+        np.testing.assert_allclose(np.asarray(yc).reshape(-1, 2)[on][unclipped],
+                                   yp.reshape(-1, 2)[on][unclipped], atol=1e-15)
+        # a clipped node keeps its polar angle (held back radially only)
+        ang = lambda v: np.arctan2(v[:, 1], v[:, 0])  # noqa: E731
+        xc = np.asarray(p.X + yc.reshape(-1, 2))[on]
+        xp = np.asarray(p.X + yp.reshape(-1, 2))[on]
+        np.testing.assert_allclose(ang(xc), ang(xp), atol=1e-12)
+    # interior nodes take the straight step
+    inner = np.setdiff1d(np.arange(tube.mesh.n_nodes), on)
+    np.testing.assert_allclose(np.asarray(tube.retract_clipped(y, d, 0.7, p)).reshape(-1, 2)[inner],
+                               np.asarray(y + 0.7 * d).reshape(-1, 2)[inner], atol=1e-15)

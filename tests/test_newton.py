@@ -473,3 +473,87 @@ def test_retract_path_is_used_by_the_line_search():
     assert int(st.status) == NewtonStatus.CONVERGED
     np.testing.assert_allclose(np.asarray(st.y), 2.0 * np.array([np.cos(1.0), np.sin(1.0)]),
                                atol=1e-10)
+
+
+# --- projected paths and the projected-Newton phase -----------------------------------------
+
+def test_clipped_path_holds_back_one_coordinate_and_lets_the_other_take_its_step():
+    # f = −ln(1 − y₀) − 2y₀ + (y₁ − 5)²: minimiser (1/2, 5). From 0 the Newton step is (1, 5);
+    # the projected path caps y₀ at 90 % of its gap to the barrier (0.9) and keeps y₁'s full
+    # step, which a step bound on the straight line (α ≤ 0.9·1) would have cut to 4.5
+    def f(y, args):
+        return jnp.where(y[0] < 1, -jnp.log1p(-jnp.minimum(y[0], 1 - 1e-300)), jnp.inf) \
+            - 2 * y[0] + (y[1] - 5.0) ** 2
+
+    def retract(y, p, a, args):
+        t = y + a * p
+        return t.at[0].set(jnp.minimum(t[0], y[0] + 0.9 * (1.0 - y[0])))
+
+    prob = make_problem(f)._replace(retract=retract, clipped=True)
+    s1 = _step_jit(prob, newton_init(prob, jnp.zeros(2), None), None, NewtonOptions())
+    np.testing.assert_allclose(np.asarray(s1.y), [0.9, 5.0], rtol=1e-14)
+    assert float(s1.last_alpha) == 1.0
+    st = solve(prob, [0.0, 0.0], None)
+    assert int(st.status) == NewtonStatus.CONVERGED
+    np.testing.assert_allclose(np.asarray(st.y), [0.5, 5.0], atol=1e-9)
+    # the rule judges the actual change: a path that moves uphill is never accepted
+    bad = make_problem(lambda y, a: jnp.sum((y - 1.0) ** 2))._replace(
+        retract=lambda y, p, a, args: y - a * p, clipped=True)
+    s = _step_jit(bad, newton_init(bad, jnp.zeros(2), None), None, NewtonOptions())
+    assert int(s.status) == NewtonStatus.LINE_SEARCH_FAILED
+
+
+def cosh_problem():
+    # f = cosh(y − 1): minimiser 1; hessian_psd = 2H is a positive model giving half steps
+    f = lambda y, a: jnp.sum(jnp.cosh(y - 1.0))  # noqa: E731
+    return make_problem(f)._replace(hessian_psd=lambda y, a: 2.0 * jax.hessian(f)(y, a))
+
+
+def test_psd_model_first_above_psd_rtol_then_exact_newton():
+    prob = cosh_problem()
+    opts = NewtonOptions(psd_rtol=1e-4, max_iterations=100)
+    st = solve(prob, [4.0], None, opts)
+    assert int(st.status) == NewtonStatus.CONVERGED
+    np.testing.assert_allclose(np.asarray(st.y), [1.0], atol=1e-12)
+    # replay: the model is used exactly while the residual at the start of an iteration is
+    # above psd_rtol; each such step halves sinh(y − 1) to first order
+    s, n_above = newton_init(prob, jnp.asarray([4.0]), None, opts), 0
+    while int(s.status) == NewtonStatus.RUNNING:
+        n_above += int(float(s.residual) > 1e-4)
+        s = _step_jit(prob, s, None, opts)
+    assert int(st.n_projected) == n_above and 15 <= n_above <= 20
+    assert int(st.iteration) - n_above <= 3  # exact Newton from 1e-4: quadratic
+    # default psd_rtol = inf: the model is never used (H is positive definite here)
+    st0 = solve(prob, [4.0], None)
+    assert int(st0.n_projected) == 0 and int(st0.iteration) < n_above
+
+
+def test_psd_phase_with_a_sparse_solver_under_vmap():
+    # the two-attempt direction search must keep a sparse pattern unbatched under vmap
+    n = 6
+    rows, cols = np.nonzero(np.eye(n) + np.eye(n, k=1) + np.eye(n, k=-1))
+    lap = 2 * np.eye(n) - np.eye(n, k=1) - np.eye(n, k=-1)
+    c = jnp.asarray(np.linspace(1.0, 2.0, n))
+
+    def f(y, a):
+        return 0.5 * y @ (jnp.asarray(lap) @ y) + jnp.sum(a * jnp.cosh(y - c))
+
+    def hess(scale):
+        def h(y, a):
+            return SparseMatrix(jnp.asarray(rows, jnp.int32), jnp.asarray(cols, jnp.int32),
+                                scale * jax.hessian(f)(y, a)[rows, cols])
+        return h
+
+    prob = NewtonProblem(value=f, value_and_grad=jax.value_and_grad(f), hessian=hess(1.0),
+                         hessian_psd=hess(2.0), linear_solve=sparse_solve,
+                         residual_scale=lambda a: 1.0)
+    opts = NewtonOptions(psd_rtol=1e-3, max_iterations=100)
+    a = jnp.asarray([0.5, 1.0, 2.0])
+    batched = jax.jit(jax.vmap(lambda ai: newton_solve(prob, jnp.zeros(n), ai, opts)))(a)
+    for i in range(3):
+        one = solve(prob, np.zeros(n), a[i], opts)
+        assert int(one.status) == NewtonStatus.CONVERGED and int(one.n_projected) > 0
+        np.testing.assert_allclose(np.asarray(batched.y[i]), np.asarray(one.y), atol=1e-12)
+        assert int(batched.n_projected[i]) == int(one.n_projected)
+        g = jax.grad(f)(one.y, a[i])
+        assert float(jnp.linalg.norm(g)) < 1e-9

@@ -47,7 +47,10 @@ def test_vmapped_smooth_stage_equals_sequential(smooth_pair):
     for c, a, b in zip(cases, vm, sq):
         assert a["g"] == b["g"], c            # the same steps, accepted at the same g
         assert a["reason"][:20] == b["reason"][:20]
-        np.testing.assert_allclose(a["y"], b["y"], rtol=0, atol=1e-8)
+        # the last state lies just before the crease, where the Hessian is nearly singular:
+        # two converged solves (scaled residual ≤ 1e-9) may differ there by ~1e-9/λ_min
+        # (measured 5e-8 at A/B 0.7, g 1.29; 4e-15 for the other two cases)
+        np.testing.assert_allclose(a["y"], b["y"], rtol=0, atol=1e-6)
         np.testing.assert_allclose(a["min_groove_angle_deg"], b["min_groove_angle_deg"],
                                    atol=1e-6)
 

@@ -13,13 +13,19 @@ One iteration:
    H is indefinite) and the problem offers ``hessian_psd`` (a positive semi-definite
    approximation, e.g. per-element eigenvalue clamping), p is recomputed with it (counted in
    ``state.n_projected``); if that still fails, p = −∇f scaled to |p| (``state.n_fallback``).
+   While the scaled residual exceeds ``options.psd_rtol`` (default: never) the PSD model is
+   used first: far from equilibrium an indefinite H can pass the descent test and still
+   give poor directions, whereas projected Newton is globally robust but converges only
+   linearly; below psd_rtol the exact H restores quadratic convergence.
 2. Step bound α_max = max_step(y, p) (e.g. the exact time of first contact or inversion);
    the line search starts at α = min(1, safety·α_max), so no trial point leaves the feasible
    set whatever the size of p.
 3. Backtracking (halving) until Armijo f(y(α)) ≤ f(y) + c₁α∇f·p holds, or the decrease is
    below the round-off of f (then the step is taken if f did not grow beyond round-off).
    The trial point is y(α) = y + αp, or ``retract(y, p, α)`` where the problem gives a
-   curved path with the same tangent p at α = 0 (e.g. nodes sliding along a curved wall);
+   curved path with the same tangent p at α = 0 (e.g. nodes sliding along a curved wall),
+   or a projected path (``clipped``: some coordinates held back; Armijo then uses the
+   actual first-order change, f(y(α)) ≤ f(y) + c₁ min(∇f·(y(α) − y), 0));
    a trial point for which ``segment_ok(y, y(α))`` is false counts as infeasible.
    A step of α = 0 (zero feasible step) is never accepted: the solve stops with
    LINE_SEARCH_FAILED instead of spinning in place until max_iterations.
@@ -106,6 +112,11 @@ class NewtonProblem(NamedTuple):
             α = 0 (``max_step`` must bound α along that path). None: y + αp.
         segment_ok: (y, y_trial, args) -> bool, false when the straight segment from y to
             the trial point is not admissible (e.g. crosses a contact); None: always true.
+        clipped: True when ``retract`` is a projected path (it may hold some coordinates back,
+            e.g. nodes that would close more than a fraction of their gap to a wall), so its
+            tangent is not p everywhere: the sufficient-decrease test then uses the actual
+            first-order change, f(y_α) ≤ f(y) + c·min(∇f·(y_α − y), 0) (the projected-search
+            Armijo rule), instead of f(y) + c·α ∇f·p.
     """
 
     value: Callable
@@ -119,6 +130,7 @@ class NewtonProblem(NamedTuple):
     refresh: Callable | None = None
     retract: Callable | None = None
     segment_ok: Callable | None = None
+    clipped: bool = False
 
 
 class NewtonOptions(NamedTuple):
@@ -129,6 +141,7 @@ class NewtonOptions(NamedTuple):
     safety: float = 0.9
     divergence: float = 1e5
     floor_rtol: float = 1e-7
+    psd_rtol: float = float("inf")
 
 
 class NewtonState(NamedTuple):
@@ -149,6 +162,22 @@ class NewtonState(NamedTuple):
 
 def _scaled_norm(problem, grad, args):
     return jnp.linalg.norm(grad) / problem.residual_scale(args)
+
+
+def _select_hessian(problem: NewtonProblem, y, args, use_psd):
+    """problem.hessian_psd(y) if use_psd else problem.hessian(y), choosing only the floating
+    leaves of the pytree with lax.cond (the integer leaves, e.g. a sparsity pattern, are taken
+    from ``hessian``'s output outside the cond, so they stay unbatched under vmap; their float
+    leaves there are unused and removed by XLA)."""
+    leaves, treedef = jax.tree_util.tree_flatten(problem.hessian(y, args))
+    is_f = [jnp.issubdtype(jnp.asarray(v).dtype, jnp.inexact) for v in leaves]
+
+    def floats(fn):
+        return tuple(v for v, m in zip(jax.tree_util.tree_leaves(fn(y, args)), is_f) if m)
+
+    chosen = iter(jax.lax.cond(use_psd, lambda: floats(problem.hessian_psd),
+                               lambda: floats(problem.hessian)))
+    return treedef.unflatten([next(chosen) if m else v for v, m in zip(leaves, is_f)])
 
 
 def newton_init(problem: NewtonProblem, y0, args, options: NewtonOptions = NewtonOptions()):
@@ -173,14 +202,29 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
             p = problem.project(y, p, args)
         return p, (jnp.vdot(g, p) < 0) & jnp.all(jnp.isfinite(p))
 
-    p, good = direction(problem.hessian)
-    projected = jnp.zeros((), bool)
-    if problem.hessian_psd is not None:
-        p, good, projected = jax.lax.cond(
-            good,
-            lambda: (p, good, jnp.zeros((), bool)),
-            lambda: (*direction(problem.hessian_psd), jnp.ones((), bool)),
-        )
+    if problem.hessian_psd is None:
+        p, good = direction(problem.hessian)
+        projected = jnp.zeros((), bool)
+    else:
+        # At most two attempts (exact H, then the PSD model if p is not a descent direction;
+        # or the PSD model straight away above psd_rtol). A while_loop rather than lax.cond
+        # around the solves: under vmap a cond with a batched predicate batches every operand
+        # of its branches, the sparsity pattern included, which a sparse solver may refuse.
+        psd_first = state.residual > options.psd_rtol
+
+        def body(c):
+            k, _, _, _ = c
+            use_psd = psd_first | (k > 0)
+            p, good = direction(lambda yy, aa: _select_hessian(problem, yy, aa, use_psd))
+            return k + 1, p, good, use_psd
+
+        def again(c):
+            k, _, good, used = c
+            return (k == 0) | ((~good) & (~used) & (k < 2))
+
+        _, p, good, projected = jax.lax.while_loop(
+            again, body, (jnp.zeros((), jnp.int32), jnp.zeros_like(y), jnp.zeros((), bool),
+                          jnp.zeros((), bool)))
     p_norm = jnp.where(jnp.isfinite(jnp.linalg.norm(p)), jnp.linalg.norm(p), 1.0)
     g_norm = jnp.maximum(jnp.linalg.norm(g), jnp.finfo(g.dtype).tiny)
     p = jnp.where(good, p, -g * (p_norm / g_norm))
@@ -194,35 +238,38 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
     alpha0 = jnp.minimum(1.0, options.safety * alpha_max)
     roundoff = 64.0 * jnp.finfo(y.dtype).eps * (jnp.abs(f) + 1.0)
 
-    def accept(alpha, f_new):
-        armijo = f_new <= f + options.armijo * alpha * slope
-        flat = (f_new <= f + roundoff) & (jnp.abs(alpha * slope) <= roundoff)
+    def accept(alpha, f_new, change):
+        armijo = f_new <= f + options.armijo * change
+        flat = (f_new <= f + roundoff) & (jnp.abs(change) <= roundoff)
         # α = 0 (a feasibility bound of zero: a node already on a barrier's singularity)
         # would "succeed" without moving and repeat forever: it is a failure
         return jnp.isfinite(f_new) & (armijo | flat) & (alpha > 0)
 
     def ls_cond(carry):
-        alpha, f_new, k = carry
-        return (~accept(alpha, f_new)) & (k < options.max_backtracks)
+        alpha, f_new, change, k = carry
+        return (~accept(alpha, f_new, change)) & (k < options.max_backtracks)
 
     def trial(alpha):
         return y + alpha * p if problem.retract is None else problem.retract(y, p, alpha, args)
 
     def evaluate(alpha):
+        """(f at the trial point, its predicted first-order change)."""
         y_t = trial(alpha)
         f_t = problem.value(y_t, args)
         if problem.segment_ok is not None:
             f_t = jnp.where(problem.segment_ok(y, y_t, args), f_t, jnp.inf)
-        return f_t
+        change = (jnp.minimum(jnp.vdot(g, y_t - y), 0.0) if problem.clipped
+                  else alpha * slope)
+        return f_t, change
 
     def ls_body(carry):
-        alpha, _, k = carry
+        alpha, _, _, k = carry
         alpha = 0.5 * alpha
-        return alpha, evaluate(alpha), k + 1
+        return alpha, *evaluate(alpha), k + 1
 
-    f0 = evaluate(alpha0)
-    alpha, f_trial, k = jax.lax.while_loop(ls_cond, ls_body, (alpha0, f0, jnp.zeros((), jnp.int32)))
-    ok = accept(alpha, f_trial)
+    alpha, f_trial, change, k = jax.lax.while_loop(
+        ls_cond, ls_body, (alpha0, *evaluate(alpha0), jnp.zeros((), jnp.int32)))
+    ok = accept(alpha, f_trial, change)
 
     y_new = jnp.where(ok, trial(alpha), y)
     f_new, g_new = problem.value_and_grad(y_new, args)
