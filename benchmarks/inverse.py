@@ -26,6 +26,9 @@ of each per round, and a ratio is the median over rounds of the ratio within the
     ``cold`` = new InverseProblem + fit (includes tracing/compilation); ``warm`` = the same fit
     again on the same problem (not fully compiled: ``fit`` jits its L-BFGS step afresh on each
     call; skipped with ``--quick``, which also skips the anisotropic fit).
+(d) ``fits.fourier3``: a g(θ) field with 3 Fourier modes (amplitudes 0.01–0.02), data on
+    128 × 16, fit on 96 × 12 (quick: 64 × 8 → 48 × 6): the noise-free error, and ``--seeds``
+    fits with 1 % noise: fraction of estimates within 2σ and mean z² (calibration of σ).
     (a) is also timed from a start one small load step away (θ − 1e-4), where the forward Newton
     really iterates (``gradient_from_nearby_start``).
 
@@ -180,6 +183,47 @@ def bench_fits(tube, fine_tube, repeats, anisotropic=True):
     return out
 
 
+FOURIER_TRUE = [1.1, 0.02, -0.015, 0.01, 0.02, -0.02, 0.01]  # g0, a1, b1, a2, b2, a3, b3
+
+
+def bench_fourier(fit_mesh, data_mesh, seeds):
+    """(d): a g(θ) field with 3 Fourier modes: synthetic contour (192 points) from
+    ``data_mesh``, fitted on ``fit_mesh``: noise-free (bias of the method and the meshes), then
+    with 1 % noise for each seed (calibration of the reported σ: the fraction of coefficients
+    within 2σ, and the mean of z² = ((estimate − true)/σ)², which is 1 for a calibrated σ)."""
+    f = gf.fourier(3)
+    data_tube = jaxgrow.ConfinedTube(jaxgrow.annulus_mesh(AB, *data_mesh))
+    fit_tube = jaxgrow.ConfinedTube(jaxgrow.annulus_mesh(AB, *fit_mesh))
+    clean = inv.synthesize(data_tube, f, f.from_natural(FOURIER_TRUE), n_points=192)
+    a = float(np.mean(np.linalg.norm(clean, axis=1)))
+    out = {"data_mesh": list(data_mesh), "fit_mesh": list(fit_mesh), "n_points": 192,
+           "true": dict(zip(f.names, FOURIER_TRUE)), "noise_sigma": 0.01 * a, "runs": []}
+    for seed in [None] + list(range(seeds)):
+        pts, noise = clean, 1e-3
+        if seed is not None:
+            noise = 0.01 * a
+            pts = clean + np.random.default_rng(seed).normal(0.0, noise, clean.shape)
+        t0 = time.perf_counter()
+        res = inv.fit(inv.InverseProblem(fit_tube, f, inv.Observation(contour=pts, noise=noise)))
+        err = {n: res.value[n] - t for n, t in zip(f.names, FOURIER_TRUE)}
+        run = {"seed": seed, "time_s": time.perf_counter() - t0, "iterations": res.iterations,
+               "error": err, "sigma": res.sigma, "residual_rms": res.residual_rms,
+               "max_abs_error": max(abs(v) for v in err.values())}
+        if seed is not None:
+            run["z"] = {n: err[n] / res.sigma[n] for n in f.names}
+        out["runs"].append(run)
+        print(f"  fourier:3 seed {seed}: max |error| {run['max_abs_error']:.2e}"
+              f" ({run['time_s']:.0f} s)", file=sys.stderr)
+    z = np.array([list(r["z"].values()) for r in out["runs"] if r["seed"] is not None])
+    if z.size:
+        out["calibration"] = {"n_estimates": int(z.size),
+                              "fraction_within_2sigma": float(np.mean(np.abs(z) < 2)),
+                              "mean_z2": float(np.mean(z**2)),
+                              "max_abs_z": float(np.max(np.abs(z)))}
+    out["noise_free_max_abs_error"] = out["runs"][0]["max_abs_error"]
+    return out
+
+
 def print_table(res):
     g, fits = res["gradient"], res["fits"]
     ms = lambda s: f"{1e3 * s:.1f} ms"  # noqa: E731
@@ -212,6 +256,15 @@ def print_table(res):
                      f"{fr['iterations']} it, {fr['message']}"))
         rows.append((f"  {name} estimate", ", ".join(
             f"{k} = {v:.5f} ± {fr['sigma'][k]:.2g}" for k, v in fr["value"].items())))
+    fo = fits.get("fourier3")
+    if fo:
+        rows.append(("fourier:3 noise-free max |error|", f"{fo['noise_free_max_abs_error']:.2e}"
+                     f" (data {fo['data_mesh']}, fit {fo['fit_mesh']})"))
+        if "calibration" in fo:
+            c = fo["calibration"]
+            rows.append(("fourier:3 with 1 % noise: within 2σ / mean z²",
+                         f"{c['fraction_within_2sigma']:.2f} / {c['mean_z2']:.2f} "
+                         f"({c['n_estimates']} estimates, max |z| {c['max_abs_z']:.2f})"))
     w = max(len(a) for a, _ in rows)
     for a, b in rows:
         print(f"{a:<{w}}  {b}")
@@ -223,6 +276,8 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=None,
                     help="output JSON (default benchmarks/results/inverse.json, "
                          "inverse_quick.json with --quick)")
+    ap.add_argument("--seeds", type=int, default=10,
+                    help="noisy Fourier fits for the calibration of sigma (default 10)")
     opts = ap.parse_args(argv)
     if opts.quick:
         (n_t, n_r), fine, reps, fit_reps = (48, 6), (64, 8), 5, 0
@@ -233,10 +288,14 @@ def main(argv=None):
     tube = jaxgrow.ConfinedTube(jaxgrow.annulus_mesh(AB, n_theta=n_t, n_r=n_r))
     fine_tube = jaxgrow.ConfinedTube(jaxgrow.annulus_mesh(AB, n_theta=fine[0], n_r=fine[1]))
     print(f"mesh {n_t}x{n_r}: {tube.mesh.n_dofs} DOFs", file=sys.stderr)
-    print("[1/2] gradient vs Newton iteration ...", file=sys.stderr)
+    print("[1/3] gradient vs Newton iteration ...", file=sys.stderr)
     grad = bench_gradient(tube, reps)
-    print("[2/2] fits ...", file=sys.stderr)
+    print("[2/3] fits ...", file=sys.stderr)
     fits = bench_fits(tube, fine_tube, fit_reps, anisotropic=not opts.quick)
+    print("[3/3] Fourier field: bias and calibration of sigma ...", file=sys.stderr)
+    fits["fourier3"] = bench_fourier((48, 6) if opts.quick else (96, 12),
+                                     (64, 8) if opts.quick else (128, 16),
+                                     1 if opts.quick else opts.seeds)
     info["load_average_at_end"] = list(__import__("os").getloadavg())
     ratio = grad["ratios"]["gradient_over_newton_step"]["median_of_round_ratios"]
     res = {

@@ -32,6 +32,9 @@ def add_parser(subparsers):
     p.add_argument("--n-r", type=_number(int), default=8, help="fit mesh cells through the wall (default 8)")
     p.add_argument("--method", choices=("lbfgs", "adam"), default="lbfgs")
     p.add_argument("--max-steps", type=_number(int), default=40)
+    p.add_argument("--contour-refine", type=_number(int), default=4,
+                   help="model contour: trigonometric interpolant of the inner nodes, this many "
+                        "times finer (default 4; 1 = their polygon, for creased contours)")
     p.set_defaults(func=run)
     return p
 
@@ -119,12 +122,15 @@ def run(args) -> int:
     from .model import ConfinedTube
 
     tube = ConfinedTube(annulus_mesh(ab, args.n_theta, args.n_r), gap=args.gap)
-    prob = InverseProblem(tube, field, obs)
+    if not 1 <= args.contour_refine <= 16:
+        raise UsageError(f"--contour-refine must be in [1, 16]; got {args.contour_refine}")
+    prob = InverseProblem(tube, field, obs, contour_refine=args.contour_refine)
     res = fit(prob, method=args.method, max_steps=args.max_steps, warn=False)
     os.makedirs(args.out, exist_ok=True)
     out = res.as_dict()
     out.update(params=field.spec, observed=args.observed, ab=ab, gap=args.gap,
-               mesh={"n_theta": args.n_theta, "n_r": args.n_r}, provenance=provenance())
+               mesh={"n_theta": args.n_theta, "n_r": args.n_r},
+               contour_refine=args.contour_refine, provenance=provenance())
     out.pop("cov_theta", None)
     write_json(os.path.join(args.out, "estimate.json"), out)
     import matplotlib

@@ -8,8 +8,7 @@ import pytest
 
 from jaxgrow.cli import main
 
-# The Inverse stage is work in progress (see the issue): its tests run in the slow tier.
-pytestmark = pytest.mark.slow
+# Input validation runs in the default suite; the fit itself in the slow tier.
 
 
 def _csv(tmp_path, rows, header="x,y"):
@@ -46,9 +45,13 @@ def test_missing_file_and_bad_params(tmp_path, capsys):
     f = _csv(tmp_path, _circle().tolist())
     assert main(["infer", "--observed", f, "--ab", "0.6", "--params", "spline:3", "--out", str(out)]) == 2
     assert "--params" in capsys.readouterr().err
+    assert main(["infer", "--observed", f, "--ab", "0.6", "--contour-refine", "0",
+                 "--out", str(out)]) == 2
+    assert "--contour-refine" in capsys.readouterr().err
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_infer_uniform_from_csv(tmp_path, capsys):
     # a circle of the closed-form radius a(g=1.1) = sqrt(1 − 1.21·0.64)
     a = np.sqrt(1 - 1.21 * 0.64)

@@ -5,6 +5,8 @@ import io
 import pathlib
 import re
 
+import pytest
+
 README = pathlib.Path(__file__).parent.parent / "README.md"
 
 
@@ -12,8 +14,13 @@ def python_blocks():
     return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
 
 
+def is_fit_example(block):
+    # the inverse-fitting examples take a minute: they run in the slow tier
+    return "inverse" in block
+
+
 def test_readme_python_examples_run():
-    blocks = python_blocks()
+    blocks = [b for b in python_blocks() if not is_fit_example(b)]
     assert len(blocks) >= 2
     ns = {}
     out = io.StringIO()
@@ -34,3 +41,17 @@ def test_readme_has_two_setup_commands_matching_ci():
     assert setup[0].startswith("python3 -m venv .venv") and "jaxgrow paper --quick" in setup[0]
     ci = (README.parent / ".ci" / "run").read_text()
     assert setup[1] in ci
+
+
+@pytest.mark.slow
+def test_readme_inverse_example_runs_and_recovers_the_field():
+    blocks = [b for b in python_blocks() if is_fit_example(b)]
+    assert blocks
+    ns = {}
+    with contextlib.redirect_stdout(io.StringIO()):
+        for block in blocks:
+            exec(compile(block, str(README), "exec"), ns)
+    res, truth = ns["res"], ns["truth"]
+    # the example's own claim: each coefficient within 2σ of the truth
+    for name, t in truth.items():
+        assert abs(res.value[name] - t) < 2 * res.sigma[name], name
