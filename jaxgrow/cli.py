@@ -404,6 +404,7 @@ def _cmd_stability(args) -> int:
     if args.n_max < 1:
         raise UsageError(f"--n-max must be ≥ 1; got {args.n_max}")
     from .io import _jsonable
+    from .model import SolveFailed
     from .stability import stability_report
     from .wrinkling import wrinkling_onset
 
@@ -412,8 +413,13 @@ def _cmd_stability(args) -> int:
         out = {"ab": args.ab, "gap": args.gap, "g_w": None, "mode": None, "g_w_ode": g_ode,
                "mode_ode": n_ode, "ode_g_by_mode": {str(k): v for k, v in table.items()}}
     else:
-        out = stability_report(args.ab, args.gap, n_theta=args.n_theta, n_r=args.n_r,
-                               n_max=args.n_max, progress=_progress(args.quiet))
+        try:
+            out = stability_report(args.ab, args.gap, n_theta=args.n_theta, n_r=args.n_r,
+                                   n_max=args.n_max, progress=_progress(args.quiet))
+        except (RuntimeError, SolveFailed) as exc:  # a failed FE solve: say so, no traceback
+            print(f"jaxgrow stability: the FE analysis failed: {exc} (try a finer mesh, or "
+                  f"--ode-only)", file=sys.stderr)
+            return 1
     if args.json:
         print(json.dumps(_jsonable(out), allow_nan=False))
     else:

@@ -189,3 +189,16 @@ def test_grow_arclength_summary(tmp_path, capsys):
     rel = np.abs(np.array(s["inner_radius"]) / np.array(s["inner_radius_theory"]) - 1)
     assert rel.max() < 2e-3
     assert s["parameters"]["arclength"] is True and "tangent_g" in s["definitions"]
+
+
+def test_stability_reports_a_failed_fe_solve_without_traceback(monkeypatch, capsys):
+    import jaxgrow.stability as stab
+    from jaxgrow.model import SolveFailed
+
+    def failing(*a, **k):
+        raise SolveFailed("axisymmetric solve at g=1.23000 failed: line search")
+
+    monkeypatch.setattr(stab, "stability_report", failing)
+    assert main(["stability", "--ab", "0.6", "--json"]) == 1
+    err = capsys.readouterr().err
+    assert "FE analysis failed" in err and "g=1.23000" in err and "Traceback" not in err
