@@ -314,10 +314,12 @@ class ContactTube(ConfinedTube):
         for k in range(max_outer):
             contact = self.build_contact(y, params)
             if c < 1e-9 * c_scale or k % 4 == 3:  # near an equilibrium of E already?
-                state, contact, _ = self.solve_contact(y, params, growth, probe=True)
+                # the probe's candidate list is built around ITS last iterate, not around y:
+                # keep it out of ``contact``, which the proximal solve below starts from y with
+                state, probe_contact, _ = self.solve_contact(y, params, growth, probe=True)
                 total += int(state.iteration)
                 if int(state.status) == NewtonStatus.CONVERGED:
-                    return state, contact, k, total
+                    return state, probe_contact, k, total
             st = self._psolve(y, params, growth, contact, (jnp.asarray(c), y))
             it = int(st.iteration)
             total += it

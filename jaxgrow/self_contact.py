@@ -347,9 +347,13 @@ def skin_max_step(x_b, dx_b, x_ref_b, skin):
         skin: () radius of the allowed neighbourhood (length).
 
     Returns:
-        () exact exit time (contact.wall_max_step of x_b − x_ref_b), +inf if none.
+        () exact exit time (contact.wall_max_step of x_b − x_ref_b), +inf if none; 0 when
+        some node is already at or beyond skin (a list built around another state: the
+        circle-exit time would then be +inf or a re-entry time, i.e. no bound at all).
     """
-    return wall_max_step(x_b - x_ref_b, dx_b, skin)
+    r = x_b - x_ref_b
+    outside = jnp.any(jnp.sum(r * r, axis=-1) >= skin * skin)
+    return jnp.where(outside, 0.0, wall_max_step(r, dx_b, skin))
 
 
 # ----------------------------------------------------------------------------- broad phase

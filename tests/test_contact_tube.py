@@ -8,6 +8,7 @@ import pytest
 
 import jaxgrow as jg
 from jaxgrow.contact_tube import ContactTube
+from jaxgrow.solvers.newton import NewtonStatus
 
 
 def test_no_active_contact_equals_wall_only_tube():
@@ -101,6 +102,48 @@ def test_relax_returns_to_the_equilibrium_and_lowers_the_energy():
     from jaxgrow.model import project_out, rotation_generator
     d = np.asarray(project_out(state.y - y_eq, rotation_generator(y_eq, tube.params.X)))
     assert np.linalg.norm(d) <= 1e-6 * np.linalg.norm(np.asarray(y_eq))
+
+
+@pytest.mark.slow  # ~60 s
+def test_relax_never_starts_a_proximal_solve_with_the_probes_candidate_list(monkeypatch):
+    # The probe (plain Newton from y_k, every fourth outer iteration) refreshes its candidate
+    # list around its own iterates; the proximal solve that follows starts from y_k again and
+    # must use a list built at y_k (a list built elsewhere misses the pairs near y_k and its
+    # skin bound bounds nothing: the source of the post-snap interpenetrations at A/B 0.9)
+    mesh = jg.annulus_mesh(0.6, 32, 4)
+    tube = ContactTube(mesh)
+    path = tube.grow(1.05, dg=0.025)
+    y_eq = jnp.asarray(path.u[-1].ravel())
+    kick = 2e-4 * np.random.default_rng(3).standard_normal((mesh.n_nodes, 2))
+    kick[mesh.outer_nodes] = 0.0
+    # a state far (> skin) from the relaxation's iterates: the equilibrium rotated by 0.5 rad
+    x = np.asarray(tube.params.X + y_eq.reshape(-1, 2))
+    c, s = np.cos(0.5), np.sin(0.5)
+    far = jnp.asarray((x @ np.array([[c, s], [-s, c]]) - np.asarray(tube.params.X)).ravel())
+    real_solve = tube.solve_contact
+
+    def probe_elsewhere(y, params, growth, probe=False, **kw):
+        st, contact, n = real_solve(y, params, growth, probe=probe, **kw)
+        if probe:  # pretend the probe did not converge and refreshed its list elsewhere
+            return st._replace(status=jnp.asarray(NewtonStatus.MAX_ITERATIONS)), \
+                tube.build_contact(far, params), n
+        return st, contact, n
+
+    starts = []
+    real_psolve = tube._psolve
+
+    def recording_psolve(y, params, growth, contact, prox):
+        xb = np.asarray((params.X + y.reshape(-1, 2))[tube._bn])
+        starts.append(float(np.max(np.linalg.norm(xb - np.asarray(contact.x_build), axis=1))))
+        return real_psolve(y, params, growth, contact, prox)
+
+    monkeypatch.setattr(tube, "solve_contact", probe_elsewhere)
+    monkeypatch.setattr(tube, "_psolve", recording_psolve)
+    tube.relax(y_eq + jnp.asarray(kick.ravel()), g=1.05, max_outer=6)
+    assert len(starts) >= 4  # the fourth follows the (failed) probe of outer iteration 3
+    assert max(starts) == 0.0  # every proximal solve starts at its list's build state
+    assert float(np.max(np.linalg.norm(np.asarray(far - y_eq).reshape(-1, 2)[tube._bn], axis=1))) \
+        > tube.skin  # the probe's list would have been stale by more than the skin
 
 
 def test_path_events_count_detachment_only_after_contact():

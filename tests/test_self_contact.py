@@ -559,6 +559,14 @@ def test_skin_max_step():
     dx = jnp.array([[1.0, 0.0], [0.0, 0.0]])
     assert float(skin_max_step(x, dx, x_ref, 0.05)) == pytest.approx(0.04, rel=1e-12)
     assert float(skin_max_step(x, jnp.zeros_like(dx), x_ref, 0.05)) == np.inf
+    # a node already beyond the skin (a candidate list built around another state): the
+    # circle-exit time would be +inf moving away, or a re-entry time moving back (here 0.07),
+    # i.e. no bound at all; the step bound is 0 instead
+    far = x_ref + jnp.array([[0.06, 0.0], [0.0, 0.0]])
+    from jaxgrow.contact import wall_max_step
+    assert float(wall_max_step(far - x_ref, dx, 0.05)) == np.inf  # what an unguarded bound gives
+    assert float(skin_max_step(far, dx, x_ref, 0.05)) == 0.0
+    assert float(skin_max_step(far, -dx, x_ref, 0.05)) == 0.0
 
 
 # --------------------------------------------------------------------- candidate pairs
