@@ -114,14 +114,15 @@ def wall_max_step_polar(x_outer, dx_outer, radius):
     return jnp.min(jnp.where(dr > 0, (radius - r) / jnp.where(dr > 0, dr, 1.0), jnp.inf))
 
 
-def clip_to_wall(x_outer, dx_outer, radius):
-    """Predictor steps of the outer nodes pulled back radially so that none closes more than
-    half of its gap to the wall: x_i + dx_i is scaled toward the origin onto the circle of
-    radius Rc − (Rc − |x_i|)/2 wherever it lies beyond it. (n, 2), (n, 2), () -> (n, 2)."""
+def clip_to_wall(x_outer, dx_outer, radius, fraction=0.5):
+    """Steps of the outer nodes pulled back radially so that none closes more than
+    ``fraction`` of its gap to the wall: x_i + dx_i is scaled toward the origin onto the circle
+    of radius |x_i| + fraction·(Rc − |x_i|) wherever it lies beyond it (predictors: 1/2).
+    (n, 2), (n, 2), () -> (n, 2)."""
     xp = x_outer + dx_outer
     r = jnp.linalg.norm(x_outer, axis=-1)
     rp = jnp.linalg.norm(xp, axis=-1)
-    cap = radius - 0.5 * (radius - r)
+    cap = r + fraction * (radius - r)
     scale = jnp.where(rp > cap, cap / jnp.maximum(rp, 1e-300), 1.0)
     return xp * scale[:, None] - x_outer
 

@@ -174,15 +174,14 @@ def pinned_problem(tube: ConfinedTube, node: int | None = None, k: float = PIN_S
         uj = y.reshape(-1, 2)[j]
         return tube.energy(y, params, growth) + 0.5 * k * params.mu * jnp.dot(e_j, uj) ** 2
 
-    def hessian(y, params, growth):
-        H = tube.hessian(y, params, growth)
-        vals = H.values.at[pos].add(k * params.mu * block.ravel())
-        return type(H)(H.rows, H.cols, vals)
+    def pinned(H, params):  # add the pin's 2×2 block (PSD, so the PSD model stays PSD)
+        return type(H)(H.rows, H.cols, H.values.at[pos].add(k * params.mu * block.ravel()))
 
-    def hessian_psd(y, params, growth):  # the pin's block is PSD already
-        H = tube.hessian_psd(y, params, growth)
-        vals = H.values.at[pos].add(k * params.mu * block.ravel())
-        return type(H)(H.rows, H.cols, vals)
+    def hessian(y, params, growth):
+        return pinned(tube.hessian(y, params, growth), params)
+
+    def hessian_psd(y, params, growth):
+        return pinned(tube.hessian_psd(y, params, growth), params)
 
     problem = NewtonProblem(
         value=lambda y, a: energy(y, *a),

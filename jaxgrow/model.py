@@ -319,10 +319,7 @@ class ConfinedTube:
         d = p.reshape(-1, 2)
         on = self.outer_nodes
         xo = polar_step(x[on], d[on], alpha)
-        r0 = jnp.linalg.norm(x[on], axis=-1)
-        r1 = jnp.linalg.norm(xo, axis=-1)
-        cap = r0 + WALL_CLOSE_FRACTION * (params.wall_radius - r0)
-        xo = xo * jnp.where(r1 > cap, cap / jnp.maximum(r1, 1e-300), 1.0)[:, None]
+        xo = x[on] + clip_to_wall(x[on], xo - x[on], params.wall_radius, WALL_CLOSE_FRACTION)
         x_new = (x + alpha * d).at[on].set(xo)
         return (x_new - params.X).ravel()
 
