@@ -131,6 +131,26 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     s.set_defaults(func=_cmd_stability)
 
+    o = sub.add_parser("onset", help="energy-based onset of creasing or detachment: the new "
+                       "branch continued back to its fold, and the Maxwell g where its energy "
+                       "equals the wall-supported branch's")
+    o.add_argument("--ab", type=_number(), required=True, help="A/B in (0, 1)")
+    o.add_argument("--gap", type=_number(), default=0.0, help="initial gap δ/h ≥ 0 (default 0)")
+    o.add_argument("--kind", choices=("crease", "detach"), required=True,
+                   help="which branch: creased inner surface, or detached from the wall")
+    o.add_argument("--g-max", type=_number(), default=None,
+                   help="the forward run's last g; the event must happen below it (default: "
+                   "0.97 × the closure g)")
+    o.add_argument("--n-theta", type=_number(int), default=128, help="cells around (default 128)")
+    o.add_argument("--n-r", type=_number(int), default=16, help="cells through the wall (default 16)")
+    o.add_argument("--imperfection", type=_number(), default=0.01,
+                   help="random inner-surface imperfection amplitude / h (default 0.01, seed 0)")
+    o.add_argument("--json", action="store_true", help="print one JSON object")
+    o.add_argument("--out", default=None, help="also write onset.json (with the branch's energies) "
+                   "and onset.png (ΔE against g) to this folder")
+    o.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    o.set_defaults(func=_cmd_onset)
+
     from . import inverse_cli, sweep_cli
 
     inverse_cli.add_parser(sub)
@@ -428,6 +448,47 @@ def _cmd_stability(args) -> int:
             f"{out['g_w_ode']:.6f} (n = {out['mode_ode']})"
         print(f"A/B = {args.ab}, δ/h = {args.gap}: wrinkling onset g_w FE {fe}; ODE {ode}")
     return 0
+
+
+def _cmd_onset(args) -> int:
+    from . import theory
+
+    _check_geometry(args)
+    if not (CLI_MIN_N_THETA <= args.n_theta <= CLI_MAX_N_THETA and CLI_MIN_N_R <= args.n_r <= CLI_MAX_N_R):
+        raise UsageError(f"--n-theta must lie in [{CLI_MIN_N_THETA}, {CLI_MAX_N_THETA}] and --n-r in "
+                         f"[{CLI_MIN_N_R}, {CLI_MAX_N_R}]; got {args.n_theta}, {args.n_r}")
+    if not 0.0 <= args.imperfection <= 0.2:
+        raise UsageError(f"--imperfection must lie in [0, 0.2]; got {args.imperfection}")
+    g_close = float(theory.g_close(args.ab, args.gap))
+    g_max = 0.97 * g_close if args.g_max is None else args.g_max
+    if not float(theory.g_contact(args.ab, args.gap)) < g_max < g_close:
+        raise UsageError(f"--g-max must lie in (g_contact, g_close={g_close:.5f}) for --ab "
+                         f"{args.ab} --gap {args.gap}; got {g_max}")
+    if args.out is not None:
+        _check_out(args.out)
+    from .io import _jsonable, provenance, write_json
+    from .onset import energy_onset
+
+    res = energy_onset(args.ab, args.kind, g_max, gap=args.gap, n_theta=args.n_theta,
+                       n_r=args.n_r, imperfection=args.imperfection,
+                       progress=_progress(args.quiet))
+    out = res.summary()
+    out["imperfection"] = args.imperfection
+    if args.out is not None:
+        os.makedirs(args.out, exist_ok=True)
+        full = dict(out, branch=res.branch, provenance=provenance())
+        write_json(os.path.join(args.out, "onset.json"), full)
+        from .plotting import onset_figure
+
+        onset_figure(res, os.path.join(args.out, "onset.png"))
+    if args.json:
+        print(json.dumps(_jsonable(out), allow_nan=False))
+    else:
+        f = lambda v: "not found" if v is None else f"{v:.5f}"  # noqa: E731
+        print(f"A/B = {args.ab}, δ/h = {args.gap}, {args.kind}: fold g {f(res.g_fold)}, Maxwell g "
+              f"{f(res.g_maxwell)}, observed g {f(res.g_observed)}"
+              + (f" ({res.message})" if res.message else ""))
+    return 0 if res.status == "ok" else 1
 
 
 def _cmd_check(args) -> int:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["new_figure", "save", "plot_mesh"]
+__all__ = ["new_figure", "save", "plot_mesh", "onset_figure"]
 
 
 def _plt():
@@ -53,3 +53,25 @@ def plot_mesh(ax, nodes, triangles, u=None, values=None, wall_radius=None, cmap=
     ax.set_aspect("equal")
     ax.set_axis_off()
     return art
+
+
+def onset_figure(result, path):
+    """ΔE = E_new − E_wall-supported against g along the new branch of an
+    :class:`jaxgrow.onset.OnsetResult`, with its fold, Maxwell and observed g marked."""
+    fig, ax = new_figure(5.0, 3.6)
+    g = np.asarray(result.branch["g"], float)
+    d = np.asarray(result.branch["delta"], float)
+    if g.size:
+        ax.plot(g, d, "o-", ms=3, label=f"{result.kind} branch (stable part)")
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    for v, style, name in ((result.g_fold, ":", "fold"), (result.g_maxwell, "--", "Maxwell"),
+                           (result.g_observed, "-.", "observed")):
+        if v is not None:
+            ax.axvline(v, ls=style, color="k", lw=1.0, label=f"{name} g = {v:.4f}")
+    ax.set_xlabel("growth ratio g")
+    ax.set_ylabel("ΔE / (μB²)")
+    ax.legend(fontsize=7)
+    mesh = result.mesh
+    save(fig, path, caption=f"A/B = {result.ab}, δ/h = {result.gap:g}, mesh "
+         f"{mesh['n_theta']}×{mesh['n_r']}: energy of the {result.kind} branch minus that of "
+         f"the wall-supported branch at the same g.")

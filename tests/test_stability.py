@@ -73,6 +73,41 @@ def test_thin_tube_fold_two_detectors_agree():
 
 
 @pytest.mark.slow
+def test_thin_tube_snap_back_is_followed_without_a_jump():
+    """Past its first folds the thin tube (A/B = 0.9, 48×6, 0.01 h imperfection, no
+    self-contact) snaps back: g falls from a fold at 1.97106 to one at 1.94519 (measured)
+    while the inner surface buckles further. Arc-length continuation follows that stretch
+    point by point. The bound stated: no two consecutive accepted states differ by more than
+    0.01 B at any node, while the states at the two ends of the snap-back differ by more than
+    three times that (0.035 B measured); every state on it is an equilibrium (residual from a
+    fresh autodiff gradient)."""
+    import jax
+
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.9, n_theta=48, n_r=6).with_imperfection(0.01, seed=0))
+    seen = {}
+
+    def stop(pt):  # after the fold near 1.971, once g is back down by 0.02
+        g = float(pt.lam)
+        seen["top"] = max(seen.get("top", 0.0), g)
+        return "snapped back" if seen["top"] > 1.96 and g < seen["top"] - 0.02 else None
+
+    path = tube.follow(2.3, ds=0.05, ds_max=0.1, max_steps=120, stop=stop)
+    assert path.message == "snapped back", path.message
+    g = np.asarray(path.g)
+    top = [f for f in path.folds if f["kind"] == "max" and f["g"] > 1.96]
+    assert top and top[0]["g"] == pytest.approx(1.97106, abs=1e-4)
+    i = int(np.argmax(g))
+    seg = [np.asarray(u) for u in path.u[i:]]
+    steps = [float(np.max(np.linalg.norm(b - a, axis=1))) for a, b in zip(seg[:-1], seg[1:])]
+    assert g[i] - g[-1] >= 0.02 and len(steps) >= 5
+    assert max(steps) < 0.01
+    assert float(np.max(np.linalg.norm(seg[-1] - seg[0], axis=1))) > 3 * 0.01
+    for gk, u in zip(g[i:], seg):
+        r = jax.grad(tube.energy)(jnp.asarray(u.ravel()), tube.params, tube.growth(gk))
+        assert float(jnp.linalg.norm(r) / tube.params.force_scale) < 1e-8
+
+
+@pytest.mark.slow
 def test_bifurcation_on_path_equals_bilateral_wrinkling_onset():
     """Two routes to the first bifurcation of the axisymmetric branch (A/B = 0.6, perfect
     48×6 mesh): arc-length continuation with the exact Hessian (log-barrier wall) and its

@@ -1,0 +1,105 @@
+"""jaxgrow.onset and ``jaxgrow onset``: fold and Maxwell g of the creased / detached branch."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxgrow.cli import main
+from jaxgrow.onset import branch_distance, energy_onset, maxwell_crossing, total_energy
+
+
+def test_maxwell_crossing_of_a_quadratic_energy_difference():
+    # ΔE(g) = (g − g*)(1 + 30 (g − g*)): zero at g*; linear interpolation between samples
+    # h apart errs by at most |ΔE''| h² / (8 |ΔE'|) = 60 h² / 8 near g*
+    g_star, h = 1.1234567, 0.005
+    g = 1.2 - h * np.arange(30)  # decreasing, as along a branch followed down in g
+    d = (g - g_star) * (1 + 30 * (g - g_star))
+    g_mx, why = maxwell_crossing(g, -d)  # new branch lower above g*
+    assert why == ""
+    assert abs(g_mx - g_star) <= 60 * h**2 / 8
+
+
+def test_maxwell_crossing_without_a_sign_change_says_which_side():
+    g_mx, why = maxwell_crossing([1.2, 1.19, 1.18], [-3e-3, -2e-3, -1e-3])
+    assert g_mx is None and "stays below" in why and "1.18000" in why
+    assert maxwell_crossing([1.2], [1.0])[0] is None
+    # NaN entries (the old branch not re-solved there) are skipped, not interpolated across
+    g_mx, _ = maxwell_crossing([1.2, 1.19, 1.18, 1.17], [-2.0, np.nan, 1.0, 2.0])
+    assert g_mx == pytest.approx(1.2 + (2 / 3) * (1.18 - 1.2))
+
+
+def test_branch_distance_is_the_largest_nodal_distance():
+    a = np.zeros(8)
+    b = np.array([0, 0, 3, 4, 0, 1, 0, 0], float)
+    assert branch_distance(a, b) == pytest.approx(5.0)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--ab", "0.6", "--kind", "wrinkle"], "invalid choice"),
+    (["--ab", "1.2", "--kind", "crease"], "--ab must lie"),
+    (["--ab", "0.6", "--kind", "crease", "--g-max", "1.3"], "g_close=1.25"),
+    (["--ab", "0.6", "--kind", "crease", "--n-theta", "8"], "--n-theta must lie"),
+    (["--ab", "0.6", "--kind", "crease", "--imperfection", "-0.1"], "--imperfection"),
+])
+def test_cli_onset_rejects_bad_input_in_one_line(capsys, tmp_path, argv, needle):
+    try:
+        code = main(["onset", *argv, "--out", str(tmp_path / "o")])
+    except SystemExit as exc:  # argparse's own checks (choices) exit directly
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2
+    assert needle in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.fixture(scope="module")
+def thin_onset():
+    from jaxgrow.contact_tube import ContactTube
+    from jaxgrow.mesh import annulus_mesh
+
+    res = energy_onset(0.9, "detach", 2.05, n_theta=64, n_r=8)
+    return ContactTube(annulus_mesh(0.9, 64, 8)), res  # the perfect mesh the result lives on
+
+
+@pytest.mark.slow
+def test_detached_branch_of_a_thin_tube_ends_at_a_fold_below_the_observed_detachment(thin_onset):
+    tube, res = thin_onset
+    assert res.status in ("ok", "incomplete"), res.message
+    assert res.g_fold is not None and res.g_fold <= res.g_observed
+    if res.g_maxwell is not None:
+        assert res.g_fold <= res.g_maxwell <= res.branch["g"][0]
+    # the fold state is an equilibrium: its residual, from a fresh autodiff gradient
+    y = jnp.asarray(res.fold_state)
+    contact = tube.build_contact(y)
+    grad = jax.grad(tube.contact_energy)(y, tube.params, tube.growth(res.g_fold), contact)
+    assert float(jnp.linalg.norm(grad) / tube.params.force_scale) < 1e-8
+    assert total_energy(tube, y, res.g_fold) == pytest.approx(res.branch["energy_new"][-1],
+                                                              rel=1e-12)
+    assert branch_distance(res.fold_state, res.fold_state_old) >= 1e-3  # two distinct states
+    # just below the fold (2 fold_tol) the branch is gone: Newton from the fold state fails
+    # or lands on the wall-supported state there (solved from the one at the fold)
+    g_below = res.g_fold - 2e-4
+    st, _, _ = tube.solve_contact(y, g=g_below)
+    if int(st.status) == 0:
+        old, _, _ = tube.solve_contact(jnp.asarray(res.fold_state_old), g=g_below)
+        assert int(old.status) == 0
+        assert branch_distance(st.y, old.y) < 1e-3
+
+
+@pytest.mark.slow
+def test_cli_onset_writes_the_json_line_the_results_file_and_the_figure(tmp_path, capsys,
+                                                                       thin_onset):
+    """The same run as the fixture, through the command line: identical numbers."""
+    _, res = thin_onset
+    code = main(["onset", "--ab", "0.9", "--kind", "detach", "--g-max", "2.05", "--n-theta",
+                 "64", "--n-r", "8", "--json", "--quiet", "--out", str(tmp_path)])
+    out = json.loads(capsys.readouterr().out)
+    assert code == (0 if res.status == "ok" else 1)
+    for key in ("g_fold", "g_maxwell", "g_observed"):
+        assert out[key] == pytest.approx(getattr(res, key), rel=1e-9, abs=1e-12)
+    saved = json.loads((tmp_path / "onset.json").read_text())
+    assert saved["branch"]["g"] == pytest.approx(res.branch["g"])
+    assert "provenance" in saved and (tmp_path / "onset.png").stat().st_size > 1000
