@@ -49,6 +49,12 @@ SNAP_OPTIONS = NewtonOptions(max_iterations=300)
 #: iteration cap of the plain Newton solves with which :meth:`ContactTube.relax` tests whether
 #: it has reached an equilibrium (every fourth outer iteration): a probe, not a solve
 PROBE_ITERATIONS = 40
+#: relative residual to which :meth:`ContactTube.relax` solves its proximal subproblems (an
+#: inexact proximal-point method: every accepted iterate lowers E anyway, and only the plain
+#: probe solve, at the tube's own rtol, decides convergence). Solving them to 1e-9 instead
+#: stalls in the flat valleys after a snap: subproblems stop near 1e-7 after 300 full Newton
+#: steps, count as unfinished, and the proximal weight doubles, which slows the descent further
+PROX_RTOL = 1e-6
 
 
 @jax.tree_util.register_dataclass
@@ -285,7 +291,8 @@ class ContactTube(ConfinedTube):
         )
 
     def _psolve_impl(self, y0, params, growth, contact, prox):
-        return newton_solve(self.prox_problem, y0, (params, growth, contact, prox), self.options)
+        opts = self.options._replace(rtol=max(self.options.rtol, PROX_RTOL))
+        return newton_solve(self.prox_problem, y0, (params, growth, contact, prox), opts)
 
     def relax(self, y0, params=None, g=None, c0_rel=1e-3, max_outer=1000, max_iterations=30000,
               progress=None):
