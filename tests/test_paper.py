@@ -9,12 +9,9 @@ import pytest
 from jaxgrow import theory
 
 @pytest.mark.longrun
-@pytest.mark.xfail(reason="the A/B = 0.9 run's 11 states after its snap (g ≥ 2.0094) failed the "
-                   "geometric check; the cause (a stale candidate list in the relaxation) is "
-                   "mended in 631d33e but the default-mesh run is not yet re-checked "
-                   "(README, 'Self-contact runs')", strict=False)
 def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
-    """The Contact issue's three runs at the default resolution (128×16, 0.01 h), ~35 min."""
+    """The Contact issue's three runs at the default resolution (128×16, 0.01 h), ~45 min
+    on 2 cores (measured at 2e53e5c: 435 s, 735 s and 1 559 s, every state valid)."""
     from jaxgrow.figures import evolution_figures
 
     files = evolution_figures(tmp_path)
