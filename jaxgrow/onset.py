@@ -141,9 +141,9 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     steps, halved each time the branch is lost); fold_tol: the step below which the fold
     counts as bracketed (g_fold is then the lowest g solved on the branch, and the branch
     was lost at a try less than 2·fold_tol below it); separation: the smallest max nodal
-    distance (units of B) from the axisymmetric state at the same g for a state to count as on the new branch; g_min:
-    where the backward run gives up (default: the contact g, or 1); max_steps: its cap on
-    Newton solves. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`.
+    distance (units of B) from the axisymmetric state at the same g for a state to count as
+    on the new branch; g_min: where the backward run gives up (default: the contact g, or
+    1); max_steps: its cap on Newton solves. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`.
     """
     from . import theory
     from .contact_tube import ContactTube
