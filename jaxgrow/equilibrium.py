@@ -213,6 +213,7 @@ def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
     from .solvers.newton import newton_solve
 
     problem, energy, hessian = pinned_problem(tube)
+    diag = jnp.asarray(tube.pattern.diag)
     # projected Newton far from equilibrium (see EQUILIBRIUM_PSD_RTOL)
     options = tube.options._replace(psd_rtol=min(tube.options.psd_rtol, EQUILIBRIUM_PSD_RTOL))
     f0 = jax.dtypes.float0
@@ -229,7 +230,12 @@ def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
         y, status, it = raw(params, growth, y0)
         gradE = lambda p, g: jax.grad(energy)(y, p, g)  # noqa: E731
         _, db = jax.jvp(gradE, (params, growth), (dparams, dgrowth))
+        # the exact Hessian: the Newton steps' diagonal shift (1e-10 κ) removed, as the pin
+        # already makes H non-singular (with the shift, measured on 48×6, fourier:2 at
+        # amplitudes ~0.01: a contour-misfit gradient off by 4e-5 relative)
         H = hessian(y, params, growth)
+        H = type(H)(H.rows, H.cols,
+                    H.values.at[diag].add(-1e-10 * params.kappa))
         t = rotation_generator(y, params.X)
 
         def psolve(_matvec, b):  # P H⁻¹ P b (P removes the rotation generator, see module doc)

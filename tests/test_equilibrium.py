@@ -128,8 +128,21 @@ def test_material_and_geometry_gradients(tube, name):
         rev = jax.jit(jax.jacrev(g))(0.0)
         np.testing.assert_allclose(rev, fd, rtol=RTOL, atol=1e-12)
         assert np.all(np.abs(fd) > 1e-8)
+        batch, f_v = jnp.array([0.0, 0.5]), g  # vmap: κ/μ = 3e4 and 4.5e4
     else:
         fd_check(f, s0)
+        batch, f_v = jnp.array([s0, 1.2 * s0]), f
+    # under vmap: a batch of two parameter values against FD at each
+    batched = jax.jit(jax.vmap(jax.jacrev(f_v)))(batch)
+    for k, s in enumerate(np.asarray(batch)):
+        if name == "kappa":
+            g_s = lambda t, s=s: g(s + (1 + s) * t)  # noqa: E731  relative steps about κ(s)
+            d_s = lambda h: (g_s(h) - g_s(-h)) / (2 * h)  # noqa: E731
+            fd = (4 * d_s(1e-2) - d_s(2e-2)) / 3 / (1 + s)
+            np.testing.assert_allclose(batched[k], fd, rtol=RTOL, atol=1e-12)
+        else:
+            fd = (f(s + H_FD) - f(s - H_FD)) / (2 * H_FD)
+            np.testing.assert_allclose(batched[k], fd, rtol=RTOL, atol=1e-9)
 
 
 def test_vmap_of_gradient_equals_loop_and_fd(tube):
@@ -142,6 +155,35 @@ def test_vmap_of_gradient_equals_loop_and_fd(tube):
     for k, g in enumerate(np.asarray(gs)):
         fd = (f(g + H_FD) - f(g - H_FD)) / (2 * H_FD)
         np.testing.assert_allclose(batched[k], fd, rtol=RTOL, atol=1e-9)
+
+
+@pytest.mark.parametrize("spec,thetas", [
+    ("anisotropic", [[np.log(1.09), np.log(1.07)], [np.log(1.06), np.log(1.1)]]),
+    ("radial:2", [[np.log(1.1), 0.02], [np.log(1.08), -0.03]]),
+    ("fourier:2", [[np.log(1.1), 0.008, -0.006, 0.005, 0.004],
+                   [np.log(1.08), -0.004, 0.01, 0.0, -0.006]]),
+])
+def test_every_field_parameter_gradient_under_vmap(tube, spec, thetas):
+    # the Jacobian of (inner radius, lumen area, contour misfit) with respect to every parameter
+    # of the field, for a batch of two parameter vectors under jit(vmap(jacrev)), against central
+    # FD of the full solve, one parameter at a time (the default material, κ/μ = 3e4)
+    field = gf.parse_field(spec)
+    eq, p, pts = make_equilibrium(tube), tube.params, make_points()
+    batch = jnp.asarray(thetas)
+    # warm start: the uniform state at the first vector's mean growth
+    y_u = eq(p, tube.growth(float(np.exp(batch[0, 0]))), tube.initial_displacement(p)).y
+    f = lambda th: observables(tube, p, eq(p, field.growth(th, p, tube.mesh), y_u).y, pts)  # noqa: E731
+    jac = np.asarray(jax.jit(jax.vmap(jax.jacrev(f)))(batch))  # (2, 3, n_params)
+    assert jac.shape == (2, 3, field.n_params)
+    for b in range(2):
+        for i in range(field.n_params):
+            e = jnp.zeros(field.n_params).at[i].set(H_FD)
+            fd = np.asarray(f(batch[b] + e) - f(batch[b] - e)) / (2 * H_FD)
+            # 1e-6, tighter than the acceptance's 1e-5: the tangent solve once used the Newton
+            # steps' shifted Hessian and was off by 4e-5 here (measured agreement now ~1e-9)
+            np.testing.assert_allclose(jac[b, :, i], fd, rtol=1e-6, atol=1e-10,
+                                       err_msg=f"{spec} parameter {field.names[i]}, batch {b}")
+            assert np.abs(fd).max() > 1e-5  # a real sensitivity was tested
 
 
 def test_failed_solve_is_flagged(tube):
