@@ -44,6 +44,7 @@ import numpy as np
 
 from .contact import wall_barrier_parameters
 from .energy import element_geometry
+from .mesh import angular_positions
 from .model import ConfinedTube, Growth, SolveFailed, TubeParams, rotation_generator
 from .model import project_out as _project_out
 from .solvers.linear import sparse_matvec, sparse_solve
@@ -93,7 +94,7 @@ def reference_nodes(tube: ConfinedTube, ab):
     n_t, n_r = mesh.n_theta, mesh.n_r
     s = jnp.asarray((np.arange(n_r + 1) / n_r) ** mesh.grading)
     R = ab + (1.0 - ab) * s
-    th = 2.0 * np.pi * np.arange(n_t) / n_t
+    th = angular_positions(n_t, mesh.clustering)
     ring = jnp.stack([jnp.outer(R, np.cos(th)).ravel(), jnp.outer(R, np.sin(th)).ravel()], axis=1)
     if mesh.pattern != "crossed":
         return ring

@@ -35,7 +35,8 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["AnnulusMesh", "annulus_mesh", "PATTERNS", "MIN_N_THETA", "MIN_N_R"]
+__all__ = ["AnnulusMesh", "annulus_mesh", "angular_positions", "radial_positions", "PATTERNS",
+           "MIN_N_THETA", "MIN_N_R", "MAX_CLUSTERING"]
 
 PATTERNS = ("crossed", "alternating", "one-way")
 #: Coarsest resolution accepted: below it the mesh does not resolve the base state.
@@ -56,7 +57,8 @@ class AnnulusMesh:
         inner_nodes, outer_nodes: (n_theta,) int, boundary nodes in loop order.
         element_layer: (E,) int, radial layer 0..n_r-1 of each element (for ring averages).
         ab: inner/outer radius ratio A/B.
-        n_theta, n_r: resolution; pattern: triangulation pattern; grading: radial grading.
+        n_theta, n_r: resolution; pattern: triangulation pattern; grading: radial grading;
+        clustering: angular clustering c toward Θ = 0 (0: uniform; see :func:`angular_positions`).
     """
 
     nodes: np.ndarray
@@ -71,6 +73,7 @@ class AnnulusMesh:
     n_r: int
     pattern: str
     grading: float
+    clustering: float = 0.0
 
     @property
     def n_nodes(self) -> int:
@@ -105,21 +108,30 @@ class AnnulusMesh:
         """(n_r + 1,) reference radii of the node rings (without imperfection)."""
         return radial_positions(self.ab, self.n_r, self.grading)
 
-    def with_imperfection(self, amplitude: float, mode: int | None = None, seed: int = 0):
+    def with_imperfection(self, amplitude: float, mode: int | None = None, seed: int = 0,
+                          width: float | None = None):
         """Return a copy whose inner surface is perturbed radially.
 
         The reference radius of inner-surface nodes becomes A + amplitude·h·f(θ), where
-        f = cos(mode·θ) for a single Fourier mode, or i.i.d. uniform on [−1, 1] per node from
-        ``numpy.random.default_rng(seed)`` when ``mode`` is None. The perturbation decays
-        linearly to zero at the outer surface, so no element is sheared near the wall.
-        Connectivity is unchanged.
+        f = cos(mode·θ) for a single Fourier mode; f = exp(−(θ/width)²) (θ in (−π, π]) for a
+        single dimple at θ = 0 of angular half-width ``width`` (radians; amplitude > 0 moves
+        the surface into the wall, a groove that nucleates one crease); or i.i.d. uniform on
+        [−1, 1] per node from ``numpy.random.default_rng(seed)`` when ``mode`` and ``width``
+        are None. The perturbation decays linearly to zero at the outer surface, so no element
+        is sheared near the wall. Connectivity is unchanged.
         """
         if not np.isfinite(amplitude) or abs(amplitude) >= 0.5:
             raise ValueError(f"imperfection amplitude must be finite with |amp| < 0.5 h; got {amplitude}")
+        if mode is not None and width is not None:
+            raise ValueError("give an imperfection mode or a dimple width, not both")
         theta = np.arctan2(self.nodes[:, 1], self.nodes[:, 0])
         R = np.linalg.norm(self.nodes, axis=1)
         h = 1.0 - self.ab
-        if mode is None:
+        if width is not None:
+            if not (np.isfinite(width) and 0.0 < width <= np.pi):
+                raise ValueError(f"dimple width must lie in (0, π] radians; got {width}")
+            f = np.exp(-(theta / width) ** 2)
+        elif mode is None:
             rng = np.random.default_rng(seed)
             f_inner = rng.uniform(-1.0, 1.0, size=self.n_theta)
             f = np.tile(f_inner, self.n_r + 1)
@@ -136,6 +148,22 @@ class AnnulusMesh:
         return dataclasses.replace(self, nodes=nodes)
 
 
+#: Largest angular clustering accepted (the spacing at Θ = 0 is 1 − c times uniform, at Θ = π
+#: 1 + c times).
+MAX_CLUSTERING = 0.9
+
+
+def angular_positions(n_theta: int, clustering: float = 0.0) -> np.ndarray:
+    """(n_theta,) reference angles Θ_i = s_i − c sin s_i, s_i = 2πi/n_theta (c = clustering).
+
+    A smooth, periodic, monotone map (dΘ/ds = 1 − c cos s > 0 for c < 1): the angular spacing
+    is (1 − c) times the uniform one at Θ = 0 and (1 + c) times at Θ = π. c = 0 is uniform.
+    Connectivity does not depend on c, so it refines one place of the inner surface (where a
+    single crease is seeded) at fixed cost."""
+    s = 2.0 * np.pi * np.arange(n_theta) / n_theta
+    return s - clustering * np.sin(s)
+
+
 def radial_positions(ab: float, n_r: int, grading: float = 1.0) -> np.ndarray:
     """Reference radii R_j = A + h·s_j, s_j = (j/n_r)^grading (grading ≥ 1 refines at R = A)."""
     s = (np.arange(n_r + 1) / n_r) ** grading
@@ -148,6 +176,7 @@ def annulus_mesh(
     n_r: int = 16,
     pattern: str = "alternating",
     grading: float = 1.5,
+    clustering: float = 0.0,
 ) -> AnnulusMesh:
     """Structured annulus mesh with outer radius B = 1 and inner radius A = ab.
 
@@ -158,6 +187,8 @@ def annulus_mesh(
         pattern: "alternating" (default, n_theta even), "crossed" or "one-way"; see the module doc.
         grading: radial grading exponent in [1, 4]; 1 is uniform, larger refines toward R = A
             (default 1.5: the inner layer is n_r^(1 − grading) times a uniform one).
+        clustering: angular clustering c in [0, 0.9] toward Θ = 0 (default 0, uniform); the
+            cells at Θ = 0 are 1 − c times as wide as uniform ones (:func:`angular_positions`).
 
     Returns:
         An :class:`AnnulusMesh`. Element count: 4·n_theta·n_r (crossed) or 2·n_theta·n_r.
@@ -174,10 +205,12 @@ def annulus_mesh(
         raise ValueError(f"pattern 'alternating' needs an even n_theta; got {n_theta}")
     if not (np.isfinite(grading) and 1.0 <= grading <= 4.0):
         raise ValueError(f"grading must lie in [1, 4]; got {grading}")
+    if not (np.isfinite(clustering) and 0.0 <= clustering <= MAX_CLUSTERING):
+        raise ValueError(f"clustering must lie in [0, {MAX_CLUSTERING}]; got {clustering}")
     n_theta, n_r = int(n_theta), int(n_r)
 
     R = radial_positions(ab, n_r, grading)
-    theta = 2.0 * np.pi * np.arange(n_theta) / n_theta
+    theta = angular_positions(n_theta, clustering)
     ring = np.stack(
         [np.outer(R, np.cos(theta)).ravel(), np.outer(R, np.sin(theta)).ravel()], axis=1
     )
@@ -245,6 +278,7 @@ def annulus_mesh(
         n_r=n_r,
         pattern=pattern,
         grading=float(grading),
+        clustering=float(clustering),
     )
     if np.any(mesh.element_areas() <= 0):
         raise AssertionError("internal error: a mesh triangle is not counter-clockwise")

@@ -122,7 +122,9 @@ def maxwell_crossing(g, delta):
 
 
 def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: int = 128,
-                 n_r: int = 16, imperfection: float = 0.01, seed: int = 0, dg: float = 0.01,
+                 n_r: int = 16, imperfection: float = 0.01, seed: int = 0,
+                 grading: float = 1.5, clustering: float = 0.0,
+                 dimple_width: float | None = None, dg: float = 0.01,
                  dg_back: float = 0.005, fold_tol: float = 1e-4, separation: float = 1e-3,
                  past_event: int = 2, homotopy_steps: int = 4, g_min: float | None = None,
                  max_steps: int = 400,
@@ -130,8 +132,10 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     """Fold and Maxwell g of the ``kind`` ("crease" or "detach") branch of a tube A/B = ab
     with initial gap δ/h = gap on an n_theta × n_r mesh; see the module docstring.
 
-    The imperfection (amplitude / h, random with ``seed``) only nucleates the event in the
-    forward run. The comparison is made on the perfect mesh: the new-branch state is carried
+    The imperfection (amplitude / h, random with ``seed``, or a single dimple at Θ = 0 of
+    angular half-width ``dimple_width`` radians) only nucleates the event in the forward
+    run. ``grading`` and ``clustering`` shape the mesh (:func:`jaxgrow.mesh.annulus_mesh`):
+    clustering c refines the cells at Θ = 0 by 1 − c, where a dimple seeds one crease. The comparison is made on the perfect mesh: the new-branch state is carried
     over there by removing the imperfection in ``homotopy_steps`` steps at fixed g, and the
     axisymmetric branch is that mesh's wall-supported path, so both energies belong to one
     functional on one mesh.
@@ -153,17 +157,19 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
         raise ValueError(f"kind must be one of {KINDS}; got {kind!r}")
     t0 = time.perf_counter()
     ab, gap = float(ab), float(gap)
-    mesh = {"n_theta": int(n_theta), "n_r": int(n_r), "imperfection": float(imperfection),
-            "seed": int(seed)}
+    mesh = {"n_theta": int(n_theta), "n_r": int(n_r), "grading": float(grading),
+            "clustering": float(clustering), "imperfection": float(imperfection),
+            "seed": int(seed), "dimple_width": None if dimple_width is None else float(dimple_width)}
     g_contact = float(theory.g_contact(ab, gap))
     g_min = max(1.0, g_contact) if g_min is None else float(g_min)
-    perfect_mesh = annulus_mesh(ab, n_theta, n_r)
+    perfect_mesh = annulus_mesh(ab, n_theta, n_r, grading=grading, clustering=clustering)
     tube = ContactTube(perfect_mesh, gap=gap, **tube_kwargs)
     mesh["n_dofs"] = int(perfect_mesh.n_dofs)
 
     def params_at(amplitude):  # the same topology: one compiled tube serves every amplitude
-        return tube.make_params(perfect_mesh.with_imperfection(amplitude, seed=seed)
-                                if amplitude else perfect_mesh)
+        return tube.make_params(
+            perfect_mesh.with_imperfection(amplitude, seed=seed, width=dimple_width)
+            if amplitude else perfect_mesh)
 
     rough = params_at(imperfection)
 

@@ -249,3 +249,55 @@ def test_inner_loop_orders_the_inner_surface_counter_clockwise():
     ang = np.degrees(np.mod(np.arctan2(b[:, 0] * a[:, 1] - b[:, 1] * a[:, 0], np.sum(a * b, 1)),
                             2 * np.pi))
     np.testing.assert_allclose(ang, 180 - 360 / 40, atol=1e-9)
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+@pytest.mark.parametrize("c", [0.5, 0.875])
+def test_angular_clustering(pattern, c):
+    m = annulus_mesh(0.6, N_THETA, N_R, pattern=pattern, clustering=c)
+    u = annulus_mesh(0.6, N_THETA, N_R, pattern=pattern)
+    assert np.array_equal(m.triangles, u.triangles)  # the topology does not depend on c
+    th = np.unwrap(np.arctan2(m.nodes[m.inner_nodes, 1], m.nodes[m.inner_nodes, 0]))
+    d = np.diff(np.r_[th, th[0] + 2 * np.pi])
+    assert np.all(d > 0)
+    # cell widths at Θ = 0 and Θ = π: 1 ∓ c times uniform, to O(Δs²) (central values of
+    # dΘ/ds = 1 − c cos s over a cell)
+    ds = 2 * np.pi / N_THETA
+    assert abs(d[0] / ds - (1 - c * np.sin(ds) / ds)) < 1e-12
+    assert abs(d[N_THETA // 2] / ds - (1 + c * np.sin(ds) / ds)) < 1e-12
+    # the area is that of the polygon rings with these angles: Σ ½(R₂² − R₁²) sin Δθ
+    areas = m.element_areas()
+    assert np.all(areas > 0)
+    assert abs(areas.sum() - 0.5 * (1 - 0.36) * np.sin(d).sum()) < 1e-13
+    assert m.clustering == c
+
+
+def test_dimple_imperfection():
+    m = annulus_mesh(0.6, N_THETA, N_R, clustering=0.5)
+    amp, w = 0.05, 0.2
+    p = m.with_imperfection(amp, width=w)
+    R0 = np.linalg.norm(m.nodes[m.inner_nodes], axis=1)
+    R1 = np.linalg.norm(p.nodes[p.inner_nodes], axis=1)
+    th = np.arctan2(m.nodes[m.inner_nodes, 1], m.nodes[m.inner_nodes, 0])
+    np.testing.assert_allclose(R1 - R0, amp * 0.4 * np.exp(-(th / w) ** 2), atol=1e-15)
+    assert abs(R1[0] - R0[0] - amp * 0.4) < 1e-15  # the groove's depth at Θ = 0
+    # the outer surface does not move; angles do not change
+    np.testing.assert_allclose(p.nodes[p.outer_nodes], m.nodes[m.outer_nodes], atol=1e-15)
+    np.testing.assert_allclose(np.arctan2(p.nodes[:, 1], p.nodes[:, 0]),
+                               np.arctan2(m.nodes[:, 1], m.nodes[:, 0]), atol=1e-14)
+
+
+@pytest.mark.parametrize("kwargs,msg", [(dict(clustering=0.95), "clustering"),
+                                        (dict(clustering=-0.1), "clustering"),
+                                        (dict(clustering=float("nan")), "clustering")])
+def test_bad_clustering_raises(kwargs, msg):
+    with pytest.raises(ValueError, match=msg):
+        annulus_mesh(0.6, N_THETA, N_R, **kwargs)
+
+
+def test_bad_dimple_raises():
+    m = annulus_mesh(0.6, N_THETA, N_R)
+    with pytest.raises(ValueError, match="width"):
+        m.with_imperfection(0.01, width=0.0)
+    with pytest.raises(ValueError, match="not both"):
+        m.with_imperfection(0.01, mode=2, width=0.1)
