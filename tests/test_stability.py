@@ -80,10 +80,15 @@ def test_thin_tube_snap_back_is_followed_without_a_jump():
     point by point. The bound stated: no two consecutive accepted states differ by more than
     0.01 B at any node, while the states at the two ends of the snap-back differ by more than
     three times that (0.035 B measured); every state on it is an equilibrium (residual from a
-    fresh autodiff gradient)."""
+    fresh autodiff gradient), and a valid configuration by the independent geometric checker
+    (no inverted triangle, no crossing of the boundary, inside the wall), so the stretch needs
+    no self-contact."""
     import jax
 
-    tube = jg.ConfinedTube(jg.annulus_mesh(0.9, n_theta=48, n_r=6).with_imperfection(0.01, seed=0))
+    from jaxgrow.check import check_mesh_state
+
+    mesh = jg.annulus_mesh(0.9, n_theta=48, n_r=6).with_imperfection(0.01, seed=0)
+    tube = jg.ConfinedTube(mesh)
     seen = {}
 
     def stop(pt):  # after the fold near 1.971, once g is back down by 0.02
@@ -105,6 +110,8 @@ def test_thin_tube_snap_back_is_followed_without_a_jump():
     for gk, u in zip(g[i:], seg):
         r = jax.grad(tube.energy)(jnp.asarray(u.ravel()), tube.params, tube.growth(gk))
         assert float(jnp.linalg.norm(r) / tube.params.force_scale) < 1e-8
+        chk = check_mesh_state(mesh, u, float(tube.params.wall_radius))
+        assert chk.valid, (gk, chk.message)
 
 
 @pytest.mark.slow
