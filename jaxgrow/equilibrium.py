@@ -143,6 +143,15 @@ PIN_STIFFNESS = 1.0  # k/μ of the rotation pin (any k > 0 gives the same equili
 EQUILIBRIUM_PSD_RTOL = 1e-2
 
 
+#: Diagonal shift (relative to κ) of the Hessian in the tangent (IFT) solve. The Newton steps'
+#: 1e-10 κ biases the tangent by ~ε/λ_soft: measured on 48×6, fourier:2 at amplitudes ~0.01,
+#: a contour-misfit gradient 4e-5 off its central FD. With the rotation pinned, H is
+#: non-singular while the tube touches the wall, but a tube that has come off it (an
+#: optimiser's trial step) also has its two translations free, and KLU refuses the exact H;
+#: 1e-14 κ keeps that solve defined and the bias at ~1e-9.
+TANGENT_SHIFT = 1e-14
+
+
 def pinned_problem(tube: ConfinedTube, node: int | None = None, k: float = PIN_STIFFNESS):
     """NewtonProblem for E_pin(y) = E(y) + ½ k μ (e_θ·u_j)², j = ``node`` (default: outer node 0).
 
@@ -231,12 +240,10 @@ def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
         y, status, it = raw(params, growth, y0)
         gradE = lambda p, g: jax.grad(energy)(y, p, g)  # noqa: E731
         _, db = jax.jvp(gradE, (params, growth), (dparams, dgrowth))
-        # the exact Hessian: the Newton steps' diagonal shift (1e-10 κ) removed, as the pin
-        # already makes H non-singular (with the shift, measured on 48×6, fourier:2 at
-        # amplitudes ~0.01: a contour-misfit gradient off by 4e-5 relative)
+        # the Newton steps' diagonal shift 1e-10 κ replaced by TANGENT_SHIFT κ (see there)
         H = hessian(y, params, growth)
         H = type(H)(H.rows, H.cols,
-                    H.values.at[diag].add(-1e-10 * params.kappa))
+                    H.values.at[diag].add((TANGENT_SHIFT - 1e-10) * params.kappa))
         t = rotation_generator(y, params.X)
 
         def psolve(_matvec, b):  # P H⁻¹ P b (P removes the rotation generator, see module doc)

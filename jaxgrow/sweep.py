@@ -172,13 +172,42 @@ def parse_range(text: str, name: str = "range") -> list[float]:
 # ---------------------------------------------------------------------- stage 1: smooth, batched
 class _SmoothStepper:
     """The smooth stage's step for one mesh topology: predictor + Newton, jit-compiled once
-    for single cases and once vmapped over a batch."""
+    for single cases and once vmapped over a batch.
 
-    def __init__(self, tube: ConfinedTube):
+    With several local devices (``jax.local_devices()``; e.g. GPUs, or CPU devices made with
+    ``XLA_FLAGS=--xla_force_host_platform_device_count=N``) the vmapped step runs under
+    ``jax.shard_map``: the batch axis is split over a one-axis device mesh, each device runs
+    the vmapped step on its share (the sparse solve is a per-device custom call), and a batch
+    whose size is not a multiple of the device count is padded with copies of its last case,
+    whose results are dropped. ``n_devices`` says how many devices a batch is sharded over."""
+
+    def __init__(self, tube: ConfinedTube, devices=None):
         self.tube = tube
         self.loop = jnp.asarray(tube.mesh.inner_loop(), jnp.int32)
         self.single = jax.jit(self._step)
-        self.batched = jax.jit(jax.vmap(self._step))
+        devices = list(jax.local_devices() if devices is None else devices)
+        self.n_devices = len(devices)
+        vstep = jax.vmap(self._step)
+        if self.n_devices > 1:
+            from jax.sharding import Mesh, PartitionSpec
+
+            mesh = Mesh(np.asarray(devices), ("batch",))
+            spec = PartitionSpec("batch")
+            vstep = jax.shard_map(vstep, mesh=mesh, in_specs=spec, out_specs=spec,
+                                  check_vma=False)
+        self._batched = jax.jit(vstep)
+
+    def batched(self, *args):
+        """The vmapped step over a batch (leading axis of every argument), sharded over the
+        local devices when there are several."""
+        n = self.n_devices
+        B = int(jax.tree_util.tree_leaves(args)[0].shape[0])
+        pad = (-B) % n
+        if pad:
+            args = jax.tree_util.tree_map(
+                lambda a: jnp.concatenate([a, jnp.repeat(a[-1:], pad, axis=0)]), args)
+        out = self._batched(*args)
+        return jax.tree_util.tree_map(lambda a: a[:B], out) if pad else out
 
     def _step(self, y_cur, y_prev, has_prev, g_prev, g, g_try, params):
         t = self.tube
@@ -585,6 +614,8 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
             "cases": [dataclasses.asdict(c) for c in cases], "method": used, "why": why,
             "batches": [[c.key for c in b] for b in batches], "skipped": skipped,
             "dask": None if client is None else {"workers": len(client.scheduler_info()["workers"])},
+            # a vmapped batch is sharded over this many local devices (of this process)
+            "vmap_devices": jax.local_device_count() if used == "vmap" else None,
             "wall_time_s": time.perf_counter() - t0}
     write_json(os.path.join(out_dir, "sweep.json"), meta)
     return [done[c.key] for c in cases]

@@ -55,6 +55,41 @@ def test_vmapped_smooth_stage_equals_sequential(smooth_pair):
                                    atol=1e-6)
 
 
+SHARDED_SCRIPT = """
+import json, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+from jaxgrow import sweep
+from jaxgrow.model import ConfinedTube
+from jaxgrow.sweep import Case, SweepSettings
+assert jax.local_device_count() == 2, jax.local_devices()
+cases, settings = [Case(0.6), Case(0.7), Case(0.6, 0.8)], SweepSettings(n_theta=32, n_r=4)
+stepper = sweep._SmoothStepper(ConfinedTube(settings.mesh(cases[0]), kappa=settings.kappa))
+out = sweep.smooth_stage(cases, settings, "vmap", stepper)
+json.dump({"n_devices": stepper.n_devices, "g": [o["g"] for o in out],
+           "y": [o["y"].tolist() for o in out]}, sys.stdout)
+"""
+
+
+@pytest.mark.slow
+def test_vmapped_smooth_stage_sharded_over_two_devices_equals_one(smooth_pair):
+    # the batch of three cases split over two (host) devices by shard_map, padded to four:
+    # the same accepted steps and states as the unsharded vmapped batch. Not bitwise (a
+    # per-device batch of two is another compiled program): the last state lies just before
+    # the crease, where two converged solves may differ by ~1e-9/λ_min (measured 5.5e-9)
+    cases, vm, _ = smooth_pair
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
+               JAX_PLATFORMS="cpu")
+    run = subprocess.run([sys.executable, "-c", SHARDED_SCRIPT], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    got = json.loads(run.stdout)
+    assert got["n_devices"] == 2
+    for c, a, g, y in zip(cases, vm, got["g"], got["y"]):
+        assert g == a["g"], c
+        np.testing.assert_allclose(np.asarray(y), a["y"], rtol=0, atol=1e-6)
+
+
 def test_smooth_stage_follows_the_closed_form_and_scales_with_the_gap(smooth_pair):
     cases, vm, _ = smooth_pair
     # every accepted state's lumen area against π a(g)² of the closed form (axisymmetric)
