@@ -109,6 +109,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "form or the paper's claim")
     _out_quick_quiet(pp, "output folder (created; sweeps resume)",
                      "coarse meshes and few cases (minutes)")
+    pp.add_argument("--jobs", type=_number(int), default=None,
+                    help="1: everything in one process; 2: the longest evolution (Fig 8) in a "
+                    "second process (default: 2 when the machine has at least 2 cores)")
     pp.set_defaults(func=_cmd_paper)
 
     c = sub.add_parser("check", help="geometric validity of a VTU state: no inverted triangle, "
@@ -408,10 +411,13 @@ def _cmd_figures(args) -> int:
 
 
 def _cmd_paper(args) -> int:
+    jobs = args.jobs if args.jobs is not None else (2 if (os.cpu_count() or 1) >= 2 else 1)
+    if jobs not in (1, 2):
+        raise UsageError(f"--jobs must be 1 or 2; got {jobs}")
     _check_out(args.out)
     from .paper import make_paper
 
-    data = make_paper(args.out, quick=args.quick, progress=_progress(args.quiet))
+    data = make_paper(args.out, quick=args.quick, progress=_progress(args.quiet), jobs=jobs)
     print(f"wrote {os.path.join(args.out, 'report.md')} and report.html "
           f"({data['wall_time_s']:.0f} s)")
     return 0

@@ -94,10 +94,22 @@ def total_energy(tube, y, g, params=None) -> float:
     return float(tube.contact_energy(y, params, tube.growth(g), contact))
 
 
-def branch_distance(y_a, y_b) -> float:
-    """Largest nodal distance between two states (units of B)."""
-    d = np.asarray(y_a).reshape(-1, 2) - np.asarray(y_b).reshape(-1, 2)
-    return float(np.max(np.linalg.norm(d, axis=1)))
+def branch_distance(y_a, y_b, X=None) -> float:
+    """Largest nodal distance between two states (units of B).
+
+    With the reference nodes X (N, 2), the deformed state x_a = X + y_a is first turned
+    rigidly about the origin onto x_b (the angle φ = atan2(Σ x_a × x_b, Σ x_a·x_b) that
+    minimises Σ|Q(φ)x_a − x_b|²): rotation about the wall's centre is an exact symmetry, so
+    a rotated copy of the axisymmetric state is the same state, not a new branch."""
+    a, b = np.asarray(y_a).reshape(-1, 2), np.asarray(y_b).reshape(-1, 2)
+    if X is not None:
+        X = np.asarray(X).reshape(-1, 2)
+        xa, xb = X + a, X + b
+        phi = np.arctan2(np.sum(xa[:, 0] * xb[:, 1] - xa[:, 1] * xb[:, 0]), np.sum(xa * xb))
+        c, s = np.cos(phi), np.sin(phi)
+        xa = np.stack([c * xa[:, 0] - s * xa[:, 1], s * xa[:, 0] + c * xa[:, 1]], axis=1)
+        return float(np.max(np.linalg.norm(xa - xb, axis=1)))
+    return float(np.max(np.linalg.norm(a - b, axis=1)))
 
 
 def maxwell_crossing(g, delta):
@@ -146,7 +158,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     counts as bracketed (g_fold is then the lowest g solved on the branch, and the branch
     was lost at a try less than 2·fold_tol below it); separation: the smallest max nodal
     distance (units of B) from the axisymmetric state at the same g for a state to count as
-    on the new branch; g_min: where the backward run gives up (default: the contact g, or
+    on the new branch, after turning it rigidly onto that state (:func:`branch_distance`); g_min: where the backward run gives up (default: the contact g, or
     1); max_steps: its cap on Newton solves. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`.
     """
     from . import theory
@@ -172,6 +184,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
             if amplitude else perfect_mesh)
 
     rough = params_at(imperfection)
+    X_ref = np.asarray(tube.params.X)  # the perfect mesh, on which the branches are compared
 
     def result(status="ok", message="", **kw):
         base = dict(kind=kind, ab=ab, gap=gap, g_observed=None, g_fold=None, g_maxwell=None,
@@ -246,7 +259,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
         return result("failed", f"axisymmetric branch not re-solved at g={g_b:.5f}",
                       g_observed=g_obs, forward_states=len(fwd.g))
     g_list, e_new, e_old, dist = [g_b], [total_energy(tube, y_b, g_b)], \
-        [total_energy(tube, y_o, g_b)], [branch_distance(y_b, y_o)]
+        [total_energy(tube, y_o, g_b)], [branch_distance(y_b, y_o, X_ref)]
     if dist[0] < separation:
         return result("failed", f"the {kind} state carried to the perfect mesh at g={g_b:.5f} "
                       f"relaxed back onto the axisymmetric branch (max nodal distance "
@@ -269,7 +282,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
         n_solves += 1
         ok = int(st.status) == NewtonStatus.CONVERGED
         y_o = old_branch(g_try) if ok else None
-        d = branch_distance(st.y, y_o) if y_o is not None else math.nan
+        d = branch_distance(st.y, y_o, X_ref) if y_o is not None else math.nan
         if ok and y_o is not None and d >= separation:
             y_prev, g_prev = y_b, g_list[-1]
             y_b, y_b_old = st.y, y_o

@@ -7,6 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import jaxgrow as jg
 from jaxgrow.cli import main
 from jaxgrow.onset import branch_distance, energy_onset, maxwell_crossing, total_energy
 
@@ -35,6 +36,23 @@ def test_branch_distance_is_the_largest_nodal_distance():
     a = np.zeros(8)
     b = np.array([0, 0, 3, 4, 0, 1, 0, 0], float)
     assert branch_distance(a, b) == pytest.approx(5.0)
+
+
+def test_branch_distance_does_not_count_a_rigid_rotation():
+    # a state and its copy turned by 1e-3 rad about the origin: 0 with X (up to round-off),
+    # the chord 2 r sin(φ/2) of the outermost node without
+    X = jg.annulus_mesh(0.6, 32, 4).nodes
+    y_a = 0.05 * X.ravel()
+    x = X + y_a.reshape(-1, 2)
+    phi = 1e-3
+    q = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+    y_b = (x @ q.T - X).ravel()
+    assert branch_distance(y_a, y_b, X) < 1e-14
+    assert branch_distance(y_a, y_b) == pytest.approx(2 * 1.05 * np.sin(phi / 2), rel=1e-9)
+    # a real difference stays: one node moved by 0.01 after the rotation
+    y_c = y_b.copy()
+    y_c[0] += 0.01
+    assert branch_distance(y_a, y_c, X) == pytest.approx(0.01, rel=0.05)
 
 
 @pytest.mark.parametrize("argv, needle", [
