@@ -202,3 +202,14 @@ def test_stability_reports_a_failed_fe_solve_without_traceback(monkeypatch, caps
     assert main(["stability", "--ab", "0.6", "--json"]) == 1
     err = capsys.readouterr().err
     assert "FE analysis failed" in err and "g=1.23000" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("jobs", ["3", "0", "1.5"])
+def test_paper_bad_jobs(tmp_path, capsys, jobs):
+    out = tmp_path / "paper"
+    try:
+        code, _, err = run(capsys, "paper", "--quick", "--jobs", jobs, "--out", str(out))
+    except SystemExit as exc:  # argparse's own type check (not an integer)
+        code, err = exc.code, capsys.readouterr().err
+    assert code == 2 and "--jobs" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
