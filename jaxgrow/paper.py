@@ -50,7 +50,8 @@ PARALLEL_RUN = "fig8"
 
 def _evolution_job(evo_dir, quick, runs, json_name, verbose):
     """One evolution_figures call in a worker process (spawned: a fresh interpreter, so float64
-    is switched on here). Progress lines go to stderr prefixed with the figure."""
+    is switched on here). Its progress lines go to stderr prefixed with "[worker]", without the
+    per-step lines. Returns the wall time (s)."""
     import sys
 
     import jax
