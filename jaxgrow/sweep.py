@@ -174,10 +174,10 @@ class _SmoothStepper:
     """The smooth stage's step for one mesh topology: predictor + Newton, jit-compiled once
     for single cases and once vmapped over a batch.
 
-    With several local devices (``jax.local_devices()``; e.g. GPUs, or CPU devices made with
-    ``XLA_FLAGS=--xla_force_host_platform_device_count=N``) the vmapped step runs under
-    ``jax.shard_map``: the batch axis is split over a one-axis device mesh, each device runs
-    the vmapped step on its share (the sparse solve is a per-device custom call), and a batch
+    With several local CPU devices (``jax.local_devices(backend="cpu")``, made with
+    ``XLA_FLAGS=--xla_force_host_platform_device_count=N``; CPU because the KLU solve is a
+    CPU-only custom call) the vmapped step runs under ``jax.shard_map``: the batch axis is
+    split over a one-axis device mesh, each device runs the vmapped step on its share, and a batch
     whose size is not a multiple of the device count is padded with copies of its last case,
     whose results are dropped. ``n_devices`` says how many devices a batch is sharded over."""
 
@@ -185,7 +185,7 @@ class _SmoothStepper:
         self.tube = tube
         self.loop = jnp.asarray(tube.mesh.inner_loop(), jnp.int32)
         self.single = jax.jit(self._step)
-        devices = list(jax.local_devices() if devices is None else devices)
+        devices = list(jax.local_devices(backend="cpu") if devices is None else devices)
         self.n_devices = len(devices)
         vstep = jax.vmap(self._step)
         if self.n_devices > 1:
@@ -615,7 +615,7 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
             "batches": [[c.key for c in b] for b in batches], "skipped": skipped,
             "dask": None if client is None else {"workers": len(client.scheduler_info()["workers"])},
             # a vmapped batch is sharded over this many local devices (of this process)
-            "vmap_devices": jax.local_device_count() if used == "vmap" else None,
+            "vmap_devices": jax.local_device_count(backend="cpu") if used == "vmap" else None,
             "wall_time_s": time.perf_counter() - t0}
     write_json(os.path.join(out_dir, "sweep.json"), meta)
     return [done[c.key] for c in cases]
