@@ -97,19 +97,18 @@ def total_energy(tube, y, g, params=None) -> float:
 def branch_distance(y_a, y_b, X=None) -> float:
     """Largest nodal distance between two states (units of B).
 
-    With the reference nodes X (N, 2), the deformed state x_a = X + y_a is first turned
-    rigidly about the origin onto x_b (the angle φ = atan2(Σ x_a × x_b, Σ x_a·x_b) that
-    minimises Σ|Q(φ)x_a − x_b|²): rotation about the wall's centre is an exact symmetry, so
-    a rotated copy of the axisymmetric state is the same state, not a new branch."""
-    a, b = np.asarray(y_a).reshape(-1, 2), np.asarray(y_b).reshape(-1, 2)
+    With the reference nodes X (N, 2), both states are first turned rigidly about the origin
+    into the frame of X (:func:`jaxgrow.equilibrium.gauge_fix`, equal nodal weights): rotation
+    about the wall's centre is an exact symmetry, so a rotated copy of the axisymmetric state
+    is the same state, not a new branch."""
     if X is not None:
-        X = np.asarray(X).reshape(-1, 2)
-        xa, xb = X + a, X + b
-        phi = np.arctan2(np.sum(xa[:, 0] * xb[:, 1] - xa[:, 1] * xb[:, 0]), np.sum(xa * xb))
-        c, s = np.cos(phi), np.sin(phi)
-        xa = np.stack([c * xa[:, 0] - s * xa[:, 1], s * xa[:, 0] + c * xa[:, 1]], axis=1)
-        return float(np.max(np.linalg.norm(xa - xb, axis=1)))
-    return float(np.max(np.linalg.norm(a - b, axis=1)))
+        from .equilibrium import gauge_fix
+
+        X = jnp.asarray(X, jnp.float64).reshape(-1, 2)
+        w = jnp.ones(X.shape[0])
+        y_a, y_b = (gauge_fix(jnp.asarray(y, jnp.float64).ravel(), X, w) for y in (y_a, y_b))
+    d = np.asarray(y_a).reshape(-1, 2) - np.asarray(y_b).reshape(-1, 2)
+    return float(np.max(np.linalg.norm(d, axis=1)))
 
 
 def maxwell_crossing(g, delta):
@@ -147,7 +146,8 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     The imperfection (amplitude / h, random with ``seed``, or a single dimple at Θ = 0 of
     angular half-width ``dimple_width`` radians) only nucleates the event in the forward
     run. ``grading`` and ``clustering`` shape the mesh (:func:`jaxgrow.mesh.annulus_mesh`):
-    clustering c refines the cells at Θ = 0 by 1 − c, where a dimple seeds one crease. The comparison is made on the perfect mesh: the new-branch state is carried
+    clustering c refines the cells at Θ = 0 by 1 − c, where a dimple seeds one crease. The
+    comparison is made on the perfect mesh: the new-branch state is carried
     over there by removing the imperfection in ``homotopy_steps`` steps at fixed g, and the
     axisymmetric branch is that mesh's wall-supported path, so both energies belong to one
     functional on one mesh.
@@ -158,8 +158,9 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     counts as bracketed (g_fold is then the lowest g solved on the branch, and the branch
     was lost at a try less than 2·fold_tol below it); separation: the smallest max nodal
     distance (units of B) from the axisymmetric state at the same g for a state to count as
-    on the new branch, after turning it rigidly onto that state (:func:`branch_distance`); g_min: where the backward run gives up (default: the contact g, or
-    1); max_steps: its cap on Newton solves. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`.
+    on the new branch, rigid rotations left out (:func:`branch_distance`); g_min: where the
+    backward run gives up (default: the contact g, or 1); max_steps: its cap on Newton
+    solves. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`.
     """
     from . import theory
     from .contact_tube import ContactTube
