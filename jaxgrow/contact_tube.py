@@ -34,7 +34,7 @@ import numpy as np
 
 from . import self_contact as sc
 from .mesh import AnnulusMesh
-from .model import ConfinedTube, Growth, TubeParams, DEFAULT_KAPPA
+from .model import DEFAULT_KAPPA, DIAGONAL_SHIFT, ConfinedTube, Growth, TubeParams
 from .solvers.linear import SparseMatrix, sparse_solve
 from .solvers.psd import project_psd_blocks
 from .solvers.newton import NewtonOptions, NewtonProblem, NewtonStatus, newton_solve
@@ -208,7 +208,7 @@ class ContactTube(ConfinedTube):
             jnp.concatenate([contact.fe_map.ravel(), contact.wall_map.ravel(),
                              contact.pair_map.ravel()]),
             self.nnz_cap)
-        vals = vals.at[contact.diag].add(1e-10 * params.kappa)
+        vals = vals.at[contact.diag].add(DIAGONAL_SHIFT * params.kappa)
         vals = vals.at[contact.dummy_diag].set(1.0)
         return SparseMatrix(contact.rows, contact.cols, vals)
 

@@ -45,7 +45,8 @@ import numpy as np
 from .contact import wall_barrier_parameters
 from .energy import element_geometry
 from .mesh import angular_positions
-from .model import ConfinedTube, Growth, SolveFailed, TubeParams, rotation_generator
+from .model import (DIAGONAL_SHIFT, ConfinedTube, Growth, SolveFailed, TubeParams,
+                    rotation_generator)
 from .model import project_out as _project_out
 from .solvers.linear import sparse_matvec, sparse_solve
 from .solvers.newton import NewtonStatus, status_message
@@ -243,7 +244,7 @@ def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
         # the Newton steps' diagonal shift 1e-10 κ replaced by TANGENT_SHIFT κ (see there)
         H = hessian(y, params, growth)
         H = type(H)(H.rows, H.cols,
-                    H.values.at[diag].add((TANGENT_SHIFT - 1e-10) * params.kappa))
+                    H.values.at[diag].add((TANGENT_SHIFT - DIAGONAL_SHIFT) * params.kappa))
         t = rotation_generator(y, params.X)
 
         def psolve(_matvec, b):  # P H⁻¹ P b (P removes the rotation generator, see module doc)

@@ -68,6 +68,10 @@ DEFAULT_KAPPA = 3.0e4  # κ/μ; see README "Model choices": error from compressi
 #: (ConfinedTube.retract_clipped).
 WALL_CLOSE_FRACTION = 0.9
 
+#: Diagonal shift of every assembled Newton Hessian, relative to κ (see the module doc: it
+#: changes the step, never the equations ∇E = 0).
+DIAGONAL_SHIFT = 1e-10
+
 
 def rotation_generator(y, X):
     """t = (−x₂, x₁) flattened (2N,), x = X + y: the infinitesimal rotation about the origin."""
@@ -272,7 +276,7 @@ class ConfinedTube:
     def hessian(self, y, params: TubeParams, growth: Growth) -> SparseMatrix:
         """Sparse Hessian of :meth:`energy` (plus the diagonal shift ε = 1e-10 κ)."""
         h_el, h_wall = self.hessian_blocks(y, params, growth)
-        vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=1e-10 * params.kappa)
+        vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=DIAGONAL_SHIFT * params.kappa)
         return SparseMatrix(self._rows, self._cols, vals)
 
     def hessian_psd(self, y, params: TubeParams, growth: Growth) -> SparseMatrix:
@@ -282,7 +286,7 @@ class ConfinedTube:
         (the geometric term κ(J − 1)∇²J), and the plain Newton direction is then often not a
         descent direction."""
         h_el, h_wall = project_psd_blocks(*self.hessian_blocks(y, params, growth))
-        vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=1e-10 * params.kappa)
+        vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=DIAGONAL_SHIFT * params.kappa)
         return SparseMatrix(self._rows, self._cols, vals)
 
     def max_step(self, y, p, params: TubeParams):
@@ -755,7 +759,7 @@ class ConfinedTube:
         status = free(res)  # releases the factors after every solve that produced res
         # make the outputs depend on the release so that it is never pruned or reordered
         res = jax.tree_util.tree_map(lambda a: a + 0 * status.astype(a.dtype).sum(), res)
-        return res._replace(values=res.values - 1e-10 * params.kappa)
+        return res._replace(values=res.values - DIAGONAL_SHIFT * params.kappa)
 
     def _lowest_impl(self, y, params, g, args, k):
         H, n_total = self._stability_operators(y, params, g, args)
@@ -799,7 +803,7 @@ class ConfinedTube:
         x = (params.X + y.reshape(-1, 2))[self.outer_nodes]
         nrm = x / jnp.linalg.norm(x, axis=1, keepdims=True)
         h_wall = h_wall + stiffness_rel * params.mu * nrm[:, :, None] * nrm[:, None, :]
-        vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=1e-10 * params.kappa)
+        vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=DIAGONAL_SHIFT * params.kappa)
         return SparseMatrix(self._rows, self._cols, vals)
 
     def _bilateral_impl(self, y, params, g, k, stiffness_rel):
