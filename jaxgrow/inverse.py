@@ -225,6 +225,40 @@ class InverseProblem:
         self._loss_jit = jax.jit(lambda th, y0: self._loss_aux(th, y0)[0])
         self._res_jit = jax.jit(self.residuals)
         self._jac = jax.jit(jax.jacfwd(self.residuals))
+        self._steps = {}  # (method, learning_rate) -> (optax optimiser, jitted update step)
+        self.n_step_traces = 0  # how often an optimiser step was traced (compiled)
+
+    def optimizer_step(self, method: str = "lbfgs", learning_rate: float = 0.01):
+        """(optimiser, jitted step) for :func:`fit`, built once per problem and method.
+
+        The L-BFGS step contains its zoom line search, which calls the whole equilibrium
+        solve: compiling it costs far more than a fit's few iterations, so a second
+        :func:`fit` of the same problem reuses it instead of tracing it again.
+        step(theta, state, y0, value, grad) -> (theta_new, state)."""
+        import optax
+
+        key = (method, float(learning_rate) if method == "adam" else None)
+        if key in self._steps:
+            return self._steps[key]
+        if method == "lbfgs":
+            opt = optax.lbfgs()
+
+            def step(theta, state, y0, value, grad):
+                self.n_step_traces += 1  # runs only while tracing
+                updates, state = opt.update(grad, state, theta, value=value, grad=grad,
+                                            value_fn=lambda th: self._loss_aux(th, y0)[0])
+                return optax.apply_updates(theta, updates), state
+        elif method == "adam":
+            opt = optax.adam(learning_rate)
+
+            def step(theta, state, y0, value, grad):
+                self.n_step_traces += 1
+                updates, state = opt.update(grad, state, theta)
+                return optax.apply_updates(theta, updates), state
+        else:
+            raise ValueError(f"method must be 'lbfgs' or 'adam'; got {method!r}")
+        self._steps[key] = (opt, jax.jit(step))
+        return self._steps[key]
 
     # forward ----------------------------------------------------------------
     def solve(self, theta, y0=None):
@@ -350,29 +384,13 @@ def fit(problem: InverseProblem, theta0=None, method: str = "lbfgs", max_steps: 
             ``noise``. Cov scales as (σ/σ_obs)²: the fit itself does not depend on it.
         rcond, max_sigma: identifiability thresholds (see the module doc).
     """
-    import optax
-
     t0 = time.perf_counter()
     theta = problem.initial_guess() if theta0 is None else jnp.asarray(theta0, jnp.float64)
-    if method == "lbfgs":
-        opt = optax.lbfgs()
-    elif method == "adam":
-        opt = optax.adam(learning_rate)
-    else:
-        raise ValueError(f"method must be 'lbfgs' or 'adam'; got {method!r}")
-    state = opt.init(theta)
+    opt, opt_step = problem.optimizer_step(method, learning_rate)
+    # optax's initial state holds weakly typed scalars and its updates return strong ones:
+    # make them strong now, so that the jitted step is traced once, not twice
+    state = jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype=a.dtype), opt.init(theta))
     vg = problem._vg
-
-    @jax.jit
-    def lbfgs_step(theta, state, y0, value, grad):
-        updates, state = opt.update(grad, state, theta, value=value, grad=grad,
-                                    value_fn=lambda th: problem._loss_aux(th, y0)[0])
-        return optax.apply_updates(theta, updates), state
-
-    @jax.jit
-    def adam_step(theta, state, grad):
-        updates, state = opt.update(grad, state, theta)
-        return optax.apply_updates(theta, updates), state
 
     y0 = problem.y_init
     history = []
@@ -388,10 +406,7 @@ def fit(problem: InverseProblem, theta0=None, method: str = "lbfgs", max_steps: 
             message = f"gradient below gtol={gtol:g}"
             break
         y0 = res.y
-        if method == "lbfgs":
-            theta_new, state = lbfgs_step(theta, state, y0, value, grad)
-        else:
-            theta_new, state = adam_step(theta, state, grad)
+        theta_new, state = opt_step(theta, state, y0, value, grad)
         (v_new, res_new), g_new = vg(theta_new, y0)
         if int(res_new.status) != NewtonStatus.CONVERGED:  # retry from the reference start
             (v_new, res_new), g_new = vg(theta_new, problem.y_init)

@@ -37,6 +37,13 @@ def test_uniform_growth_recovered(uniform_obs, fit_tube):
     a2 = inv.Observation(contour=uniform_obs).area_estimate() / np.pi
     g_cf = np.sqrt((1 - a2) / (1 - 0.36))
     assert abs(res.value["g"] - g_cf) < 2e-3
+    # a second fit of the same problem reuses the compiled L-BFGS step (traced once) and,
+    # being deterministic, lands on the same estimate
+    traces = prob.n_step_traces
+    assert traces == 1
+    again = inv.fit(prob)
+    assert prob.n_step_traces == traces
+    assert again.value["g"] == res.value["g"]
 
 
 FOURIER_TRUE = [1.1, 0.02, -0.015, 0.01, 0.02, -0.02, 0.01]  # g0, a1, b1, a2, b2, a3, b3
@@ -94,6 +101,15 @@ def test_anisotropic_split_is_reported_non_identifiable(uniform_obs, fit_tube):
     assert np.isinf(res.sigma["g_r"]) and np.isinf(res.sigma["g_theta"])
     # the product is identified
     assert abs(res.value["g_r"] * res.value["g_theta"] - 1.21) < 2.5e-3
+
+
+def test_unknown_optimiser_is_refused_by_name(fit_tube):
+    t = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    circle = 0.62 * np.stack([np.cos(t), np.sin(t)], 1)
+    prob = inv.InverseProblem(fit_tube, gf.uniform(), inv.Observation(contour=circle))
+    with pytest.raises(ValueError, match="'lbfgs' or 'adam'; got 'sgd'"):
+        inv.fit(prob, method="sgd")
+    assert prob.n_step_traces == 0
 
 
 @pytest.mark.parametrize("pts,msg", [
