@@ -237,7 +237,7 @@ class InverseProblem:
         step(theta, state, y0, value, grad) -> (theta_new, state)."""
         import optax
 
-        key = (method, float(learning_rate) if method == "adam" else None)
+        key = (method, learning_rate if method == "adam" else None)  # a float or a schedule
         if key in self._steps:
             return self._steps[key]
         if method == "lbfgs":
