@@ -19,8 +19,12 @@ Candidate pairs (fixed capacity, rebuilt outside jit, as jax-md's neighbour list
 Sparse matrix with a changing pattern but static shapes: the pair blocks couple nodes that
 are far apart in the mesh, so the pattern changes with the list. KLU needs unique, sorted
 coordinates, so each build computes the union pattern (outside jit) and pads it to a fixed
-length with the coordinates of an m×m identity block of m dummy unknowns appended to the
+length with the coordinates of an identity block of m dummy unknowns appended to the
 system (right-hand side 0, solution 0): the shapes never change and nothing is recompiled.
+The padding's explicit zeros lie inside disjoint DUMMY_BLOCK × DUMMY_BLOCK diagonal blocks
+of the dummy part (filled one block after another), so KLU's block triangular form splits
+them off as small independent blocks; spread over the rows of one m×m block instead, as
+before, they made KLU factorise a dense m×m matrix, ~40 % of the solve on the 128×16 mesh.
 """
 
 from __future__ import annotations
@@ -55,6 +59,8 @@ PROBE_ITERATIONS = 40
 #: stalls in the flat valleys after a snap: subproblems stop near 1e-7 after 300 full Newton
 #: steps, count as unfinished, and the proximal weight doubles, which slows the descent further
 PROX_RTOL = 1e-6
+#: size of the diagonal blocks of the dummy unknowns that hold the padding's explicit zeros
+DUMMY_BLOCK = 16
 
 
 @jax.tree_util.register_dataclass
@@ -127,8 +133,17 @@ class ContactTube(ConfinedTube):
     # ------------------------------------------------------------------ pattern machinery
     def _set_capacity(self, capacity: int):
         self.capacity = int(capacity)
-        self.n_dummy = int(math.ceil(6.0 * math.sqrt(self.capacity))) + 2
+        # at most 36·C + m padding entries (when every pair entry falls on an FE entry): the
+        # m/s dummy blocks of size s hold m·s ≥ 36·C + m of them
+        s = DUMMY_BLOCK
+        self.n_dummy = s * max(1, math.ceil(36 * self.capacity / (s * (s - 1))))
         self.nnz_cap = self.pattern.nnz + 36 * self.capacity + self.n_dummy
+        m = self.n_dummy
+        bi, bj = np.meshgrid(np.arange(s), np.arange(s), indexing="ij")
+        off = (bi != bj).ravel()
+        base = (np.arange(0, m, s)[:, None] * (m + 1)).astype(np.int64)  # block corners, flat m×m
+        # off-diagonal slots, block after block (flat m×m indices)
+        self._dummy_off = (base + (bi.ravel() * m + bj.ravel())[off][None, :]).ravel()
         self.contact_problem = self._contact_problem()
         self._csolve = jax.jit(self._csolve_impl)
         self._csolve_probe = jax.jit(self._csolve_probe_impl)
@@ -155,10 +170,9 @@ class ContactTube(ConfinedTube):
         fe_keys = self.pattern.rows.astype(np.int64) * width + self.pattern.cols
         union = np.unique(np.concatenate([fe_keys, pair_keys]))
         n_pad = self.nnz_cap - union.size
-        # dummy coordinates: all m diagonals, then off-diagonals, sorted row-major
-        ii, jj = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
-        off = (ii != jj).ravel()
-        dummy = np.concatenate([(np.arange(m) * (m + 1)), np.flatnonzero(off)[: n_pad - m]])
+        # dummy coordinates: all m diagonals, then off-diagonals of the first dummy blocks
+        dummy = np.concatenate([np.arange(m, dtype=np.int64) * (m + 1),
+                                self._dummy_off[: n_pad - m]])
         if dummy.size != n_pad:
             raise AssertionError("internal error: dummy block too small for the padding")
         dummy = np.sort(dummy)
