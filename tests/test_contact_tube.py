@@ -51,6 +51,14 @@ def test_padded_hessian_is_the_hessian_of_the_contact_energy():
     np.testing.assert_allclose(A[:n, :n], dense, rtol=0, atol=1e-9 * np.abs(dense).max())
     np.testing.assert_allclose(A[n:, n:], np.eye(m))
     assert np.all(A[:n, n:] == 0) and np.all(A[n:, :n] == 0)
+    # the padding's zeros stay inside disjoint DUMMY_BLOCK-sized diagonal blocks (which KLU's
+    # block triangular form factorises separately), never coupling two of them
+    from jaxgrow.contact_tube import DUMMY_BLOCK
+    r, c = np.asarray(H.rows), np.asarray(H.cols)
+    dum = (r >= n) | (c >= n)
+    assert np.all((r[dum] >= n) & (c[dum] >= n))
+    assert np.all((r[dum] - n) // DUMMY_BLOCK == (c[dum] - n) // DUMMY_BLOCK)
+    assert np.count_nonzero(dum) > m  # padding beyond the diagonal really is there
     # coordinates are unique and sorted row-major, as KLU needs
     keys = np.asarray(H.rows).astype(np.int64) * (n + m) + np.asarray(H.cols)
     assert np.all(np.diff(keys) > 0)
