@@ -53,6 +53,8 @@ SNAP_OPTIONS = NewtonOptions(max_iterations=300)
 #: iteration cap of the plain Newton solves with which :meth:`ContactTube.relax` tests whether
 #: it has reached an equilibrium (every fourth outer iteration): a probe, not a solve
 PROBE_ITERATIONS = 40
+#: Most candidate-list rebuilds along one predictor step (see ``_predictor_max_step``).
+PREDICTOR_CHUNKS = 16
 #: relative residual to which :meth:`ContactTube.relax` solves its proximal subproblems (an
 #: inexact proximal-point method: every accepted iterate lowers E anyway, and only the plain
 #: probe solve, at the tube's own rtol, decides convergence). Solving them to 1e-9 instead
@@ -107,6 +109,7 @@ class ContactTube(ConfinedTube):
                  snap_dg: float = 1e-3, **kwargs):
         super().__init__(mesh, gap=gap, kappa=kappa, mu=mu, options=options, **kwargs)
         self.snap_dg = float(snap_dg)
+        self._predictor_bounds = jax.jit(self._predictor_bounds_impl)
         self.relax_progress = None  # a callable receiving one line per relaxation iteration
         self._g_accepted = None
         self.boundary_nodes = np.concatenate([mesh.inner_nodes, mesh.outer_nodes]).astype(np.int64)
@@ -461,9 +464,37 @@ class ContactTube(ConfinedTube):
         return self._ctangent(jnp.asarray(y, jnp.float64), params, jnp.asarray(g, jnp.float64),
                               contact)
 
+    def _predictor_bounds_impl(self, y, dy, params, contact):
+        x = params.X + y.reshape(-1, 2)
+        a_pairs = sc.max_step_pairs(x, dy.reshape(-1, 2), contact.pairs, contact.mask)
+        return (jnp.minimum(self.max_step(y, dy, params), a_pairs),
+                self._skin_max_step(y, dy, params, contact))
+
     def _predictor_max_step(self, y, dy, params):
-        contact = self.build_contact(y, params)
-        return self.contact_max_step(jnp.asarray(y), jnp.asarray(dy), params, contact)
+        """Bound A on the predictor y + a·dy: the straight path a ∈ [0, A) crosses nothing.
+
+        The path is walked in chunks: a candidate list is built at the chunk's start, the
+        chunk ends where a boundary node leaves the skin/2 neighbourhood of that build (up to
+        there every pair not in the list stays farther than d̂ apart), and within it the
+        point–edge CCD of the listed pairs, the wall and the inversion bounds apply. Bounding
+        the whole predictor by the first list's skin instead (as Newton's steps are) shrank
+        it whenever the surface moved more than skin/2 = half an inner edge per load step,
+        i.e. on every fine mesh, and the shrunk predictor undid the interior's relaxation:
+        a 256×16 mesh took ~200 Newton iterations per smooth load step instead of 4.
+        Returns +inf once the path to a = 1 is covered; at most PREDICTOR_CHUNKS lists."""
+        y = jnp.asarray(y, jnp.float64)
+        dy = jnp.asarray(dy, jnp.float64)
+        done = 0.0
+        for _ in range(PREDICTOR_CHUNKS):
+            y_a = y + done * dy
+            contact = self.build_contact(y_a, params)
+            a_other, a_skin = (float(v) for v in self._predictor_bounds(y_a, dy, params, contact))
+            if a_other <= a_skin:
+                return done + a_other
+            done += a_skin
+            if done >= 1.0:
+                return math.inf
+        return done
 
     def _step_record(self, y, params, g, extra) -> dict:
         self._g_accepted = float(g)
