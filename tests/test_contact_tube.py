@@ -167,3 +167,54 @@ def test_path_events_count_detachment_only_after_contact():
     assert phase == "crease-then-detach"
     rec["max_wall_gap"] = [0.3, 0.1, 0.05, 0.02, 0.01, 0.005]     # never reaches the wall
     assert path_events(g, rec, ab=0.6)[0]["detach"] is None
+
+
+def test_predictor_walks_past_the_first_candidate_lists_skin():
+    """A predictor that moves the inner surface by three times the skin's half-width: bounded
+    by the first candidate list alone it would be shrunk to about a third; the chunked bound
+    (a new list wherever a node leaves the skin) lets it through, and the whole straight path
+    is indeed free of contact: the CCD over every non-adjacent boundary (node, edge) pair, a
+    brute-force list independent of the candidate search, and the wall/inversion bound all
+    exceed 1."""
+    from jaxgrow import self_contact as sc
+
+    mesh = jg.annulus_mesh(0.6, 96, 4)
+    tube = ContactTube(mesh)
+    params = tube.params
+    y = jnp.asarray(tube.initial_displacement())
+    X = mesh.nodes
+    R = np.linalg.norm(X, axis=1)
+    shift = 1.5 * tube.skin  # the skin bound allows 0.5·skin per list
+    dy = jnp.asarray((-shift * np.clip((1.0 - R) / 0.4, 0, 1)[:, None] * X / R[:, None]).ravel())
+    first = float(tube.contact_max_step(y, dy, params, tube.build_contact(y, params)))
+    assert 0.25 < first < 0.4
+    assert tube._predictor_max_step(y, dy, params) == np.inf
+    # independent: all pairs, no broad phase
+    bn, be = tube.boundary_nodes, tube.boundary_edges
+    allpairs = np.array([(p, a, b) for p in bn for a, b in be if p != a and p != b])
+    x = jnp.asarray(X) + y.reshape(-1, 2)
+    a_all = float(sc.max_step_pairs(x, dy.reshape(-1, 2), jnp.asarray(allpairs),
+                                    jnp.ones(len(allpairs), bool)))
+    assert a_all > 1.0
+    assert float(tube.max_step(y, dy, params)) > 1.0
+
+
+def test_predictor_bound_stops_at_a_wall_beyond_the_first_list():
+    """The chunked bound keeps the wall bound of the straight path: with a gap of three skin
+    half-widths to the wall, a uniform radial expansion reaches the wall in the third
+    candidate-list chunk, at a = gap / rate exactly; the bound lies just below it (the
+    wall bound's own margin), not at the first list's skin (a third of it)."""
+    mesh = jg.annulus_mesh(0.6, 96, 4)
+    tube = ContactTube(mesh, gap=0.15)
+    params = tube.params
+    y = jnp.zeros(mesh.n_dofs)
+    X = mesh.nodes
+    R = np.linalg.norm(X, axis=1)
+    gap = float(params.wall_radius) - 1.0
+    assert 2.5 < gap / (0.5 * tube.skin) < 3.5
+    rate = gap / 0.8
+    dy = jnp.asarray((rate * X / R[:, None]).ravel())
+    a_wall = gap / rate  # 0.8: every node moves radially at `rate`
+    bound = tube._predictor_max_step(y, dy, params)
+    assert bound <= a_wall
+    assert bound > 0.99 * a_wall
