@@ -35,8 +35,8 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["AnnulusMesh", "annulus_mesh", "angular_positions", "radial_positions", "PATTERNS",
-           "MIN_N_THETA", "MIN_N_R", "MAX_CLUSTERING"]
+__all__ = ["AnnulusMesh", "annulus_mesh", "banded_annulus_mesh", "angular_positions",
+           "radial_positions", "PATTERNS", "MIN_N_THETA", "MIN_N_R", "MAX_CLUSTERING"]
 
 PATTERNS = ("crossed", "alternating", "one-way")
 #: Coarsest resolution accepted: below it the mesh does not resolve the base state.
@@ -59,6 +59,10 @@ class AnnulusMesh:
         ab: inner/outer radius ratio A/B.
         n_theta, n_r: resolution; pattern: triangulation pattern; grading: radial grading;
         clustering: angular clustering c toward Θ = 0 (0: uniform; see :func:`angular_positions`).
+        ring_counts: None for the tensor-product meshes of :func:`annulus_mesh`; for
+            :func:`banded_annulus_mesh`, (n_r + 1,) the number of nodes on each node ring
+            (inner first; then n_theta is the count at the outer surface).
+        ring_radii: None, or (n_r + 1,) the reference radius of each node ring.
     """
 
     nodes: np.ndarray
@@ -74,6 +78,13 @@ class AnnulusMesh:
     pattern: str
     grading: float
     clustering: float = 0.0
+    ring_counts: tuple | None = None
+    ring_radii: np.ndarray | None = None
+
+    @property
+    def is_banded(self) -> bool:
+        """True for :func:`banded_annulus_mesh` meshes (angular count varies with radius)."""
+        return self.ring_counts is not None
 
     @property
     def n_nodes(self) -> int:
@@ -106,6 +117,8 @@ class AnnulusMesh:
 
     def layer_radii(self) -> np.ndarray:
         """(n_r + 1,) reference radii of the node rings (without imperfection)."""
+        if self.ring_radii is not None:
+            return np.asarray(self.ring_radii, float)
         return radial_positions(self.ab, self.n_r, self.grading)
 
     def with_imperfection(self, amplitude: float, mode: int | None = None, seed: int = 0,
@@ -117,7 +130,9 @@ class AnnulusMesh:
         single dimple at θ = 0 of angular half-width ``width`` (radians; amplitude > 0 moves
         the surface into the wall, a groove that nucleates one crease); or i.i.d. uniform on
         [−1, 1] per node from ``numpy.random.default_rng(seed)`` when ``mode`` and ``width``
-        are None. The perturbation decays linearly to zero at the outer surface, so no element
+        are None (on a :func:`banded_annulus_mesh`: one value per angle 2πi/n_theta of the
+        outer count, interpolated linearly in θ, so refining the inner rings keeps the
+        imperfection). The perturbation decays linearly to zero at the outer surface, so no element
         is sheared near the wall. Connectivity is unchanged.
         """
         if not np.isfinite(amplitude) or abs(amplitude) >= 0.5:
@@ -131,6 +146,15 @@ class AnnulusMesh:
             if not (np.isfinite(width) and 0.0 < width <= np.pi):
                 raise ValueError(f"dimple width must lie in (0, π] radians; got {width}")
             f = np.exp(-(theta / width) ** 2)
+        elif mode is None and self.is_banded:
+            # the values of annulus_mesh(ab, n_theta, ...) with the same seed, one per angle
+            # 2πi/n_theta of the outer count, linearly interpolated in θ (periodic): per-node
+            # values on the finer inner rings would make the surface rougher as it is refined
+            # (slopes ~ amplitude / spacing), which is not the same imperfection
+            rng = np.random.default_rng(seed)
+            f_coarse = rng.uniform(-1.0, 1.0, size=self.n_theta)
+            th_c = 2.0 * np.pi * np.arange(self.n_theta) / self.n_theta
+            f = np.interp(np.mod(theta, 2.0 * np.pi), th_c, f_coarse, period=2.0 * np.pi)
         elif mode is None:
             rng = np.random.default_rng(seed)
             f_inner = rng.uniform(-1.0, 1.0, size=self.n_theta)
@@ -282,4 +306,125 @@ def annulus_mesh(
     )
     if np.any(mesh.element_areas() <= 0):
         raise AssertionError("internal error: a mesh triangle is not counter-clockwise")
+    return mesh
+
+
+#: Most angular doublings accepted by :func:`banded_annulus_mesh`.
+MAX_LEVELS = 4
+
+
+def banded_annulus_mesh(ab: float, n_theta: int = 128, levels: int = 2,
+                        band_layers: int = 4, aspect: float = 1.0) -> AnnulusMesh:
+    """Annulus mesh refined toward the inner surface in both directions.
+
+    Unlike :func:`annulus_mesh`, whose angular count is the same on every ring, this mesh
+    has n_theta·2^levels cells around the inner surface and n_theta around the outer one:
+    the angular count halves across ``levels`` transition layers going outward. This is the
+    mesh for a crease, a feature of a few cells at the inner surface whose onset depends on
+    how small a crease the mesh can carry, at a fraction of the cost of refining everywhere.
+
+    Rings (inner first) are built outward from R = A:
+
+    - each band k = 0 … levels − 1 (n_k = n_theta·2^(levels−k) cells) has ``band_layers``
+      layers of alternating-diagonal quads ("union jack", as :func:`annulus_mesh`), each
+      layer's radial thickness ``aspect`` times the angular cell size 2πR/n_k at its inner
+      radius (geometric spacing: R grows by the factor 1 + 2π·aspect/n_k per layer);
+    - a transition layer 1.5 times as thick follows, in which each coarse cell is split into
+      three triangles, (f₀, f₁, c₀), (f₁, c₁, c₀), (f₁, f₂, c₁), f the fine nodes at
+      angles 2π(2c, 2c+1, 2c+2)/n_k and c those at 2π(c, c+1)/(n_k/2) on the next ring;
+    - the outer band (n_theta cells) fills the rest to R = B with geometric spacing as
+      close to that rule as an integer number of layers (≥ 1) allows.
+
+    Connectivity depends only on (n_theta, levels, band_layers, aspect, A/B) — through the
+    layer count of the outer band; with levels = 0 the mesh is :func:`annulus_mesh`'s
+    alternating pattern with near-square cells.
+
+    Args:
+        ab: A/B in (0, 1).
+        n_theta: cells around the outer surface (even, ≥ 16).
+        levels: angular doublings toward the inner surface, 0 … MAX_LEVELS.
+        band_layers: quad layers per refined band (≥ 1).
+        aspect: radial / angular cell size in the refined bands, in [0.25, 4].
+
+    Returns:
+        An :class:`AnnulusMesh` with ``ring_counts`` and ``ring_radii`` set; ``element_layer``
+        numbers the element layers 0 … n_r − 1 from the inner surface (transitions included).
+
+    Raises:
+        ValueError: on bad arguments, or when the refined bands do not fit in the wall.
+    """
+    if not (np.isfinite(ab) and 0.0 < ab < 1.0):
+        raise ValueError(f"A/B must lie in (0, 1); got {ab}")
+    if int(n_theta) != n_theta or n_theta < MIN_N_THETA or n_theta % 2:
+        raise ValueError(f"n_theta must be an even integer ≥ {MIN_N_THETA}; got {n_theta}")
+    if int(levels) != levels or not 0 <= levels <= MAX_LEVELS:
+        raise ValueError(f"levels must be an integer in [0, {MAX_LEVELS}]; got {levels}")
+    if int(band_layers) != band_layers or band_layers < 1:
+        raise ValueError(f"band_layers must be an integer ≥ 1; got {band_layers}")
+    if not (np.isfinite(aspect) and 0.25 <= aspect <= 4.0):
+        raise ValueError(f"aspect must lie in [0.25, 4]; got {aspect}")
+    n_theta, levels, band_layers = int(n_theta), int(levels), int(band_layers)
+
+    radii, counts = [float(ab)], [n_theta * 2 ** levels]
+    for k in range(levels):
+        n_k = counts[-1]
+        for _ in range(band_layers):
+            radii.append(radii[-1] * (1.0 + 2.0 * np.pi * aspect / n_k))
+            counts.append(n_k)
+        radii.append(radii[-1] * (1.0 + 1.5 * 2.0 * np.pi * aspect / n_k))
+        counts.append(n_k // 2)
+    if radii[-1] >= 1.0 - 1e-9:
+        raise ValueError(f"{levels} refined bands of {band_layers} layers do not fit in the wall "
+                         f"of A/B = {ab} (they reach R = {radii[-1]:.4f} B); use fewer levels "
+                         f"or layers, or a smaller aspect")
+    q = 1.0 + 2.0 * np.pi * aspect / n_theta
+    m = max(1, int(round(np.log(1.0 / radii[-1]) / np.log(q))))
+    radii.extend(radii[-1] * (1.0 / radii[-1]) ** (np.arange(1, m + 1) / m))
+    counts.extend([n_theta] * m)
+    radii[-1] = 1.0
+    radii = np.asarray(radii)
+    counts = np.asarray(counts, np.int64)
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+
+    nodes = np.concatenate([
+        np.stack([R * np.cos(2 * np.pi * np.arange(n) / n), R * np.sin(2 * np.pi * np.arange(n) / n)], 1)
+        for R, n in zip(radii, counts)])
+    tris, layer = [], []
+    for j in range(len(counts) - 1):
+        n_in, n_out, o_in, o_out = counts[j], counts[j + 1], offsets[j], offsets[j + 1]
+        if n_in == n_out:
+            i = np.arange(n_in)
+            ip = (i + 1) % n_in
+            n00, n10, n11, n01 = o_in + i, o_in + ip, o_out + ip, o_out + i
+            flip = (i + j) % 2 == 1
+            t1 = np.where(flip[:, None], np.stack([n00, n10, n01], 1), np.stack([n00, n10, n11], 1))
+            t2 = np.where(flip[:, None], np.stack([n10, n11, n01], 1), np.stack([n00, n11, n01], 1))
+            t = np.concatenate([t1, t2])
+        else:  # n_in == 2 n_out
+            c = np.arange(n_out)
+            f0, f1, f2 = o_in + 2 * c, o_in + 2 * c + 1, o_in + (2 * c + 2) % n_in
+            c0, c1 = o_out + c, o_out + (c + 1) % n_out
+            t = np.concatenate([np.stack([f0, f1, c0], 1), np.stack([f1, c1, c0], 1),
+                                np.stack([f1, f2, c1], 1)])
+        tris.append(t)
+        layer.append(np.full(t.shape[0], j))
+    tris = np.concatenate(tris).astype(np.int64)
+    x = nodes[tris]
+    d1, d2 = x[:, 1] - x[:, 0], x[:, 2] - x[:, 0]
+    cw = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] < 0
+    tris[cw] = tris[cw][:, [0, 2, 1]]
+
+    inner_nodes = np.arange(counts[0])
+    outer_nodes = offsets[-2] + np.arange(counts[-1])
+    mesh = AnnulusMesh(
+        nodes=nodes, triangles=tris,
+        inner_edges=np.stack([np.roll(inner_nodes, -1), inner_nodes], 1)[::-1].copy(),
+        outer_edges=np.stack([outer_nodes, np.roll(outer_nodes, -1)], 1),
+        inner_nodes=inner_nodes, outer_nodes=outer_nodes,
+        element_layer=np.concatenate(layer).astype(np.int64),
+        ab=float(ab), n_theta=n_theta, n_r=len(counts) - 1, pattern="alternating",
+        grading=float("nan"), clustering=0.0,
+        ring_counts=tuple(int(n) for n in counts), ring_radii=radii)
+    if np.any(mesh.element_areas() <= 0):
+        raise AssertionError("internal error: a degenerate triangle in the banded mesh")
     return mesh

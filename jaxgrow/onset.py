@@ -138,7 +138,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
                  dimple_width: float | None = None, dg: float = 0.01,
                  dg_back: float = 0.005, fold_tol: float = 1e-4, separation: float = 1e-3,
                  past_event: int = 2, homotopy_steps: int = 4, g_min: float | None = None,
-                 max_steps: int = 400,
+                 max_steps: int = 400, base_mesh=None,
                  progress: Callable[[str], None] | None = None, **tube_kwargs) -> OnsetResult:
     """Fold and Maxwell g of the ``kind`` ("crease" or "detach") branch of a tube A/B = ab
     with initial gap δ/h = gap on an n_theta × n_r mesh; see the module docstring.
@@ -160,7 +160,9 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     distance (units of B) from the axisymmetric state at the same g for a state to count as
     on the new branch, rigid rotations left out (:func:`branch_distance`); g_min: where the
     backward run gives up (default: the contact g, or 1); max_steps: its cap on Newton
-    solves. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`.
+    solves. base_mesh: a perfect mesh of A/B = ab to use instead of ``annulus_mesh(ab,
+    n_theta, n_r, grading, clustering)``, e.g. :func:`jaxgrow.mesh.banded_annulus_mesh`,
+    refined toward the inner surface in both directions. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`.
     """
     from . import theory
     from .contact_tube import ContactTube
@@ -175,7 +177,18 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
             "seed": int(seed), "dimple_width": None if dimple_width is None else float(dimple_width)}
     g_contact = float(theory.g_contact(ab, gap))
     g_min = max(1.0, g_contact) if g_min is None else float(g_min)
-    perfect_mesh = annulus_mesh(ab, n_theta, n_r, grading=grading, clustering=clustering)
+    if base_mesh is None:
+        perfect_mesh = annulus_mesh(ab, n_theta, n_r, grading=grading, clustering=clustering)
+    else:
+        perfect_mesh = base_mesh
+        if abs(perfect_mesh.ab - ab) > 1e-12:
+            raise ValueError(f"base_mesh has A/B = {perfect_mesh.ab}, not {ab}")
+        mesh.update(n_theta=int(perfect_mesh.n_theta), n_r=int(perfect_mesh.n_r),
+                    grading=float(perfect_mesh.grading), clustering=float(perfect_mesh.clustering))
+        if perfect_mesh.is_banded:
+            mesh["grading"] = None  # the ring radii are the band rule's, not a grading
+            mesh["ring_counts"] = list(perfect_mesh.ring_counts)
+            mesh["n_theta_inner"] = int(perfect_mesh.ring_counts[0])
     tube = ContactTube(perfect_mesh, gap=gap, **tube_kwargs)
     mesh["n_dofs"] = int(perfect_mesh.n_dofs)
 

@@ -301,3 +301,77 @@ def test_bad_dimple_raises():
         m.with_imperfection(0.01, width=0.0)
     with pytest.raises(ValueError, match="not both"):
         m.with_imperfection(0.01, mode=2, width=0.1)
+
+
+# ----------------------------------------------------------------------------- banded meshes
+
+
+@pytest.mark.parametrize("levels", [0, 1, 2])
+def test_banded_mesh_areas_rings_and_counts(levels):
+    """Every triangle is counter-clockwise; the areas sum to the exact area between the outer
+    n_theta-gon and the inner (n_theta·2^levels)-gon; each ring's nodes lie on its radius with
+    the counts halving outward; Euler's relation V − E + F = 0 holds for the annulus."""
+    from jaxgrow.mesh import banded_annulus_mesh
+
+    n, ab = 64, 0.6
+    m = banded_annulus_mesh(ab, n, levels, band_layers=3)
+    assert m.is_banded and not annulus_mesh(ab, n, 4).is_banded
+    a = m.element_areas()
+    assert np.all(a > 0)
+    n_in = n * 2 ** levels
+    exact = 0.5 * n * np.sin(2 * np.pi / n) - 0.5 * n_in * np.sin(2 * np.pi / n_in) * ab**2
+    assert abs(a.sum() - exact) < 1e-12
+    counts = np.asarray(m.ring_counts)
+    assert counts[0] == n_in and counts[-1] == n and m.n_nodes == counts.sum()
+    assert set(counts[:-1] // counts[1:]) <= {1, 2}
+    assert m.layer_radii()[0] == ab and m.layer_radii()[-1] == 1.0
+    r = np.linalg.norm(m.nodes, axis=1)
+    ring = np.repeat(np.arange(counts.size), counts)
+    np.testing.assert_allclose(r, m.layer_radii()[ring], rtol=1e-13)
+    edges = {tuple(sorted(e)) for t in m.triangles for e in ((t[0], t[1]), (t[1], t[2]), (t[0], t[2]))}
+    assert m.n_nodes - len(edges) + m.n_elements == 0
+    # each element's layer: its nodes lie on rings layer and layer + 1
+    rings_of = ring[m.triangles]
+    assert np.all(rings_of.min(1) == m.element_layer) and np.all(rings_of.max(1) == m.element_layer + 1)
+    assert m.inner_nodes.size == n_in and m.outer_nodes.size == n
+
+
+def test_banded_mesh_boundary_loops_match_the_triangles():
+    """The boundary edges (edges of one triangle only) are exactly the inner and outer loops."""
+    from jaxgrow.mesh import banded_annulus_mesh
+
+    m = banded_annulus_mesh(0.7, 32, 2, band_layers=1, aspect=0.5)
+    c = Counter(tuple(sorted(e)) for t in m.triangles for e in ((t[0], t[1]), (t[1], t[2]), (t[0], t[2])))
+    boundary = {e for e, k in c.items() if k == 1}
+    loops = {tuple(sorted(e)) for e in np.concatenate([m.inner_edges, m.outer_edges])}
+    assert boundary == loops
+    # the inner loop runs clockwise (material on the left), the outer counter-clockwise
+    xi = m.nodes[m.inner_edges[:, 0]]
+    xo = m.nodes[m.outer_edges[:, 0]]
+    assert shoelace(xi) < 0 < shoelace(xo)
+
+
+def test_banded_random_imperfection_is_the_structured_one_interpolated():
+    """At the outer count's angles the inner surface moves exactly as on annulus_mesh with
+    the same seed; in between it is the linear interpolation (no extra roughness)."""
+    from jaxgrow.mesh import banded_annulus_mesh
+
+    n, ab, amp = 32, 0.6, 0.05
+    b = banded_annulus_mesh(ab, n, 2, band_layers=1, aspect=0.5)
+    s = annulus_mesh(ab, n, 4)
+    rb = np.linalg.norm(b.with_imperfection(amp, seed=3).nodes[b.inner_nodes], axis=1)
+    rs = np.linalg.norm(s.with_imperfection(amp, seed=3).nodes[s.inner_nodes], axis=1)
+    np.testing.assert_allclose(rb[::4], rs, atol=1e-14)
+    np.testing.assert_allclose(rb[2::4], 0.5 * (rs + np.roll(rs, -1)), atol=1e-14)
+    assert np.all(b.with_imperfection(amp, seed=3).element_areas() > 0)
+
+
+@pytest.mark.parametrize("kwargs", [dict(n_theta=15), dict(n_theta=17), dict(levels=5), dict(levels=-1),
+                                    dict(band_layers=0), dict(aspect=0.1), dict(ab=1.0),
+                                    dict(ab=0.95, levels=3, band_layers=8)])
+def test_banded_mesh_bad_inputs_raise(kwargs):
+    from jaxgrow.mesh import banded_annulus_mesh
+
+    args = dict(ab=0.6, n_theta=32, levels=1) | kwargs
+    with pytest.raises(ValueError):
+        banded_annulus_mesh(**args)
