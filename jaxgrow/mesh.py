@@ -339,6 +339,12 @@ def banded_annulus_mesh(ab: float, n_theta: int = 128, levels: int = 2,
     layer count of the outer band; with levels = 0 the mesh is :func:`annulus_mesh`'s
     alternating pattern with near-square cells.
 
+    The transition layers break the rotational symmetry down to the outer count's: under
+    uniform growth the discrete wall-supported state is not exactly axisymmetric, the inner
+    radius ripples with period 2π/n_theta (A/B = 0.6, one level, g = 1.1: 2.4·10⁻³ B peak to
+    peak at n_theta = 64, 9.4·10⁻⁴ B at 128), a built-in imperfection of that mode next to
+    any imposed one. Energies compared on one such mesh share it.
+
     Args:
         ab: A/B in (0, 1).
         n_theta: cells around the outer surface (even, ≥ 16).

@@ -251,3 +251,27 @@ def test_clipped_retraction_caps_the_wall_approach_and_is_the_polar_path_below_i
     inner = np.setdiff1d(np.arange(tube.mesh.n_nodes), on)
     np.testing.assert_allclose(np.asarray(tube.retract_clipped(y, d, 0.7, p)).reshape(-1, 2)[inner],
                                np.asarray(y + 0.7 * d).reshape(-1, 2)[inner], atol=1e-15)
+
+
+def test_banded_mesh_follows_the_closed_form():
+    """On a mesh refined toward the inner surface (banded_annulus_mesh: twice as many cells
+    around the inner surface as around the outer) the mean inner radius follows the
+    incompressible closed form within the Core issue's 3e-3 up to g = 1.1, with the error
+    falling as the mesh is refined. The transition layers break the axisymmetry of the
+    discrete state (the inner radius ripples with the outer count's period); the ripple is a
+    discretisation error: it falls by more than 2× when n_theta doubles (2.4e-3 → 9.4e-4 B)."""
+    import jaxgrow as jg
+    from jaxgrow.mesh import banded_annulus_mesh
+
+    errs, ripple = [], []
+    for n in (64, 128):
+        tube = jg.ConfinedTube(banded_annulus_mesh(0.6, n, 1, band_layers=2))
+        path = tube.grow(1.1, dg=0.02)
+        assert path.status == "converged"
+        err = np.abs(np.asarray(path.inner_radius) / np.asarray(path.inner_radius_theory) - 1.0)
+        errs.append(err.max())
+        x = tube.mesh.nodes + np.asarray(path.u[-1]).reshape(-1, 2)
+        r = np.linalg.norm(x[tube.mesh.inner_nodes], axis=1)
+        ripple.append(r.max() - r.min())
+    assert errs[0] < 3e-3 and errs[1] < errs[0] / 2
+    assert ripple[1] < ripple[0] / 2
