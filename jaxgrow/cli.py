@@ -146,6 +146,13 @@ def build_parser() -> argparse.ArgumentParser:
                    "0.97 × the closure g)")
     o.add_argument("--n-theta", type=_number(int), default=128, help="cells around (default 128)")
     o.add_argument("--n-r", type=_number(int), default=16, help="cells through the wall (default 16)")
+    o.add_argument("--levels", type=_number(int), default=0,
+                   help="refine toward the inner surface: 0 (default) is the n-theta × n-r mesh; "
+                   "L in [1, 4] is a banded mesh (jaxgrow.mesh.banded_annulus_mesh) with n-theta "
+                   "cells at the outer surface and n-theta·2^L at the inner, its layers set by "
+                   "--band-layers (--n-r is then not used)")
+    o.add_argument("--band-layers", type=_number(int), default=4,
+                   help="with --levels: quad layers per refined band (default 4)")
     o.add_argument("--imperfection", type=_number(), default=0.01,
                    help="random inner-surface imperfection amplitude / h (default 0.01, seed 0)")
     o.add_argument("--json", action="store_true", help="print one JSON object")
@@ -465,6 +472,20 @@ def _cmd_onset(args) -> int:
                          f"[{CLI_MIN_N_R}, {CLI_MAX_N_R}]; got {args.n_theta}, {args.n_r}")
     if not 0.0 <= args.imperfection <= 0.2:
         raise UsageError(f"--imperfection must lie in [0, 0.2]; got {args.imperfection}")
+    base_mesh = None
+    if args.levels:
+        from .mesh import MAX_LEVELS, banded_annulus_mesh
+
+        if not 1 <= args.levels <= MAX_LEVELS:
+            raise UsageError(f"--levels must lie in [0, {MAX_LEVELS}]; got {args.levels}")
+        if not 1 <= args.band_layers <= 16:
+            raise UsageError(f"--band-layers must lie in [1, 16]; got {args.band_layers}")
+        if args.n_theta % 2:
+            raise UsageError(f"--n-theta must be even with --levels; got {args.n_theta}")
+        try:
+            base_mesh = banded_annulus_mesh(args.ab, args.n_theta, args.levels, args.band_layers)
+        except ValueError as e:
+            raise UsageError(f"--levels/--band-layers: {e}") from None
     g_close = float(theory.g_close(args.ab, args.gap))
     g_max = 0.97 * g_close if args.g_max is None else args.g_max
     if not float(theory.g_contact(args.ab, args.gap)) < g_max < g_close:
@@ -476,7 +497,7 @@ def _cmd_onset(args) -> int:
     from .onset import energy_onset
 
     res = energy_onset(args.ab, args.kind, g_max, gap=args.gap, n_theta=args.n_theta,
-                       n_r=args.n_r, imperfection=args.imperfection,
+                       n_r=args.n_r, imperfection=args.imperfection, base_mesh=base_mesh,
                        progress=_progress(args.quiet))
     out = res.summary()
     out["imperfection"] = args.imperfection
