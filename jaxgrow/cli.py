@@ -153,6 +153,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "--band-layers (--n-r is then not used)")
     o.add_argument("--band-layers", type=_number(int), default=4,
                    help="with --levels: quad layers per refined band (default 4)")
+    o.add_argument("--past-event", type=_number(int), default=2,
+                   help="states the forward run accepts after the event before the new branch "
+                   "is followed down (default 2; more starts from a larger crease, which a fine "
+                   "mesh may need: a small crease can relax away once the imperfection is removed)")
     o.add_argument("--imperfection", type=_number(), default=0.01,
                    help="random inner-surface imperfection amplitude / h (default 0.01, seed 0)")
     o.add_argument("--json", action="store_true", help="print one JSON object")
@@ -472,6 +476,8 @@ def _cmd_onset(args) -> int:
                          f"[{CLI_MIN_N_R}, {CLI_MAX_N_R}]; got {args.n_theta}, {args.n_r}")
     if not 0.0 <= args.imperfection <= 0.2:
         raise UsageError(f"--imperfection must lie in [0, 0.2]; got {args.imperfection}")
+    if not 1 <= args.past_event <= 50:
+        raise UsageError(f"--past-event must lie in [1, 50]; got {args.past_event}")
     base_mesh = None
     if args.levels:
         from .mesh import MAX_LEVELS, banded_annulus_mesh
@@ -498,6 +504,7 @@ def _cmd_onset(args) -> int:
 
     res = energy_onset(args.ab, args.kind, g_max, gap=args.gap, n_theta=args.n_theta,
                        n_r=args.n_r, imperfection=args.imperfection, base_mesh=base_mesh,
+                       past_event=args.past_event,
                        progress=_progress(args.quiet))
     out = res.summary()
     out["imperfection"] = args.imperfection

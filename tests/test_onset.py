@@ -62,6 +62,7 @@ def test_branch_distance_does_not_count_a_rigid_rotation():
     (["--ab", "0.6", "--kind", "crease", "--n-theta", "8"], "--n-theta must lie"),
     (["--ab", "0.6", "--kind", "crease", "--imperfection", "-0.1"], "--imperfection"),
     (["--ab", "0.6", "--kind", "crease", "--levels", "5"], "--levels must lie"),
+    (["--ab", "0.6", "--kind", "crease", "--past-event", "0"], "--past-event must lie"),
     (["--ab", "0.9", "--kind", "crease", "--levels", "3", "--band-layers", "16"], "do not fit"),
 ])
 def test_cli_onset_rejects_bad_input_in_one_line(capsys, tmp_path, argv, needle):
