@@ -92,6 +92,9 @@ def reference_nodes(tube: ConfinedTube, ab):
     """(N, 2) reference nodes of ``tube.mesh``'s topology at inner radius A/B = ``ab`` (jnp,
     differentiable in ab). Matches :func:`jaxgrow.mesh.annulus_mesh` (no imperfection)."""
     mesh = tube.mesh
+    if mesh.is_banded:
+        raise ValueError("reference_nodes rebuilds annulus_mesh geometry; a banded mesh "
+                         "(banded_annulus_mesh) is not supported here")
     n_t, n_r = mesh.n_theta, mesh.n_r
     s = jnp.asarray((np.arange(n_r + 1) / n_r) ** mesh.grading)
     R = ab + (1.0 - ab) * s

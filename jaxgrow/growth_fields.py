@@ -80,6 +80,9 @@ class GrowthField:
         """Per-element Growth (E,) from θ on ``mesh``'s topology (element e lies in quad
         e mod n_θ·n_r); ab = A/B of ``params`` (default mesh.ab; for ξ of ``radial``)."""
         theta = jnp.asarray(theta, jnp.float64)
+        if mesh.is_banded:
+            raise ValueError("growth fields are defined on annulus_mesh quads; a banded mesh "
+                             "(banded_annulus_mesh) is not supported")
         ab = mesh.ab if ab is None else ab
         nq = mesh.n_theta * mesh.n_r
         quad = np.arange(mesh.n_elements) % nq

@@ -51,10 +51,12 @@ class AnnulusMesh:
     Attributes:
         nodes: (N, 2) float64, reference coordinates X.
         triangles: (E, 3) int, counter-clockwise node indices.
-        inner_edges: (n_theta, 2) int, inner boundary loop as consecutive node pairs, oriented
-            so that the material lies to the left (clockwise around the origin).
+        inner_edges: (n_theta, 2) int (banded: one per inner node), inner boundary loop as
+            consecutive node pairs, oriented so that the material lies to the left (clockwise
+            around the origin).
         outer_edges: (n_theta, 2) int, outer boundary loop, counter-clockwise.
-        inner_nodes, outer_nodes: (n_theta,) int, boundary nodes in loop order.
+        inner_nodes, outer_nodes: (n_theta,) int (banded: the inner ring's count for
+            inner_nodes), boundary nodes in loop order.
         element_layer: (E,) int, radial layer 0..n_r-1 of each element (for ring averages).
         ab: inner/outer radius ratio A/B.
         n_theta, n_r: resolution; pattern: triangulation pattern; grading: radial grading;

@@ -375,3 +375,16 @@ def test_banded_mesh_bad_inputs_raise(kwargs):
     args = dict(ab=0.6, n_theta=32, levels=1) | kwargs
     with pytest.raises(ValueError):
         banded_annulus_mesh(**args)
+
+
+def test_structured_only_tools_refuse_a_banded_mesh():
+    """Geometry rebuilt from (n_theta, n_r, grading) would be wrong on a banded mesh: refused."""
+    import jaxgrow as jg
+    from jaxgrow.equilibrium import reference_nodes
+    from jaxgrow.mesh import banded_annulus_mesh
+
+    tube = jg.ConfinedTube(banded_annulus_mesh(0.6, 32, 1, band_layers=1, aspect=0.5))
+    with pytest.raises(ValueError, match="banded"):
+        reference_nodes(tube, 0.6)
+    np.testing.assert_allclose(reference_nodes(jg.ConfinedTube(annulus_mesh(0.6, 32, 4)), 0.6),
+                               annulus_mesh(0.6, 32, 4).nodes, atol=1e-14)
