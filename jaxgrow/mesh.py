@@ -174,6 +174,14 @@ class AnnulusMesh:
         return dataclasses.replace(self, nodes=nodes)
 
 
+def _split_quads(n00, n10, n11, n01, flip):
+    """(2Q, 3) two triangles per quad (corners in (angle, radius) index order): split along
+    n00–n11, or along n10–n01 where ``flip``; all first triangles, then all second ones."""
+    t1 = np.where(flip[:, None], np.stack([n00, n10, n01], 1), np.stack([n00, n10, n11], 1))
+    t2 = np.where(flip[:, None], np.stack([n10, n11, n01], 1), np.stack([n00, n11, n01], 1))
+    return np.concatenate([t1, t2])
+
+
 #: Largest angular clustering accepted (the spacing at Θ = 0 is 1 − c times uniform, at Θ = π
 #: 1 + c times).
 MAX_CLUSTERING = 0.9
@@ -279,9 +287,7 @@ def annulus_mesh(
             flip = np.zeros_like(i, dtype=bool)
         else:
             flip = (i + j) % 2 == 1
-        t1 = np.where(flip[:, None], np.stack([n00, n10, n01], 1), np.stack([n00, n10, n11], 1))
-        t2 = np.where(flip[:, None], np.stack([n10, n11, n01], 1), np.stack([n00, n11, n01], 1))
-        tris = np.concatenate([t1, t2])
+        tris = _split_quads(n00, n10, n11, n01, flip)
         layer = np.tile(j, 2)
 
     tris = tris[:, [0, 2, 1]]  # counter-clockwise in the (x, y) plane
@@ -404,10 +410,7 @@ def banded_annulus_mesh(ab: float, n_theta: int = 128, levels: int = 2,
             i = np.arange(n_in)
             ip = (i + 1) % n_in
             n00, n10, n11, n01 = o_in + i, o_in + ip, o_out + ip, o_out + i
-            flip = (i + j) % 2 == 1
-            t1 = np.where(flip[:, None], np.stack([n00, n10, n01], 1), np.stack([n00, n10, n11], 1))
-            t2 = np.where(flip[:, None], np.stack([n10, n11, n01], 1), np.stack([n00, n11, n01], 1))
-            t = np.concatenate([t1, t2])
+            t = _split_quads(n00, n10, n11, n01, (i + j) % 2 == 1)
         else:  # n_in == 2 n_out
             c = np.arange(n_out)
             f0, f1, f2 = o_in + 2 * c, o_in + 2 * c + 1, o_in + (2 * c + 2) % n_in
