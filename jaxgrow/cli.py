@@ -153,6 +153,11 @@ def build_parser() -> argparse.ArgumentParser:
                    "--band-layers (--n-r is then not used)")
     o.add_argument("--band-layers", type=_number(int), default=4,
                    help="with --levels: quad layers per refined band (default 4)")
+    o.add_argument("--aspect", type=_number(), default=1.0,
+                   help="with --levels: radial / angular size of the refined bands' cells, in "
+                   "[0.25, 4] (default 1, square; < 1 makes the cells at the inner surface thin)")
+    o.add_argument("--outer-aspect", type=_number(), default=None,
+                   help="with --levels: the same for the outer band (default: --aspect)")
     o.add_argument("--past-event", type=_number(int), default=2,
                    help="states the forward run accepts after the event before the new branch "
                    "is followed down (default 2; more starts from a larger crease, which a fine "
@@ -489,9 +494,10 @@ def _cmd_onset(args) -> int:
         if args.n_theta % 2:
             raise UsageError(f"--n-theta must be even with --levels; got {args.n_theta}")
         try:
-            base_mesh = banded_annulus_mesh(args.ab, args.n_theta, args.levels, args.band_layers)
+            base_mesh = banded_annulus_mesh(args.ab, args.n_theta, args.levels, args.band_layers,
+                                            args.aspect, args.outer_aspect)
         except ValueError as e:
-            raise UsageError(f"--levels/--band-layers: {e}") from None
+            raise UsageError(f"--levels/--band-layers/--aspect: {e}") from None
     g_close = float(theory.g_close(args.ab, args.gap))
     g_max = 0.97 * g_close if args.g_max is None else args.g_max
     if not float(theory.g_contact(args.ab, args.gap)) < g_max < g_close:

@@ -322,7 +322,8 @@ MAX_LEVELS = 4
 
 
 def banded_annulus_mesh(ab: float, n_theta: int = 128, levels: int = 2,
-                        band_layers: int = 4, aspect: float = 1.0) -> AnnulusMesh:
+                        band_layers: int = 4, aspect: float = 1.0,
+                        outer_aspect: float | None = None) -> AnnulusMesh:
     """Annulus mesh refined toward the inner surface in both directions.
 
     Unlike :func:`annulus_mesh`, whose angular count is the same on every ring, this mesh
@@ -341,10 +342,13 @@ def banded_annulus_mesh(ab: float, n_theta: int = 128, levels: int = 2,
       three triangles, (f₀, f₁, c₀), (f₁, c₁, c₀), (f₁, f₂, c₁), f the fine nodes at
       angles 2π(2c, 2c+1, 2c+2)/n_k and c those at 2π(c, c+1)/(n_k/2) on the next ring;
     - the outer band (n_theta cells) fills the rest to R = B with geometric spacing as
-      close to that rule as an integer number of layers (≥ 1) allows.
+      close to that rule, with ``outer_aspect`` in place of ``aspect``, as an integer number
+      of layers (≥ 1) allows. Thin refined cells (aspect < 1) with near-square outer ones
+      (outer_aspect = 1) put the radial resolution at the inner surface, where the crease
+      is, without paying for it in the smooth outer part of the wall.
 
-    Connectivity depends only on (n_theta, levels, band_layers, aspect, A/B) — through the
-    layer count of the outer band; with levels = 0 the mesh is :func:`annulus_mesh`'s
+    Connectivity depends only on (n_theta, levels, band_layers, aspect, outer_aspect, A/B)
+    — through the layer count of the outer band; with levels = 0 the mesh is :func:`annulus_mesh`'s
     alternating pattern with near-square cells.
 
     The transition layers break the rotational symmetry down to the outer count's: under
@@ -359,6 +363,7 @@ def banded_annulus_mesh(ab: float, n_theta: int = 128, levels: int = 2,
         levels: angular doublings toward the inner surface, 0 … MAX_LEVELS.
         band_layers: quad layers per refined band (≥ 1).
         aspect: radial / angular cell size in the refined bands, in [0.25, 4].
+        outer_aspect: the same for the outer band, in [0.25, 4]; None (default) is ``aspect``.
 
     Returns:
         An :class:`AnnulusMesh` with ``ring_counts`` and ``ring_radii`` set; ``element_layer``
@@ -377,6 +382,9 @@ def banded_annulus_mesh(ab: float, n_theta: int = 128, levels: int = 2,
         raise ValueError(f"band_layers must be an integer ≥ 1; got {band_layers}")
     if not (np.isfinite(aspect) and 0.25 <= aspect <= 4.0):
         raise ValueError(f"aspect must lie in [0.25, 4]; got {aspect}")
+    outer_aspect = aspect if outer_aspect is None else outer_aspect
+    if not (np.isfinite(outer_aspect) and 0.25 <= outer_aspect <= 4.0):
+        raise ValueError(f"outer_aspect must lie in [0.25, 4]; got {outer_aspect}")
     n_theta, levels, band_layers = int(n_theta), int(levels), int(band_layers)
 
     radii, counts = [float(ab)], [n_theta * 2 ** levels]
@@ -391,7 +399,7 @@ def banded_annulus_mesh(ab: float, n_theta: int = 128, levels: int = 2,
         raise ValueError(f"{levels} refined bands of {band_layers} layers do not fit in the wall "
                          f"of A/B = {ab} (they reach R = {radii[-1]:.4f} B); use fewer levels "
                          f"or layers, or a smaller aspect")
-    q = 1.0 + 2.0 * np.pi * aspect / n_theta
+    q = 1.0 + 2.0 * np.pi * outer_aspect / n_theta
     m = max(1, int(round(np.log(1.0 / radii[-1]) / np.log(q))))
     radii.extend(radii[-1] * (1.0 / radii[-1]) ** (np.arange(1, m + 1) / m))
     counts.extend([n_theta] * m)

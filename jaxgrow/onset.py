@@ -188,6 +188,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
         if perfect_mesh.is_banded:
             mesh["grading"] = None  # the ring radii are the band rule's, not a grading
             mesh["ring_counts"] = list(perfect_mesh.ring_counts)
+            mesh["ring_radii"] = [float(r) for r in perfect_mesh.ring_radii]
             mesh["n_theta_inner"] = int(perfect_mesh.ring_counts[0])
     tube = ContactTube(perfect_mesh, gap=gap, **tube_kwargs)
     mesh["n_dofs"] = int(perfect_mesh.n_dofs)
