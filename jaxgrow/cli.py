@@ -552,12 +552,64 @@ def _cmd_check(args) -> int:
     return 0 if result.valid else 1
 
 
+#: the compiled-program cache's size cap where the ``filelock`` package is installed (JAX then
+#: evicts the least recently used entries past it; without it JAX cannot cap the folder)
+XLA_CACHE_MAX_BYTES = 2 * 1024**3
+
+
+def xla_cache_dir(environ=None) -> str | None:
+    """Where the CLI keeps compiled XLA programs between runs, or None for no cache.
+
+    ``JAXGROW_XLA_CACHE`` names the folder, or turns the cache off with ``off``/``0``/``none``;
+    unset, it is ``$XDG_CACHE_HOME/jaxgrow/xla`` (``~/.cache/jaxgrow/xla``). When JAX's own
+    ``JAX_COMPILATION_CACHE_DIR`` is set, that one is used as it is and this returns it.
+    """
+    env = os.environ if environ is None else environ
+    if env.get("JAX_COMPILATION_CACHE_DIR"):
+        return env["JAX_COMPILATION_CACHE_DIR"]
+    choice = env.get("JAXGROW_XLA_CACHE", "").strip()
+    if choice.lower() in ("off", "0", "none", "false", "no"):
+        return None
+    if choice:
+        return os.path.expanduser(choice)
+    base = env.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "jaxgrow", "xla")
+
+
+def _enable_xla_cache(jax) -> str | None:
+    """Compile each program once per machine, not once per run: a second ``jaxgrow grow
+    --ab 0.6 --g-max 1.1`` takes ~8 s instead of ~16 s on 2 cores. The cache holds compiled
+    executables keyed by the program, the compiler and its options, so results are the same
+    with or without it. A folder that cannot be created means no cache (a notice, not an error).
+    Entries are small (a few kB each; ~3 MB for a run's worth); delete the folder to clear it."""
+    folder = xla_cache_dir()
+    if folder is None:
+        return None
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        print(f"jaxgrow: notice: no compilation cache ({folder}: {exc.strerror}); set "
+              "JAXGROW_XLA_CACHE to a writable folder, or to off", file=sys.stderr)
+        return None
+    jax.config.update("jax_compilation_cache_dir", folder)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    try:
+        import filelock  # noqa: F401, PLC0415  (JAX's size cap needs it; optional here)
+    except ImportError:
+        pass
+    else:
+        jax.config.update("jax_compilation_cache_max_size", XLA_CACHE_MAX_BYTES)
+    return folder
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    _enable_xla_cache(jax)
     try:
         return args.func(args)
     except UsageError as exc:

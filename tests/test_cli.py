@@ -213,3 +213,34 @@ def test_paper_bad_jobs(tmp_path, capsys, jobs):
         code, err = exc.code, capsys.readouterr().err
     assert code == 2 and "--jobs" in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_xla_cache_folder_choice(tmp_path):
+    from jaxgrow.cli import xla_cache_dir
+
+    home = os.path.expanduser("~")
+    assert xla_cache_dir({}) == os.path.join(home, ".cache", "jaxgrow", "xla")
+    assert xla_cache_dir({"XDG_CACHE_HOME": "/x"}) == "/x/jaxgrow/xla"
+    assert xla_cache_dir({"JAXGROW_XLA_CACHE": str(tmp_path)}) == str(tmp_path)
+    assert xla_cache_dir({"JAXGROW_XLA_CACHE": "off"}) is None
+    assert xla_cache_dir({"JAXGROW_XLA_CACHE": "off", "JAX_COMPILATION_CACHE_DIR": "/j"}) == "/j"
+
+
+def test_cached_programs_give_the_same_numbers(tmp_path):
+    """A run compiled afresh and the same run from the on-disk cache agree bit for bit."""
+    cache = tmp_path / "cache"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
+    env["JAXGROW_XLA_CACHE"] = str(cache)
+    runs = []
+    for i in range(2):
+        out = tmp_path / f"run{i}"
+        proc = subprocess.run([sys.executable, "-m", "jaxgrow", "grow", "--ab", "0.6", "--g-max",
+                               "1.03", "--n-theta", "32", "--n-r", "4", "--quiet", "--out",
+                               str(out)], capture_output=True, text=True, timeout=300, env=env)
+        assert proc.returncode == 0, proc.stderr
+        runs.append(json.loads((out / "summary.json").read_text()))
+        if i == 0:
+            assert len(list(cache.iterdir())) > 10  # the first run filled the cache
+    assert runs[0]["inner_radius"] == runs[1]["inner_radius"]
+    assert runs[0]["newton_iterations"] == runs[1]["newton_iterations"]
+    assert abs(runs[1]["inner_radius"][-1] / runs[1]["inner_radius_theory"][-1] - 1) < 1e-2
