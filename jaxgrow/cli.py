@@ -153,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "--band-layers (--n-r is then not used)")
     o.add_argument("--band-layers", type=_number(int), default=4,
                    help="with --levels: quad layers per refined band (default 4)")
-    o.add_argument("--aspect", type=_number(), default=1.0,
+    o.add_argument("--aspect", type=_number(), default=None,
                    help="with --levels: radial / angular size of the refined bands' cells, in "
                    "[0.25, 4] (default 1, square; < 1 makes the cells at the inner surface thin)")
     o.add_argument("--outer-aspect", type=_number(), default=None,
@@ -484,6 +484,8 @@ def _cmd_onset(args) -> int:
     if not 1 <= args.past_event <= 50:
         raise UsageError(f"--past-event must lie in [1, 50]; got {args.past_event}")
     base_mesh = None
+    if not args.levels and (args.aspect is not None or args.outer_aspect is not None):
+        raise UsageError("--aspect and --outer-aspect shape a banded mesh: give --levels too")
     if args.levels:
         from .mesh import MAX_LEVELS, banded_annulus_mesh
 
@@ -495,7 +497,8 @@ def _cmd_onset(args) -> int:
             raise UsageError(f"--n-theta must be even with --levels; got {args.n_theta}")
         try:
             base_mesh = banded_annulus_mesh(args.ab, args.n_theta, args.levels, args.band_layers,
-                                            args.aspect, args.outer_aspect)
+                                            1.0 if args.aspect is None else args.aspect,
+                                            args.outer_aspect)
         except ValueError as e:
             raise UsageError(f"--levels/--band-layers/--aspect: {e}") from None
     g_close = float(theory.g_close(args.ab, args.gap))

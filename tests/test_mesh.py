@@ -351,6 +351,30 @@ def test_banded_mesh_boundary_loops_match_the_triangles():
     assert shoelace(xi) < 0 < shoelace(xo)
 
 
+def test_banded_outer_aspect_sets_only_the_outer_band():
+    """outer_aspect changes the outer band's layers and nothing inside it: thin cells at the
+    inner surface (aspect 0.25) with square ones outside cost far fewer rings than thin cells
+    everywhere. The outer band's layer count follows the geometric rule
+    m = round(ln(B / R_t) / ln(1 + 2π·aspect/n_theta)), R_t its inner radius."""
+    from jaxgrow.mesh import banded_annulus_mesh
+
+    n, L, K = 64, 2, 4
+    thin = banded_annulus_mesh(0.6, n, L, band_layers=K, aspect=0.25)
+    mixed = banded_annulus_mesh(0.6, n, L, band_layers=K, aspect=0.25, outer_aspect=1.0)
+    k = L * (K + 1)  # rings up to the last transition, the same in both
+    np.testing.assert_array_equal(thin.ring_radii[: k + 1], mixed.ring_radii[: k + 1])
+    r_t = mixed.ring_radii[k]
+    for mesh, a in ((thin, 0.25), (mixed, 1.0)):
+        m = len(mesh.ring_radii) - 1 - k
+        assert m == round(np.log(1.0 / r_t) / np.log(1.0 + 2 * np.pi * a / n))
+        assert mesh.ring_radii[-1] == 1.0
+    def ngon(k, r):  # area of a regular k-gon of circumradius r
+        return 0.5 * k * np.sin(2 * np.pi / k) * r**2
+    assert np.isclose(mixed.element_areas().sum(), ngon(n, 1.0) - ngon(n * 2**L, 0.6), rtol=1e-12)
+    # the first layer is aspect × the inner angular cell: 0.25 · 2πA/(n·2^L)
+    assert np.isclose(mixed.ring_radii[1] - 0.6, 0.25 * 2 * np.pi * 0.6 / (n * 2**L), rtol=1e-12)
+
+
 def test_banded_random_imperfection_is_the_structured_one_interpolated():
     """At the outer count's angles the inner surface moves exactly as on annulus_mesh with
     the same seed; in between it is the linear interpolation (no extra roughness)."""
@@ -367,7 +391,8 @@ def test_banded_random_imperfection_is_the_structured_one_interpolated():
 
 
 @pytest.mark.parametrize("kwargs", [dict(n_theta=15), dict(n_theta=17), dict(levels=5), dict(levels=-1),
-                                    dict(band_layers=0), dict(aspect=0.1), dict(ab=1.0),
+                                    dict(band_layers=0), dict(aspect=0.1), dict(outer_aspect=5.0),
+                                    dict(ab=1.0),
                                     dict(ab=0.95, levels=3, band_layers=8)])
 def test_banded_mesh_bad_inputs_raise(kwargs):
     from jaxgrow.mesh import banded_annulus_mesh

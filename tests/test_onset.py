@@ -64,6 +64,10 @@ def test_branch_distance_does_not_count_a_rigid_rotation():
     (["--ab", "0.6", "--kind", "crease", "--levels", "5"], "--levels must lie"),
     (["--ab", "0.6", "--kind", "crease", "--past-event", "0"], "--past-event must lie"),
     (["--ab", "0.9", "--kind", "crease", "--levels", "3", "--band-layers", "16"], "do not fit"),
+    (["--ab", "0.6", "--kind", "crease", "--levels", "2", "--aspect", "0.1"], "aspect must lie"),
+    (["--ab", "0.6", "--kind", "crease", "--aspect", "0.5"], "give --levels"),
+    (["--ab", "0.6", "--kind", "crease", "--levels", "2", "--outer-aspect", "9"],
+     "outer_aspect must lie"),
 ])
 def test_cli_onset_rejects_bad_input_in_one_line(capsys, tmp_path, argv, needle):
     try:
