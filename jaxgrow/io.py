@@ -12,6 +12,7 @@ import json
 import math
 import os
 import platform
+import subprocess
 import sys
 import tempfile
 
@@ -63,8 +64,24 @@ def write_json(path, obj) -> None:
         fh.write("\n")
 
 
+def source_revision() -> dict | None:
+    """The git commit jaxgrow runs from and whether tracked files differ from it, or None
+    when the package is not in a git checkout (an installed wheel) or git is unavailable."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    if not os.path.exists(os.path.join(root, ".git")):
+        return None
+    try:
+        def git(*args):
+            return subprocess.run(["git", "-C", root, *args], capture_output=True, text=True,
+                                  timeout=10, check=True).stdout.strip()
+        return {"commit": git("rev-parse", "HEAD"),
+                "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
 def provenance(argv=None) -> dict:
-    """What made a result: package versions, command line, machine, time (UTC)."""
+    """What made a result: package versions, source commit, command line, machine, time (UTC)."""
     import jax
 
     from . import __version__
@@ -78,6 +95,7 @@ def provenance(argv=None) -> dict:
         "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "command": " ".join(sys.argv if argv is None else argv),
         "versions": versions,
+        "source": source_revision(),
         "machine": {"platform": platform.platform(), "processor": platform.machine(),
                     "cpus": os.cpu_count(), "jax_backend": jax.default_backend()},
         "float64": bool(jax.config.jax_enable_x64),

@@ -71,7 +71,15 @@ def onset_figure(result, path):
     ax.set_xlabel("growth ratio g")
     ax.set_ylabel("ΔE / (μB²)")
     ax.legend(fontsize=7)
-    mesh = result.mesh
-    save(fig, path, caption=f"A/B = {result.ab}, δ/h = {result.gap:g}, mesh "
-         f"{mesh['n_theta']}×{mesh['n_r']}: energy of the {result.kind} branch minus that of "
-         f"the wall-supported branch at the same g.")
+    save(fig, path, caption=f"A/B = {result.ab}, δ/h = {result.gap:g}, {mesh_words(result.mesh)}: "
+         f"energy of the {result.kind} branch minus that of the wall-supported branch at the "
+         f"same g.")
+
+
+def mesh_words(mesh: dict) -> str:
+    """A mesh record (as in OnsetResult.mesh) in words: "mesh 128×16", or for a banded mesh
+    its cell counts at the inner and outer surfaces and its element layers."""
+    if mesh.get("ring_counts"):
+        return (f"banded mesh ({mesh['ring_counts'][0]} cells around the inner surface, "
+                f"{mesh['ring_counts'][-1]} around the outer, {mesh['n_r']} element layers)")
+    return f"mesh {mesh['n_theta']}×{mesh['n_r']}"

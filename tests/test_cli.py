@@ -9,6 +9,7 @@ import meshio
 import numpy as np
 import pytest
 
+import jaxgrow
 from jaxgrow import theory
 from jaxgrow.cli import main
 
@@ -105,6 +106,14 @@ def test_grow_writes_summary_and_vtu(tmp_path, capsys):
                 "newton_iterations", "status", "provenance", "parameters"):
         assert key in s
     assert s["status"] == "converged"
+    # provenance names the commit the run came from (git's own answer) where there is one
+    root = os.path.dirname(os.path.dirname(os.path.abspath(jaxgrow.__file__)))
+    if os.path.exists(os.path.join(root, ".git")):
+        head = subprocess.run(["git", "-C", root, "rev-parse", "HEAD"], capture_output=True,
+                              text=True, check=True).stdout.strip()
+        assert s["provenance"]["source"]["commit"] == head
+    else:
+        assert s["provenance"]["source"] is None
     assert len(s["g"]) == 6 and abs(s["g"][-1] - 1.05) < 1e-12
     rel = np.abs(np.array(s["inner_radius"]) / np.array(s["inner_radius_theory"]) - 1)
     assert rel.max() < 2e-3

@@ -128,3 +128,15 @@ def test_cli_onset_writes_the_json_line_the_results_file_and_the_figure(tmp_path
     saved = json.loads((tmp_path / "onset.json").read_text())
     assert saved["branch"]["g"] == pytest.approx(res.branch["g"])
     assert "provenance" in saved and (tmp_path / "onset.png").stat().st_size > 1000
+
+
+def test_plot_caption_describes_a_banded_mesh():
+    """A banded mesh is not n_theta × n_r: the caption gives its inner and outer cell counts."""
+    from jaxgrow.mesh import banded_annulus_mesh
+    from jaxgrow.plotting import mesh_words
+
+    m = banded_annulus_mesh(0.6, 32, 2, band_layers=1)
+    words = mesh_words({"n_theta": m.n_theta, "n_r": m.n_r, "ring_counts": list(m.ring_counts)})
+    assert words.startswith(f"banded mesh ({32 * 4} cells around the inner surface, 32 around")
+    assert f"{m.n_r} element layers" in words
+    assert mesh_words({"n_theta": 64, "n_r": 8}) == "mesh 64×8"
