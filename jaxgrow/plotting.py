@@ -27,9 +27,13 @@ def save(fig, path, caption=None):
     """Save a figure as PNG (atomically), with an optional caption under the axes."""
     from .io import atomic_write
 
+    bottom = 0.0
     if caption:
         fig.text(0.01, 0.005, caption, fontsize=7, ha="left", va="bottom", wrap=True)
-    fig.tight_layout(rect=(0, 0.05 if caption else 0, 1, 1))
+        width_in, height_in = fig.get_size_inches()
+        lines = -(-len(caption) // max(20, int(width_in * 72 / 3.8)))  # ~3.8 pt per character
+        bottom = min(0.4, 0.015 + lines * 7 * 1.3 / (height_in * 72))  # room for the wrapped lines
+    fig.tight_layout(rect=(0, bottom, 1, 1))
     with atomic_write(path, "path", suffix=".png") as tmp:
         fig.savefig(tmp, format="png")
     _plt().close(fig)
