@@ -164,9 +164,14 @@ def build_parser() -> argparse.ArgumentParser:
                    "mesh may need: a small crease can relax away once the imperfection is removed)")
     o.add_argument("--imperfection", type=_number(), default=0.01,
                    help="random inner-surface imperfection amplitude / h (default 0.01, seed 0)")
+    o.add_argument("--from", dest="start", default=None, metavar="FILE",
+                   help="start the new branch from this state (the branch_start.npz that "
+                   "--out writes, e.g. of a coarser mesh) instead of a forward run: it is carried "
+                   "to this mesh and re-solved at its g (then g_observed is null)")
     o.add_argument("--json", action="store_true", help="print one JSON object")
-    o.add_argument("--out", default=None, help="also write onset.json (with the branch's energies) "
-                   "and onset.png (ΔE against g) to this folder")
+    o.add_argument("--out", default=None, help="also write onset.json (with the branch's energies), "
+                   "onset.png (ΔE against g) and branch_start.npz (the new branch's first "
+                   "state, for --from) to this folder")
     o.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     o.set_defaults(func=_cmd_onset)
 
@@ -506,6 +511,19 @@ def _cmd_onset(args) -> int:
     if not float(theory.g_contact(args.ab, args.gap)) < g_max < g_close:
         raise UsageError(f"--g-max must lie in (g_contact, g_close={g_close:.5f}) for --ab "
                          f"{args.ab} --gap {args.gap}; got {g_max}")
+    start = None
+    if args.start is not None:
+        import numpy as np
+
+        from .transfer import MeshState
+
+        try:
+            start = MeshState.load(args.start)
+        except (OSError, ValueError) as e:
+            raise UsageError(f"--from: cannot read a mesh state from {args.start!r} ({e})") from None
+        r_in = float(np.mean(np.linalg.norm(start.nodes[start.inner_nodes], axis=1)))
+        if abs(r_in - args.ab) > 1e-9:
+            raise UsageError(f"--from: that state's mesh has A/B = {r_in:.6g}, not --ab {args.ab}")
     if args.out is not None:
         _check_out(args.out)
     from .io import _jsonable, provenance, write_json
@@ -513,14 +531,18 @@ def _cmd_onset(args) -> int:
 
     res = energy_onset(args.ab, args.kind, g_max, gap=args.gap, n_theta=args.n_theta,
                        n_r=args.n_r, imperfection=args.imperfection, base_mesh=base_mesh,
-                       past_event=args.past_event,
+                       past_event=args.past_event, start=start,
                        progress=_progress(args.quiet))
     out = res.summary()
     out["imperfection"] = args.imperfection
+    out["started_from"] = None if start is None else {
+        "file": os.path.abspath(args.start), "g": start.g, "n_nodes": int(start.nodes.shape[0])}
     if args.out is not None:
         os.makedirs(args.out, exist_ok=True)
         full = dict(out, branch=res.branch, provenance=provenance())
         write_json(os.path.join(args.out, "onset.json"), full)
+        if res.start_state is not None:
+            res.start_state.save(os.path.join(args.out, "branch_start.npz"))
         from .plotting import onset_figure
 
         onset_figure(res, os.path.join(args.out, "onset.png"))

@@ -76,6 +76,7 @@ class OnsetResult:
     continuation_points: int = 0
     fold_state: np.ndarray | None = None  # (2N,) the new branch's state at g_fold
     fold_state_old: np.ndarray | None = None  # (2N,) the wall-supported state at g_fold
+    start_state: object = None  # MeshState: the new branch's first state on the perfect mesh
 
     def summary(self) -> dict:
         """The CLI's JSON line: the three onsets and how they were computed."""
@@ -138,7 +139,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
                  dimple_width: float | None = None, dg: float = 0.01,
                  dg_back: float = 0.005, fold_tol: float = 1e-4, separation: float = 1e-3,
                  past_event: int = 2, homotopy_steps: int = 4, g_min: float | None = None,
-                 max_steps: int = 400, base_mesh=None,
+                 max_steps: int = 400, base_mesh=None, start=None,
                  progress: Callable[[str], None] | None = None, **tube_kwargs) -> OnsetResult:
     """Fold and Maxwell g of the ``kind`` ("crease" or "detach") branch of a tube A/B = ab
     with initial gap δ/h = gap on an n_theta × n_r mesh; see the module docstring.
@@ -162,7 +163,12 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     backward run gives up (default: the contact g, or 1); max_steps: its cap on Newton
     solves. base_mesh: a perfect mesh of A/B = ab to use instead of ``annulus_mesh(ab,
     n_theta, n_r, grading, clustering)``, e.g. :func:`jaxgrow.mesh.banded_annulus_mesh`,
-    refined toward the inner surface in both directions. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`.
+    refined toward the inner surface in both directions. start: a
+    :class:`jaxgrow.transfer.MeshState` on the new branch (e.g. a coarser mesh's
+    ``result.start_state``) to begin from instead of steps 1–2: it is carried to this mesh by
+    :func:`jaxgrow.transfer.transfer_state`, checked, and re-solved at its g on the perfect mesh
+    (mesh sequencing); there is then no forward run and ``g_observed`` is None, and g_max is
+    not used. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`.
     """
     from . import theory
     from .contact_tube import ContactTube
@@ -227,21 +233,28 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
             return f"{kind} at g={ev:.5f}"
         return None
 
-    say(f"forward run to the {kind} (imperfection {imperfection} h, g ≤ {g_max}, dg {dg})")
-    fwd = tube.grow(g_max, dg=dg, stop=stop, progress=progress, params=rough)
-    g_obs = tube.events(fwd)[0][kind]
-    if g_obs is None or start_event(fwd) is None:
-        return result("failed", f"no {kind} in the forward run up to g={fwd.g[-1]:.5f} "
-                      f"({fwd.status}: {fwd.message})", forward_states=len(fwd.g))
-    g_b = float(fwd.g[-1])
+    if start is not None:
+        g_b, g_obs, fwd = float(start.g), None, None
+        y_b, n_fwd, msg = _start_from(tube, perfect_mesh, start, say)
+        if y_b is None:
+            return result("failed", msg)
+    else:
+        say(f"forward run to the {kind} (imperfection {imperfection} h, g ≤ {g_max}, dg {dg})")
+        fwd = tube.grow(g_max, dg=dg, stop=stop, progress=progress, params=rough)
+        g_obs = tube.events(fwd)[0][kind]
+        n_fwd = len(fwd.g)
+        if g_obs is None or start_event(fwd) is None:
+            return result("failed", f"no {kind} in the forward run up to g={fwd.g[-1]:.5f} "
+                          f"({fwd.status}: {fwd.message})", forward_states=n_fwd)
+        g_b = float(fwd.g[-1])
 
     # the axisymmetric branch on the perfect mesh, up to the new branch's start
-    say(f"{kind} observed at g={g_obs:.5f}; axisymmetric branch on the perfect mesh to "
-        f"g={g_b:.5f}")
+    say(("" if g_obs is None else f"{kind} observed at g={g_obs:.5f}; ")
+        + f"axisymmetric branch on the perfect mesh to g={g_b:.5f}")
     axi = tube.grow(g_b, dg=dg, g_stops=(g_b,))
     if axi.status != "converged":
         return result("failed", f"axisymmetric branch: {axi.message}", g_observed=g_obs,
-                      forward_states=len(fwd.g))
+                      forward_states=n_fwd)
     axi_g = np.asarray(axi.g)
 
     def old_branch(g_i):
@@ -254,9 +267,8 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     # 2. the new-branch state carried over to the perfect mesh: the imperfection is removed
     # in ``homotopy_steps`` steps at fixed g, keeping the deformed node positions and
     # re-solving after each (Newton, or the proximal relaxation where Newton fails)
-    x = np.asarray(rough.X) + np.asarray(fwd.u[-1])
-    y_b = None
-    for a in np.linspace(imperfection, 0.0, homotopy_steps + 1)[1:]:
+    x = None if fwd is None else np.asarray(rough.X) + np.asarray(fwd.u[-1])
+    for a in ([] if fwd is None else np.linspace(imperfection, 0.0, homotopy_steps + 1)[1:]):
         p_a = params_at(float(a))
         y_a = jnp.asarray((x - np.asarray(p_a.X)).ravel())
         st, _, _ = tube.solve_contact(y_a, params=p_a, g=g_b)
@@ -265,21 +277,24 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
         if int(st.status) != NewtonStatus.CONVERGED:
             return result("failed", f"carrying the {kind} state to the perfect mesh at "
                           f"g={g_b:.5f}: the solve at imperfection {a:.4f} h did not converge",
-                          g_observed=g_obs, forward_states=len(fwd.g))
+                          g_observed=g_obs, forward_states=n_fwd)
         x = np.asarray(p_a.X) + np.asarray(st.y).reshape(-1, 2)
         say(f"imperfection {a:.4f} h: re-solved ({int(st.iteration)} Newton iterations)")
         y_b = st.y
     y_o = old_branch(g_b)
     if y_o is None:
         return result("failed", f"axisymmetric branch not re-solved at g={g_b:.5f}",
-                      g_observed=g_obs, forward_states=len(fwd.g))
+                      g_observed=g_obs, forward_states=n_fwd)
+    from .transfer import MeshState
+
+    start_state = MeshState.from_mesh(perfect_mesh, np.asarray(y_b), g_b)
     g_list, e_new, e_old, dist = [g_b], [total_energy(tube, y_b, g_b)], \
         [total_energy(tube, y_o, g_b)], [branch_distance(y_b, y_o, X_ref)]
     if dist[0] < separation:
         return result("failed", f"the {kind} state carried to the perfect mesh at g={g_b:.5f} "
                       f"relaxed back onto the axisymmetric branch (max nodal distance "
                       f"{dist[0]:.2e} B): no distinct {kind} branch there",
-                      g_observed=g_obs, forward_states=len(fwd.g))
+                      g_observed=g_obs, forward_states=n_fwd)
     say(f"new branch at g={g_b:.6f}: ΔE={e_new[0] - e_old[0]:+.4e}, max distance "
         f"{dist[0]:.3e} B")
 
@@ -322,9 +337,33 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     # 4. Maxwell
     g_mx, why = maxwell_crossing(g_list, delta)
     messages = [m for m in (why, msg) if m]
-    say(f"g_fold={g_fold}, g_maxwell={g_mx}, g_observed={g_obs:.5f}")
+    say(f"g_fold={g_fold}, g_maxwell={g_mx}, g_observed={g_obs}")
     return result("ok" if g_fold is not None and g_mx is not None else "incomplete",
-                  "; ".join(messages), g_observed=float(g_obs), g_fold=g_fold, g_maxwell=g_mx,
-                  branch=branch, forward_states=len(fwd.g), continuation_points=len(g_list),
+                  "; ".join(messages), g_observed=None if g_obs is None else float(g_obs),
+                  g_fold=g_fold, g_maxwell=g_mx, branch=branch, forward_states=n_fwd,
+                  continuation_points=len(g_list), start_state=start_state,
                   fold_state=np.asarray(y_b) if g_fold is not None else None,
                   fold_state_old=np.asarray(y_b_old) if g_fold is not None else None)
+
+
+def _start_from(tube, mesh, start, say):
+    """energy_onset's steps 1–2 replaced by a given new-branch state: (y or None, 0, message)."""
+    from .check import check_mesh_state
+    from .transfer import transfer_state
+
+    y = transfer_state(start, mesh.nodes, mesh.inner_nodes, mesh.outer_nodes)
+    chk = check_mesh_state(mesh, y, float(tube.params.wall_radius))
+    say(f"state of a {start.nodes.shape[0]}-node mesh at g={start.g:.6f} carried over "
+        f"({'valid' if chk.valid else 'INVALID'}: min area ratio {chk.min_area_ratio:.3f})")
+    if not chk.valid:
+        return None, 0, (f"the start state carried to this mesh is not admissible "
+                         f"({chk.n_inverted} inverted triangles, {chk.n_crossings} boundary "
+                         f"crossings, {chk.n_outside} nodes outside the wall)")
+    st, _, _ = tube.solve_contact(jnp.asarray(y), g=start.g)
+    if int(st.status) != NewtonStatus.CONVERGED:
+        say(f"Newton from the carried state: {NewtonStatus(int(st.status)).name}; relaxing")
+        st, _, _, _ = tube.relax(jnp.asarray(y), g=start.g)
+    if int(st.status) != NewtonStatus.CONVERGED:
+        return None, 0, f"the start state carried to this mesh did not converge at g={start.g:.5f}"
+    say(f"re-solved on this mesh at g={start.g:.6f} ({int(st.iteration)} Newton iterations)")
+    return st.y, 0, ""
