@@ -601,15 +601,18 @@ def xla_cache_dir(environ=None) -> str | None:
     return os.path.join(base, "jaxgrow", "xla")
 
 
-def _enable_xla_cache(jax) -> str | None:
+def _enable_xla_cache(jax, environ=None) -> str | None:
     """Compile each program once per machine, not once per run: a second ``jaxgrow grow
     --ab 0.6 --g-max 1.1`` takes ~8 s instead of ~16 s on 2 cores. The cache holds compiled
     executables keyed by the program, the compiler and its options, so results are the same
     with or without it. A folder that cannot be created means no cache (a notice, not an error).
-    Entries are small (a few kB each; ~3 MB for a run's worth); delete the folder to clear it."""
-    folder = xla_cache_dir()
-    if folder is None:
-        return None
+    Entries are small (a few kB each; ~3 MB for a run's worth); delete the folder to clear it.
+    Where ``JAX_COMPILATION_CACHE_DIR`` is set, JAX has configured its cache from its own
+    environment variables (thresholds included) and nothing here changes that."""
+    env = os.environ if environ is None else environ
+    folder = xla_cache_dir(env)
+    if folder is None or env.get("JAX_COMPILATION_CACHE_DIR"):
+        return folder
     try:
         os.makedirs(folder, exist_ok=True)
     except OSError as exc:

@@ -25,6 +25,9 @@ os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
 import jax  # noqa: E402  (after the environment above, which JAX reads on import)
 
 jax.config.update("jax_enable_x64", True)
+# the same settings once more through jax.config, in case a plugin imported JAX before this
+# file ran (JAX then read the environment too early); the subprocesses get them from the
+# environment above
 jax.config.update("jax_compilation_cache_dir", _CACHE)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

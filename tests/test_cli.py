@@ -235,6 +235,31 @@ def test_xla_cache_folder_choice(tmp_path):
     assert xla_cache_dir({"JAXGROW_XLA_CACHE": "off", "JAX_COMPILATION_CACHE_DIR": "/j"}) == "/j"
 
 
+def test_xla_cache_leaves_jax_own_settings_alone(tmp_path):
+    """With JAX_COMPILATION_CACHE_DIR set, JAX has read its cache settings (thresholds too)
+    from the environment; the CLI must not override them. Without it, the CLI sets its own."""
+    from jaxgrow.cli import _enable_xla_cache
+
+    class FakeJax:
+        def __init__(self):
+            self.updates = {}
+            self.config = self
+
+        def update(self, key, value):
+            self.updates[key] = value
+
+    j = FakeJax()
+    env = {"JAX_COMPILATION_CACHE_DIR": str(tmp_path / "j"),
+           "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "5"}
+    assert _enable_xla_cache(j, env) == str(tmp_path / "j") and j.updates == {}
+    j = FakeJax()
+    assert _enable_xla_cache(j, {"JAXGROW_XLA_CACHE": str(tmp_path / "c")}) == str(tmp_path / "c")
+    assert j.updates["jax_compilation_cache_dir"] == str(tmp_path / "c")
+    assert j.updates["jax_persistent_cache_min_compile_time_secs"] == 0.0
+    assert (tmp_path / "c").is_dir()
+    assert _enable_xla_cache(FakeJax(), {"JAXGROW_XLA_CACHE": "off"}) is None
+
+
 def test_cached_programs_give_the_same_numbers(tmp_path):
     """A run compiled afresh and the same run from the on-disk cache agree bit for bit."""
     cache = tmp_path / "cache"

@@ -10,6 +10,10 @@ import pytest
 import jaxgrow as jg
 from jaxgrow.cli import main
 from jaxgrow.onset import branch_distance, energy_onset, maxwell_crossing, total_energy
+from jaxgrow.transfer import MeshState
+
+# the 32×4 crease branch of A/B 0.6 at g = 1.2525 (see tests/test_transfer.py)
+DATA_32x4 = str(__import__("pathlib").Path(__file__).parent / "data" / "crease_ab0.6_32x4.npz")
 
 
 def test_maxwell_crossing_of_a_quadratic_energy_difference():
@@ -68,6 +72,8 @@ def test_branch_distance_does_not_count_a_rigid_rotation():
     (["--ab", "0.6", "--kind", "crease", "--aspect", "0.5"], "give --levels"),
     (["--ab", "0.6", "--kind", "crease", "--levels", "2", "--outer-aspect", "9"],
      "outer_aspect must lie"),
+    (["--ab", "0.6", "--kind", "crease", "--from", "no/such/file.npz"], "--from: cannot read"),
+    (["--ab", "0.5", "--kind", "crease", "--from", DATA_32x4], "A/B = 0.6, not --ab 0.5"),
 ])
 def test_cli_onset_rejects_bad_input_in_one_line(capsys, tmp_path, argv, needle):
     try:
@@ -140,3 +146,28 @@ def test_plot_caption_describes_a_banded_mesh():
     assert words.startswith(f"banded mesh ({32 * 4} cells around the inner surface, 32 around")
     assert f"{m.n_r} element layers" in words
     assert mesh_words({"n_theta": 64, "n_r": 8}) == "mesh 64×8"
+
+
+@pytest.mark.slow
+def test_crease_onset_started_from_a_coarser_mesh_matches_the_forward_run(tmp_path, capsys):
+    """Two routes to the 64×8 crease branch of A/B 0.6: its own forward run through the
+    crease and the removal of the imperfection, or the shipped 32×4 crease state carried
+    over (``--from``). Both follow the stable branch down to the same fold; the Maxwell g
+    agrees to the spacing of the continuation points near it (measured 2026-12-17: fold
+    1.16719 / 1.16723, Maxwell 1.16801 / 1.16849)."""
+    own = energy_onset(0.6, "crease", 1.3, n_theta=64, n_r=8)
+    code = main(["onset", "--ab", "0.6", "--kind", "crease", "--n-theta", "64", "--n-r", "8",
+                 "--from", DATA_32x4, "--json", "--quiet", "--out", str(tmp_path)])
+    seq = json.loads(capsys.readouterr().out)
+    assert own.status == "ok" and code == 0, (own.message, seq["message"])
+    assert seq["g_observed"] is None and seq["started_from"]["g"] == pytest.approx(1.2525)
+    assert seq["g_fold"] == pytest.approx(own.g_fold, abs=5e-4)
+    assert seq["g_maxwell"] == pytest.approx(own.g_maxwell, abs=2e-3)
+    # the branch start it wrote is an admissible state of the 64×8 mesh at its first g
+    start = MeshState.load(tmp_path / "branch_start.npz")
+    saved = json.loads((tmp_path / "onset.json").read_text())
+    assert start.g == saved["branch"]["g"][0] == pytest.approx(1.2525)
+    from jaxgrow.check import check_mesh_state
+    from jaxgrow.mesh import annulus_mesh
+
+    assert check_mesh_state(annulus_mesh(0.6, 64, 8), start.y, 1.0).valid
