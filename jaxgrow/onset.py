@@ -48,6 +48,7 @@ import numpy as np
 from .solvers.newton import NewtonStatus
 
 KINDS = ("crease", "detach")
+CREASE_ANGLE_DEG = 90.0  # a crease tip: lumen-side angle below this (contact_tube's crease event)
 
 
 @dataclasses.dataclass
@@ -57,7 +58,9 @@ class OnsetResult:
     ``branch``: per continuation point on the stable part of the new branch, from its start
     down to the fold: ``g``, ``energy_new``, ``energy_old`` (the wall-supported branch at the
     same g), ``delta`` = new − old, ``max_distance`` (largest nodal distance between the
-    two states, B). ``status``: "ok"; "incomplete" (a fold or a Maxwell g not found, see
+    two states, B), ``sharp_nodes`` (inner nodes whose lumen-side angle is below 90°, the
+    crease event's test: one per closed crease tip, so a change along the branch means a crease
+    opened or closed) and ``min_groove_angle_deg``. ``status``: "ok"; "incomplete" (a fold or a Maxwell g not found, see
     ``message``); or "failed" with ``message``.
     """
 
@@ -210,7 +213,8 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     def result(status="ok", message="", **kw):
         base = dict(kind=kind, ab=ab, gap=gap, g_observed=None, g_fold=None, g_maxwell=None,
                     mesh=mesh, branch={"g": [], "energy_new": [], "energy_old": [],
-                                       "delta": [], "max_distance": []})
+                                       "delta": [], "max_distance": [], "sharp_nodes": [],
+                                       "min_groove_angle_deg": []})
         base.update(kw)
         return OnsetResult(status=status, message=message,
                            wall_time_s=time.perf_counter() - t0, **base)
@@ -290,6 +294,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     start_state = MeshState.from_mesh(perfect_mesh, np.asarray(y_b), g_b)
     g_list, e_new, e_old, dist = [g_b], [total_energy(tube, y_b, g_b)], \
         [total_energy(tube, y_o, g_b)], [branch_distance(y_b, y_o, X_ref)]
+    angles = [tube.groove_angles(y_b)]
     if dist[0] < separation:
         return result("failed", f"the {kind} state carried to the perfect mesh at g={g_b:.5f} "
                       f"relaxed back onto the axisymmetric branch (max nodal distance "
@@ -316,7 +321,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
         if ok and y_o is not None and d >= separation:
             y_prev, g_prev = y_b, g_list[-1]
             y_b, y_b_old = st.y, y_o
-            g_list.append(g_try), dist.append(d)
+            g_list.append(g_try), dist.append(d), angles.append(tube.groove_angles(y_b))
             e_new.append(total_energy(tube, y_b, g_try))
             e_old.append(total_energy(tube, y_o, g_try))
             say(f"new branch at g={g_try:.6f}: ΔE={e_new[-1] - e_old[-1]:+.4e}, max distance "
@@ -332,7 +337,9 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     msg = "" if g_fold is not None else (lost or f"stopped after {n_solves} solves")
     delta = [a - b for a, b in zip(e_new, e_old)]
     branch = {"g": g_list, "energy_new": e_new, "energy_old": e_old, "delta": delta,
-              "max_distance": dist}
+              "max_distance": dist,
+              "sharp_nodes": [int(np.sum(a < CREASE_ANGLE_DEG)) for a in angles],
+              "min_groove_angle_deg": [float(np.min(a)) for a in angles]}
 
     # 4. Maxwell
     g_mx, why = maxwell_crossing(g_list, delta)
@@ -362,7 +369,7 @@ def _start_from(tube, mesh, start, say):
     st, _, _ = tube.solve_contact(jnp.asarray(y), g=start.g)
     if int(st.status) != NewtonStatus.CONVERGED:
         say(f"Newton from the carried state: {NewtonStatus(int(st.status)).name}; relaxing")
-        st, _, _, _ = tube.relax(jnp.asarray(y), g=start.g)
+        st, _, _, _ = tube.relax(jnp.asarray(y), g=start.g, progress=say)
     if int(st.status) != NewtonStatus.CONVERGED:
         return None, 0, f"the start state carried to this mesh did not converge at g={start.g:.5f}"
     say(f"re-solved on this mesh at g={start.g:.6f} ({int(st.iteration)} Newton iterations)")
