@@ -30,6 +30,9 @@ Procedure (:func:`energy_onset`):
    E_new(g_i) − E_axi(g_i), and g_maxwell is the zero of ΔE(g), by linear interpolation
    between the bracketing points (``None`` with the reason when ΔE keeps one sign).
 
+With ``start`` (a new-branch state of another mesh, :mod:`jaxgrow.transfer`), steps 1–2 are
+replaced by carrying that state over and re-solving it (mesh sequencing).
+
 Both onsets depend on the mesh the way the crease itself does (a crease has no length
 scale in a half-space, and the mesh supplies one): refine near the inner surface and watch
 them converge. The ``mesh`` entry of the result says which mesh.
@@ -59,9 +62,11 @@ class OnsetResult:
     down to the fold: ``g``, ``energy_new``, ``energy_old`` (the wall-supported branch at the
     same g), ``delta`` = new − old, ``max_distance`` (largest nodal distance between the
     two states, B), ``sharp_nodes`` (inner nodes whose lumen-side angle is below 90°, the
-    crease event's test: one per closed crease tip, so a change along the branch means a crease
-    opened or closed) and ``min_groove_angle_deg``. ``status``: "ok"; "incomplete" (a fold or a Maxwell g not found, see
-    ``message``); or "failed" with ``message``.
+    crease event's test: one per closed crease tip, so a change along the branch means a
+    crease opened or closed) and ``min_groove_angle_deg``. ``status``: "ok"; "incomplete"
+    (a fold or a Maxwell g not found, see ``message``); or "failed" with ``message``.
+    ``start_state``: the new branch's first state on this mesh (a
+    :class:`jaxgrow.transfer.MeshState`), from which a finer mesh's onset can start.
     """
 
     kind: str
