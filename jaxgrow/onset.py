@@ -243,8 +243,8 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
         return None
 
     if start is not None:
-        g_b, g_obs, fwd = float(start.g), None, None
-        y_b, n_fwd, msg = _start_from(tube, perfect_mesh, start, say)
+        g_b, g_obs, fwd, n_fwd = float(start.g), None, None, 0
+        y_b, msg = _start_from(tube, perfect_mesh, start, say)
         if y_b is None:
             return result("failed", msg)
     else:
@@ -359,7 +359,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
 
 
 def _start_from(tube, mesh, start, say):
-    """energy_onset's steps 1–2 replaced by a given new-branch state: (y or None, 0, message)."""
+    """energy_onset's steps 1–2 replaced by a given new-branch state: (y or None, message)."""
     from .check import check_mesh_state
     from .transfer import transfer_state
 
@@ -368,14 +368,14 @@ def _start_from(tube, mesh, start, say):
     say(f"state of a {start.nodes.shape[0]}-node mesh at g={start.g:.6f} carried over "
         f"({'valid' if chk.valid else 'INVALID'}: min area ratio {chk.min_area_ratio:.3f})")
     if not chk.valid:
-        return None, 0, (f"the start state carried to this mesh is not admissible "
-                         f"({chk.n_inverted} inverted triangles, {chk.n_crossings} boundary "
-                         f"crossings, {chk.n_outside} nodes outside the wall)")
+        return None, (f"the start state carried to this mesh is not admissible "
+                      f"({chk.n_inverted} inverted triangles, {chk.n_crossings} boundary "
+                      f"crossings, {chk.n_outside} nodes outside the wall)")
     st, _, _ = tube.solve_contact(jnp.asarray(y), g=start.g)
     if int(st.status) != NewtonStatus.CONVERGED:
         say(f"Newton from the carried state: {NewtonStatus(int(st.status)).name}; relaxing")
         st, _, _, _ = tube.relax(jnp.asarray(y), g=start.g, progress=say)
     if int(st.status) != NewtonStatus.CONVERGED:
-        return None, 0, f"the start state carried to this mesh did not converge at g={start.g:.5f}"
+        return None, f"the start state carried to this mesh did not converge at g={start.g:.5f}"
     say(f"re-solved on this mesh at g={start.g:.6f} ({int(st.iteration)} Newton iterations)")
-    return st.y, 0, ""
+    return st.y, ""

@@ -53,9 +53,8 @@ def test_interior_nodes_get_the_p1_map_and_boundary_nodes_lie_on_the_source_poly
         d = _point_segment_distance(x_f[loop_f][:, None, :], a[None], b[None]).min(axis=1)
         assert np.max(d) < 1e-13
         # the reference point used is on the chord: radius R cos(π/n) at mid-edge angles
-        R = np.linalg.norm(fine.nodes[loop_f[0]])
         X_mid = fine.nodes[loop_f[1::2]] * np.cos(np.pi / 32)
-        assert np.max(np.abs(x_f[loop_f[1::2]] - _affine(X_mid))) < 1e-13, R
+        assert np.max(np.abs(x_f[loop_f[1::2]] - _affine(X_mid))) < 1e-13
 
 
 def test_a_closed_crease_carried_to_finer_meshes_stays_admissible():
