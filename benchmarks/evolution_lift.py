@@ -70,12 +70,14 @@ def run_case(ab, n_theta, n_r, seed, g_max, progress=None) -> dict:
             "accepted_states": len(path.g), "invalid_states_g": invalid, "wall_time_s": wall_s,
             "path": {"g": [float(v) for v in path.g],
                      "lift_over_h": [float(v) for v in gaps],
-                     "min_groove_angle_deg": [float(v) for v in path.extra["min_groove_angle_deg"]]}}
+                     "min_groove_angle_deg": [float(v) for v in
+                                              path.extra["min_groove_angle_deg"]]}}
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", default=DEFAULT_CASES, help="NTHETAxNR:SEED,... (default: %(default)s)")
+    ap.add_argument("--cases", default=DEFAULT_CASES,
+                    help="NTHETAxNR:SEED,... (default: %(default)s)")
     ap.add_argument("--ab", type=float, default=0.75)
     ap.add_argument("--g-max", type=float, default=1.5, help="end of each run (default 1.5, "
                     "below lumen closure at 1.512 for A/B = 0.75)")
@@ -106,7 +108,10 @@ def main(argv=None) -> int:
             print(f"[lift] {key}: already in {out}, skipped", flush=True)
             continue
         t0 = time.perf_counter()
-        say = lambda m: print(f"[lift {key} {time.perf_counter() - t0:7.1f}s] {m}", flush=True)  # noqa: E731
+
+        def say(msg, key=key, t0=t0):
+            print(f"[lift {key} {time.perf_counter() - t0:7.1f}s] {msg}", flush=True)
+
         rec = run_case(args.ab, nt, nr, seed, args.g_max, progress=say)
         rec["provenance"] = provenance()
         data["cases"][key] = rec

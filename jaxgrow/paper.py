@@ -185,9 +185,9 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
         extra += (f" The outer surface's largest distance from the wall is {lift:.2%} of h "
                   f"(detach: more than 1 % of h).")
         if key == "fig9":
-            extra += (" At this A/B the lift stays at 0.5–2.3 % of h on the 128×16 mesh over "
-                      "seeds 0–2 of the random imperfection, so the detach event is marginal: the creases, not a snap "
-                      "inward, take up the growth (README, \"A/B = 0.75\").")
+            extra += (" At this A/B the detach event is marginal: the creases, not a snap "
+                      "inward, take up the growth, and the lift changes with the imperfection "
+                      "and the mesh (README, \"A/B = 0.75\"; benchmarks/evolution_lift.py).")
         sections.append((f"Fig. {key[3:]}: evolution, A/B = {title_ab}", f"evolution/{r['figure']}",
                          f"The paper: the tube {claim}. Here: phase {seen}, crease at g = "
                          f"{_fmt(ev['crease'])}, detach at {_fmt(ev['detach'])}, the run "

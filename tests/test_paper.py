@@ -39,8 +39,8 @@ def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
     # moves the outer surface by a sizeable fraction of h).
     assert mid["events"]["crease"] is not None, mid["events"]
     assert mid["events"]["detach"] is None or mid["events"]["detach"] > mid["events"]["crease"]
-    assert max(mid["path"]["max_wall_gap"]) < 0.05 * (1 - 0.75), mid["events"]
-    assert max(thin["path"]["max_wall_gap"]) > 0.5 * (1 - 0.9)      # the thin tube's snap
+    assert max(mid["path"]["max_wall_gap"]) < 0.05 * (1 - mid["ab"]), mid["events"]
+    assert max(thin["path"]["max_wall_gap"]) > 0.5 * (1 - thin["ab"])  # the thin tube's snap
 
 
 @pytest.mark.slow
