@@ -153,6 +153,9 @@ class ContactTube(ConfinedTube):
         self._ctangent = jax.jit(self._ctangent_impl)
         self.prox_problem = self._prox_problem()
         self._psolve = jax.jit(self._psolve_impl)
+        self._hessian_diag_mean = jax.jit(
+            lambda y, params, growth, contact:
+            jnp.mean(self.contact_hessian(y, params, growth, contact).values[contact.diag]))
 
     def build_contact(self, y, params: TubeParams | None = None) -> ContactData:
         """Candidate pairs around the state y and their sparse pattern (NumPy, outside jit)."""
@@ -331,8 +334,8 @@ class ContactTube(ConfinedTube):
         growth = self.growth(g)
         y = jnp.asarray(y0, jnp.float64)
         contact = self.build_contact(y, params)
-        H = self.contact_hessian(y, params, growth, contact)
-        c_scale = float(jnp.mean(H.values[contact.diag]))
+        # jitted: evaluated eagerly, the Hessian runs op by op and compiles each op (~15 s)
+        c_scale = float(self._hessian_diag_mean(y, params, growth, contact))
         c = c0_rel * c_scale
         total, stalled = 0, 0
         for k in range(max_outer):
@@ -436,8 +439,8 @@ class ContactTube(ConfinedTube):
         params = self.params if params is None else params
         x = np.asarray(params.X) + np.asarray(y).reshape(-1, 2)
         pr = np.asarray(contact.pairs)
-        d2 = jax.vmap(sc.point_edge_distance_sq)(jnp.asarray(x[pr[:, 0]]), jnp.asarray(x[pr[:, 1]]),
-                                                jnp.asarray(x[pr[:, 2]]))
+        d2 = _pair_distance_sq(jnp.asarray(x[pr[:, 0]]), jnp.asarray(x[pr[:, 1]]),
+                               jnp.asarray(x[pr[:, 2]]))
         return np.where(np.asarray(contact.mask), np.sqrt(np.asarray(d2)), np.nan)
 
     # ------------------------------------------------------------------ growth-path hooks
@@ -543,6 +546,10 @@ class ContactTube(ConfinedTube):
         return path_events(path.g, path.extra, self.mesh.ab, detach_threshold,
                            closure_fraction, crease_angle_deg,
                            g_contact=float(theory.g_contact(self.mesh.ab, self.gap)))
+
+
+# jitted once (run eagerly, each of its operations would compile on its own)
+_pair_distance_sq = jax.jit(jax.vmap(sc.point_edge_distance_sq))
 
 
 def lumen_angles_deg(x, loop):

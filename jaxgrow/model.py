@@ -72,6 +72,12 @@ WALL_CLOSE_FRACTION = 0.9
 #: changes the step, never the equations ∇E = 0).
 DIAGONAL_SHIFT = 1e-10
 
+# jitted forms of helpers the host calls between solves (see ConfinedTube.__init__)
+_element_geometry_jit = jax.jit(element_geometry)
+_clip_to_wall_jit = jax.jit(clip_to_wall)
+_initial_point_jit = jax.jit(initial_point, static_argnums=(0, 4, 5))
+
+
 
 def rotation_generator(y, X):
     """t = (−x₂, x₁) flattened (2N,), x = X + y: the infinitesimal rotation about the origin."""
@@ -214,6 +220,12 @@ class ConfinedTube:
         self._tangent = jax.jit(self._tangent_impl)
         self._lowest_jit = jax.jit(self._lowest_impl, static_argnums=4)
         self._bilateral_jit = jax.jit(self._bilateral_impl, static_argnums=(3,))
+        # host-side helpers, jitted: run eagerly, each jnp operation would compile on its own
+        # (tens of milliseconds apiece on a CPU, hundreds of them per new mesh size)
+        self._observables_jit = jax.jit(self._observables_impl)
+        self._element_fields_jit = jax.jit(self._element_fields_impl)
+        self._initial_displacement_jit = jax.jit(self._initial_displacement_impl)
+        self._max_step_jit = jax.jit(self.max_step)
 
     # ------------------------------------------------------------------ parameters
     def make_params(self, mesh: AnnulusMesh | None = None, gap: float | None = None) -> TubeParams:
@@ -226,7 +238,7 @@ class ConfinedTube:
             raise ValueError("make_params needs a mesh with the same topology as the tube's mesh")
         theory.validate_geometry(mesh.ab, gap)
         X = jnp.asarray(mesh.nodes)
-        geom = element_geometry(X, self.triangles)
+        geom = _element_geometry_jit(X, self.triangles)
         R = mesh.layer_radii()
         layer_size = float(R[-1] - R[-2])
         dhat, k_b = wall_barrier_parameters(self.mu, layer_size, self.dhat_rel, self.stiffness_rel)
@@ -380,6 +392,9 @@ class ConfinedTube:
         """Start point at g = 1: u = 0, shrunk uniformly if needed so that every outer node
         lies at least d̂/2 inside the wall (the barrier is infinite on the wall itself)."""
         params = self.params if params is None else params
+        return self._initial_displacement_jit(params)
+
+    def _initial_displacement_impl(self, params):
         r_out = jnp.max(jnp.linalg.norm(params.X[self.outer_nodes], axis=1))
         target = params.wall_radius - 0.5 * params.dhat
         s = jnp.minimum(1.0, target / r_out)
@@ -396,19 +411,23 @@ class ConfinedTube:
         """
         params = self.params if params is None else params
         growth = self.growth(1.0) if growth is None else growth
-        x = params.X + jnp.asarray(y).reshape(-1, 2)
+        out = self._observables_jit(jnp.asarray(y, jnp.float64), params, growth)
+        return {k: float(v) for k, v in out.items()}
+
+    def _observables_impl(self, y, params, growth):
+        x = params.X + y.reshape(-1, 2)
         F = deformation_gradients(x, self.triangles, params.geom)
         J = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
         Je = J / (growth.g_r * growth.g_theta)
         r_in = jnp.linalg.norm(x[self.inner_nodes], axis=1)
         r_out = jnp.linalg.norm(x[self.outer_nodes], axis=1)
         return {
-            "inner_radius": float(jnp.mean(r_in)),
-            "outer_radius": float(jnp.mean(r_out)),
-            "min_J": float(jnp.min(J)),
-            "min_Je": float(jnp.min(Je)),
-            "max_Je": float(jnp.max(Je)),
-            "min_wall_gap": float(jnp.min(params.wall_radius - r_out)),
+            "inner_radius": jnp.mean(r_in),
+            "outer_radius": jnp.mean(r_out),
+            "min_J": jnp.min(J),
+            "min_Je": jnp.min(Je),
+            "max_Je": jnp.max(Je),
+            "min_wall_gap": jnp.min(params.wall_radius - r_out),
         }
 
     def element_fields(self, y, params: TubeParams | None = None, growth: Growth | None = None):
@@ -417,7 +436,11 @@ class ConfinedTube:
         r (current centroid radius)."""
         params = self.params if params is None else params
         growth = self.growth(1.0) if growth is None else growth
-        x = params.X + jnp.asarray(y).reshape(-1, 2)
+        out = self._element_fields_jit(jnp.asarray(y, jnp.float64), params, growth)
+        return {k: np.asarray(v) for k, v in out.items()}
+
+    def _element_fields_impl(self, y, params, growth):
+        x = params.X + y.reshape(-1, 2)
         F = deformation_gradients(x, self.triangles, params.geom)
         sig, szz = cauchy_stress(F, growth.g_r, growth.g_theta, params.geom.e_r, params.mu,
                                  params.kappa)
@@ -431,7 +454,7 @@ class ConfinedTube:
         J = F[:, 0, 0] * F[:, 1, 1] - F[:, 0, 1] * F[:, 1, 0]
         out = dict(J=J, Je=J / (growth.g_r * growth.g_theta), sigma_rr=srr, sigma_tt=stt,
                    sigma_rt=srt, sigma_zz=szz, von_mises=von_mises(sig, szz), r=r)
-        return {k: np.asarray(v) for k, v in out.items()}
+        return out
 
     def ring_averages(self, y, params: TubeParams | None = None, growth: Growth | None = None):
         """Area-weighted averages of the element fields over each radial element layer.
@@ -646,7 +669,7 @@ class ConfinedTube:
                 path.message = f"initial solve at g={g_start}: {status_message(state.status)}"
                 return path
             args = self._continuation_args(state.y, params)
-            start = initial_point(problem, state.y, g_start, args, direction, opts)
+            start = _initial_point_jit(problem, state.y, g_start, args, direction, opts)
         else:
             y_b, g_b, mode, eps = branch
             y_b = jnp.asarray(np.asarray(y_b).ravel(), jnp.float64)
@@ -888,7 +911,8 @@ class ConfinedTube:
         on = np.asarray(self.mesh.outer_nodes)
         x = (np.asarray(params.X) + y.reshape(-1, 2))[on]
         dy = dy.reshape(-1, 2).copy()
-        dy[on] = np.asarray(clip_to_wall(jnp.asarray(x), jnp.asarray(dy[on]), params.wall_radius))
+        dy[on] = np.asarray(_clip_to_wall_jit(jnp.asarray(x), jnp.asarray(dy[on]),
+                                              params.wall_radius))
         return dy.ravel()
 
     # hooks for subclasses (self-contact): one load step's solve, the predictor's step bound,
@@ -897,7 +921,7 @@ class ConfinedTube:
         return self._solve(y0, params, self.growth(g)), None
 
     def _predictor_max_step(self, y, dy, params):
-        return self.max_step(y, dy, params)
+        return self._max_step_jit(y, dy, params)
 
     def _step_tangent(self, y, params, g, extra):
         return self.tangent(y, g, params)
