@@ -148,11 +148,13 @@ class ContactTube(ConfinedTube):
         # off-diagonal slots, block after block (flat m×m indices)
         self._dummy_off = (base + (bi.ravel() * m + bj.ravel())[off][None, :]).ravel()
         self.contact_problem = self._contact_problem()
-        self._csolve = jax.jit(self._csolve_impl)
-        self._csolve_probe = jax.jit(self._csolve_probe_impl)
         self._ctangent = jax.jit(self._ctangent_impl)
         self.prox_problem = self._prox_problem()
-        self._psolve = jax.jit(self._psolve_impl)
+        # ONE compiled program for every contact solve (plain, probe, proximal): the plain
+        # solves are proximal ones with c = 0 (which adds exact zeros to E, ∇E and H), and the
+        # options are arguments, not constants. Three programs took ~11 s each to compile
+        # on a 2-core CPU for a 32×4 mesh.
+        self._solve_prox = jax.jit(self._solve_prox_impl)
         self._hessian_diag_mean = jax.jit(
             lambda y, params, growth, contact:
             jnp.mean(self.contact_hessian(y, params, growth, contact).values[contact.diag]))
@@ -310,9 +312,29 @@ class ContactTube(ConfinedTube):
                                                       a[3]),
         )
 
-    def _psolve_impl(self, y0, params, growth, contact, prox):
+    def _solve_prox_impl(self, y0, params, growth, contact, prox, options):
+        return newton_solve(self.prox_problem, y0, (params, growth, contact, prox), options)
+
+    @staticmethod
+    def _traced_options(options: NewtonOptions) -> NewtonOptions:
+        # arrays, so that solves with different options share one compiled program
+        # (strong types: a weak-typed scalar would key a second program)
+        return NewtonOptions(*(jnp.asarray(v, jnp.int32 if isinstance(v, int) else jnp.float64)
+                               for v in options))
+
+    def _psolve(self, y0, params, growth, contact, prox):
         opts = self.options._replace(rtol=max(self.options.rtol, PROX_RTOL))
-        return newton_solve(self.prox_problem, y0, (params, growth, contact, prox), opts)
+        prox = tuple(jnp.asarray(v, jnp.float64) for v in prox)
+        return self._solve_prox(y0, params, growth, contact, prox, self._traced_options(opts))
+
+    def _csolve(self, y0, params, growth, contact, options=None):
+        opts = self._traced_options(self.options if options is None else options)
+        zero = (jnp.zeros((), jnp.float64), jnp.zeros_like(y0))
+        return self._solve_prox(y0, params, growth, contact, zero, opts)
+
+    def _csolve_probe(self, y0, params, growth, contact):
+        return self._csolve(y0, params, growth, contact,
+                            self.options._replace(max_iterations=PROBE_ITERATIONS))
 
     def relax(self, y0, params=None, g=None, c0_rel=1e-3, max_outer=1000, max_iterations=30000,
               progress=None):
@@ -370,13 +392,6 @@ class ContactTube(ConfinedTube):
                 break
         state, contact, _ = self.solve_contact(y, params, growth)
         return state, contact, max_outer, total + int(state.iteration)
-
-    def _csolve_impl(self, y0, params, growth, contact):
-        return newton_solve(self.contact_problem, y0, (params, growth, contact), self.options)
-
-    def _csolve_probe_impl(self, y0, params, growth, contact):
-        opts = self.options._replace(max_iterations=PROBE_ITERATIONS)
-        return newton_solve(self.contact_problem, y0, (params, growth, contact), opts)
 
     def solve_contact(self, y0, params=None, growth=None, g=None, max_refresh=500,
                       probe: bool = False):
