@@ -186,17 +186,18 @@ def test_predictor_walks_past_the_first_candidate_lists_skin():
     R = np.linalg.norm(X, axis=1)
     shift = 1.5 * tube.skin  # the skin bound allows 0.5·skin per list
     dy = jnp.asarray((-shift * np.clip((1.0 - R) / 0.4, 0, 1)[:, None] * X / R[:, None]).ravel())
-    first = float(tube.contact_max_step(y, dy, params, tube.build_contact(y, params)))
+    # (jitted: run eagerly, each operation would compile on its own, ~10 s in all)
+    first = float(jax.jit(tube.contact_max_step)(y, dy, params, tube.build_contact(y, params)))
     assert 0.25 < first < 0.4
     assert tube._predictor_max_step(y, dy, params) == np.inf
     # independent: all pairs, no broad phase
     bn, be = tube.boundary_nodes, tube.boundary_edges
     allpairs = np.array([(p, a, b) for p in bn for a, b in be if p != a and p != b])
     x = jnp.asarray(X) + y.reshape(-1, 2)
-    a_all = float(sc.max_step_pairs(x, dy.reshape(-1, 2), jnp.asarray(allpairs),
-                                    jnp.ones(len(allpairs), bool)))
+    a_all = float(jax.jit(sc.max_step_pairs)(x, dy.reshape(-1, 2), jnp.asarray(allpairs),
+                                             jnp.ones(len(allpairs), bool)))
     assert a_all > 1.0
-    assert float(tube.max_step(y, dy, params)) > 1.0
+    assert float(jax.jit(tube.max_step)(y, dy, params)) > 1.0
 
 
 def test_predictor_bound_stops_at_a_wall_beyond_the_first_list():

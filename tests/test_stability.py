@@ -1,6 +1,7 @@
 """Stability of tube states: lowest Hessian eigenvalues against a dense eigensolver, and the
 mode number of a mode of known wavenumber."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -21,7 +22,9 @@ def test_lowest_modes_match_dense_eigensolver(cls):
     # dense reference: the Hessian column by column through the same operator, shift removed,
     # rotation projected out
     args = tube._continuation_args(y, tube.params)
-    Hs, n_total = tube._stability_operators(y, tube.params, 1.05, args)
+    # (jitted: assembled eagerly, the Hessian compiles op by op, ~20 s)
+    Hs, n_total = jax.jit(lambda y, a: tube._stability_operators(y, tube.params, 1.05, a))(y, args)
+    n_total = int(n_total)
     full = np.zeros((n_total, n_total))
     full[np.asarray(Hs.rows), np.asarray(Hs.cols)] = np.asarray(Hs.values)
     H = full[: y.size, : y.size] - 1e-10 * tube.params.kappa * np.eye(y.size)
