@@ -155,9 +155,6 @@ class ContactTube(ConfinedTube):
         # options are arguments, not constants. Three programs took ~11 s each to compile
         # on a 2-core CPU for a 32×4 mesh.
         self._solve_prox = jax.jit(self._solve_prox_impl)
-        self._hessian_diag_mean = jax.jit(
-            lambda y, params, growth, contact:
-            jnp.mean(self.contact_hessian(y, params, growth, contact).values[contact.diag]))
 
     def build_contact(self, y, params: TubeParams | None = None) -> ContactData:
         """Candidate pairs around the state y and their sparse pattern (NumPy, outside jit)."""
@@ -356,8 +353,10 @@ class ContactTube(ConfinedTube):
         growth = self.growth(g)
         y = jnp.asarray(y0, jnp.float64)
         contact = self.build_contact(y, params)
-        # jitted: evaluated eagerly, the Hessian runs op by op and compiles each op (~15 s)
-        c_scale = float(self._hessian_diag_mean(y, params, growth, contact))
+        # eager on purpose (it compiles op by op, ~15 s on a 2-core CPU the first time): the
+        # jitted Hessian differs from it in the last bits, and a snap's path follows c's bits
+        H = self.contact_hessian(y, params, growth, contact)
+        c_scale = float(jnp.mean(H.values[contact.diag]))
         c = c0_rel * c_scale
         total, stalled = 0, 0
         for k in range(max_outer):

@@ -72,11 +72,6 @@ WALL_CLOSE_FRACTION = 0.9
 #: changes the step, never the equations ∇E = 0).
 DIAGONAL_SHIFT = 1e-10
 
-# jitted forms of helpers the host calls between solves (see ConfinedTube.__init__)
-_element_geometry_jit = jax.jit(element_geometry)
-_clip_to_wall_jit = jax.jit(clip_to_wall)
-_initial_point_jit = jax.jit(initial_point, static_argnums=(0, 4, 5))
-
 
 
 def rotation_generator(y, X):
@@ -225,7 +220,6 @@ class ConfinedTube:
         self._observables_jit = jax.jit(self._observables_impl)
         self._element_fields_jit = jax.jit(self._element_fields_impl)
         self._initial_displacement_jit = jax.jit(self._initial_displacement_impl)
-        self._max_step_jit = jax.jit(self.max_step)
 
     # ------------------------------------------------------------------ parameters
     def make_params(self, mesh: AnnulusMesh | None = None, gap: float | None = None) -> TubeParams:
@@ -238,7 +232,7 @@ class ConfinedTube:
             raise ValueError("make_params needs a mesh with the same topology as the tube's mesh")
         theory.validate_geometry(mesh.ab, gap)
         X = jnp.asarray(mesh.nodes)
-        geom = _element_geometry_jit(X, self.triangles)
+        geom = element_geometry(X, self.triangles)  # eager on purpose: see _predictor_max_step
         R = mesh.layer_radii()
         layer_size = float(R[-1] - R[-2])
         dhat, k_b = wall_barrier_parameters(self.mu, layer_size, self.dhat_rel, self.stiffness_rel)
@@ -669,7 +663,7 @@ class ConfinedTube:
                 path.message = f"initial solve at g={g_start}: {status_message(state.status)}"
                 return path
             args = self._continuation_args(state.y, params)
-            start = _initial_point_jit(problem, state.y, g_start, args, direction, opts)
+            start = initial_point(problem, state.y, g_start, args, direction, opts)
         else:
             y_b, g_b, mode, eps = branch
             y_b = jnp.asarray(np.asarray(y_b).ravel(), jnp.float64)
@@ -911,8 +905,7 @@ class ConfinedTube:
         on = np.asarray(self.mesh.outer_nodes)
         x = (np.asarray(params.X) + y.reshape(-1, 2))[on]
         dy = dy.reshape(-1, 2).copy()
-        dy[on] = np.asarray(_clip_to_wall_jit(jnp.asarray(x), jnp.asarray(dy[on]),
-                                              params.wall_radius))
+        dy[on] = np.asarray(clip_to_wall(jnp.asarray(x), jnp.asarray(dy[on]), params.wall_radius))
         return dy.ravel()
 
     # hooks for subclasses (self-contact): one load step's solve, the predictor's step bound,
@@ -921,7 +914,9 @@ class ConfinedTube:
         return self._solve(y0, params, self.growth(g)), None
 
     def _predictor_max_step(self, y, dy, params):
-        return self._max_step_jit(y, dy, params)
+        # eager, like the mesh geometry and the wall clip: jitted, XLA's fused arithmetic
+        # differs in the last bits, and past a bifurcation the path follows those bits
+        return self.max_step(y, dy, params)
 
     def _step_tangent(self, y, params, g, extra):
         return self.tangent(y, g, params)
