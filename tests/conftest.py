@@ -9,7 +9,8 @@ proximal relaxation on a 32×4 mesh takes ~31 s cold and ~8 s from the cache. Re
 same either way (the cache stores executables, bit for bit).
 
 The cache is a fresh temporary folder, removed at the end, so every run starts cold, as CI's
-clean clone does; set JAXGROW_TEST_XLA_CACHE to a folder to keep one between runs instead.
+clean clone does. Under pytest-xdist (``pytest -n 2``) each worker process runs this file and
+keeps its own folder; set JAXGROW_TEST_XLA_CACHE to a folder to keep one between runs instead.
 """
 
 import os
