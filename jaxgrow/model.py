@@ -73,7 +73,6 @@ WALL_CLOSE_FRACTION = 0.9
 DIAGONAL_SHIFT = 1e-10
 
 
-
 def rotation_generator(y, X):
     """t = (−x₂, x₁) flattened (2N,), x = X + y: the infinitesimal rotation about the origin."""
     x = X + y.reshape(-1, 2)
