@@ -152,8 +152,8 @@ class ContactTube(ConfinedTube):
         self.prox_problem = self._prox_problem()
         # ONE compiled program for every contact solve (plain, probe, proximal): the plain
         # solves are proximal ones with c = 0 (which adds exact zeros to E, ∇E and H), and the
-        # options are arguments, not constants. Three programs took ~11 s each to compile
-        # on a 2-core CPU for a 32×4 mesh.
+        # options are arguments (a pytree of traced scalars), not constants. Three programs
+        # took ~11 s each to compile on a 2-core CPU for a 32×4 mesh.
         self._solve_prox = jax.jit(self._solve_prox_impl)
 
     def build_contact(self, y, params: TubeParams | None = None) -> ContactData:
@@ -312,22 +312,15 @@ class ContactTube(ConfinedTube):
     def _solve_prox_impl(self, y0, params, growth, contact, prox, options):
         return newton_solve(self.prox_problem, y0, (params, growth, contact, prox), options)
 
-    @staticmethod
-    def _traced_options(options: NewtonOptions) -> NewtonOptions:
-        # arrays, so that solves with different options share one compiled program
-        # (strong types: a weak-typed scalar would key a second program)
-        return NewtonOptions(*(jnp.asarray(v, jnp.int32 if isinstance(v, int) else jnp.float64)
-                               for v in options))
-
     def _psolve(self, y0, params, growth, contact, prox):
         opts = self.options._replace(rtol=max(self.options.rtol, PROX_RTOL))
         prox = tuple(jnp.asarray(v, jnp.float64) for v in prox)
-        return self._solve_prox(y0, params, growth, contact, prox, self._traced_options(opts))
+        return self._solve_prox(y0, params, growth, contact, prox, opts)
 
     def _csolve(self, y0, params, growth, contact, options=None):
-        opts = self._traced_options(self.options if options is None else options)
         zero = (jnp.zeros((), jnp.float64), jnp.zeros_like(y0))
-        return self._solve_prox(y0, params, growth, contact, zero, opts)
+        return self._solve_prox(y0, params, growth, contact, zero,
+                                self.options if options is None else options)
 
     def _csolve_probe(self, y0, params, growth, contact):
         return self._csolve(y0, params, growth, contact,
