@@ -30,6 +30,10 @@ processes hits them alike; a ratio is the median over rounds of the ratio in the
    against jaxgrow's (relative Frobenius / 2-norm), which proves the energies are the same.
 5. Peak memory: ``ru_maxrss`` of the process before and after the path, and the bytes held
    in live JAX arrays after the path.
+6. When Intel MKL PARDISO is installed (the ``pardiso`` extra), items 1-2 again for
+   ``ConfinedTube(mesh, linear_solver="pardiso")`` (the same model with PARDISO's symmetric
+   LDLᵀ, the analysis reused between solves), timed in the same interleaved rounds, and the
+   same ratios for it (keys ending in ``_pardiso``). ``--no-pardiso`` skips it.
 
 Results go to ``benchmarks/results/core.json`` (``core_quick.json`` with ``--quick``) together
 with the machine, the package versions, the date and the command line; a table is printed.
@@ -132,7 +136,8 @@ def machine_info():
         "load_average_at_start": list(os.getloadavg()),
         "python": platform.python_version(),
         "versions": {p: version(p) for p in
-                     ("jax", "jaxlib", "klujax", "scipy", "scikit-fem", "numpy", "jaxgrow")},
+                     ("jax", "jaxlib", "klujax", "scipy", "scikit-fem", "numpy", "mkl", "jaxgrow")},
+        "mkl_num_threads_env": os.environ.get("MKL_NUM_THREADS"),
         "jax_backend": jax.default_backend(),
         "git_commit": commit,
         "jaxgrow_dirty": dirty,
@@ -205,9 +210,10 @@ def first_iterate(tube, path, i):
     return jnp.asarray(y2) + min(1.0, 0.9 * a) * dy
 
 
-def bench_iteration(tube, path, reps, mmd_reps):
-    """Items 2-4: one Newton iteration, its parts, the splu floor and the scikit-fem peer
-    iteration, all on the same state and matrix, timed in interleaved rounds."""
+def bench_iteration(tube, path, reps, mmd_reps, tube_pardiso=None):
+    """Items 2-4 (and 6 with ``tube_pardiso``): one Newton iteration, its parts, the splu floor
+    and the scikit-fem peer iteration, all on the same state and matrix, timed in interleaved
+    rounds."""
     import klujax
 
     params, growth = tube.params, tube.growth(G_STATE)
@@ -233,6 +239,19 @@ def bench_iteration(tube, path, reps, mmd_reps):
     peer_default = SkfemPeer(tube, G_STATE, quadrature="default")
     y_np = np.asarray(y)
     peer_asm = []
+    extra = []
+    if tube_pardiso is not None:
+        from jaxgrow.solvers.pardiso import pardiso_solve  # noqa: PLC0415
+
+        psolve = jax.jit(pardiso_solve)
+        pstep = jax.jit(lambda s, a: newton_step(tube_pardiso.problem, s, a, tube_pardiso.options))
+        ps_pred = jax.block_until_ready(
+            newton_init(tube_pardiso.problem, y_pred, args, tube_pardiso.options))
+        extra = [
+            ("pardiso_solve", lambda: jax.block_until_ready(psolve(H, rhs)), reps),
+            ("newton_step_first_iterate_pardiso",
+             lambda: jax.block_until_ready(pstep(ps_pred, args)), reps),
+        ]
 
     def peer_iteration():
         _, t_asm, _ = peer.iteration(y_np)
@@ -252,7 +271,7 @@ def bench_iteration(tube, path, reps, mmd_reps):
         ("skfem_iteration", peer_iteration, reps),
         ("skfem_default_quadrature_iteration", lambda: peer_default.iteration(y_np),
          max(3, reps // 3)),
-    ]
+    ] + extra
     for _, fn, _ in pieces:  # compile / warm up (skfem's eager JAX ops compile on first use)
         fn()
     peer_asm.clear()
@@ -287,6 +306,12 @@ def bench_iteration(tube, path, reps, mmd_reps):
         "skfem_assembly_over_jaxgrow_assembly": m("skfem_assembly")
         / (m("value_and_grad") + m("hessian_values")),
     }
+    if tube_pardiso is not None:
+        x_par = np.asarray(psolve(H, rhs))
+        st_par = pstep(ps_pred, args)
+        out["info"]["pardiso_vs_splu_solution_rel_diff"] = float(
+            np.linalg.norm(x_par - x_splu) / np.linalg.norm(x_splu))
+        out["info"]["first_iterate_step_pardiso"] = step_info(ps_pred, st_par)
     out["same_energy_check"] = same_energy_check(tube, peer, y, y_pred)
     return out
 
@@ -424,6 +449,18 @@ def print_table(res):
         ("  klujax.analyze alone (analysis upper bound)", ms(it["klu_analyze_only"]["median_s"])),
         ("Newton iteration (newton_step)", ms(it["newton_step_first_iterate"]["median_s"])),
         ("  same, at the converged state", ms(it["newton_step_converged"]["median_s"])),
+    ]
+    if "pardiso" in c:
+        pp = c["pardiso"]["path"]
+        rows += [
+            ("linear solve: PARDISO (linear_solver='pardiso')", ms(it["pardiso_solve"]["median_s"])),
+            ("Newton iteration with PARDISO",
+             ms(it["newton_step_first_iterate_pardiso"]["median_s"])),
+            ("whole path with PARDISO", f"{pp['median_s']:9.2f} s"),
+            ("  steps / mean Newton its per step",
+             f"{pp['n_steps']} / {pp['mean_newton_iterations_per_step']:.2f}"),
+        ]
+    rows += [
         ("splu factor+solve (COLAMD)", ms(it["splu_factor_solve"]["median_s"])),
         ("splu factor+solve (MMD_AT_PLUS_A)", ms(it["splu_mmd_factor_solve"]["median_s"])),
         ("scikit-fem assembly (K, residual)", ms(it["skfem_assembly"]["median_s"])),
@@ -447,6 +484,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true",
                     help="~2k-DOF mesh and few repeats (smoke test, < 1 min)")
+    ap.add_argument("--no-pardiso", action="store_true",
+                    help="skip the PARDISO backend even when it is installed")
     ap.add_argument("--out", type=Path, default=None,
                     help="output JSON (default benchmarks/results/core.json, core_quick.json "
                          "with --quick)")
@@ -463,10 +502,22 @@ def main(argv=None):
     print(f"mesh n_theta={n_theta} n_r={n_r}: {mesh.n_dofs} DOFs, {mesh.n_elements} triangles",
           file=sys.stderr)
 
+    from jaxgrow.solvers.pardiso import pardiso_available  # noqa: PLC0415
+
+    tube_pardiso = None
+    if not opts.no_pardiso and pardiso_available():
+        tube_pardiso = jaxgrow.ConfinedTube(mesh, linear_solver="pardiso")
+    elif not opts.no_pardiso:
+        print("PARDISO (the mkl wheel) is not installed: its rows are skipped", file=sys.stderr)
+
     print("[1/3] compile time and growth path ...", file=sys.stderr)
     path, comp = bench_compile_and_path(tube, path_reps)
+    if tube_pardiso is not None:
+        path_p, comp["pardiso"] = bench_compile_and_path(tube_pardiso, path_reps)
+        comp["pardiso"]["max_abs_displacement_difference_to_klu_path"] = float(max(
+            np.abs(np.asarray(a) - np.asarray(b)).max() for a, b in zip(path.u, path_p.u)))
     print("[2/3] Newton iteration, assembly, KLU, splu, scikit-fem peer ...", file=sys.stderr)
-    it = bench_iteration(tube, path, reps, mmd_reps)
+    it = bench_iteration(tube, path, reps, mmd_reps, tube_pardiso)
     print("[3/3] writing results", file=sys.stderr)
 
     # Ratios: median over rounds of (numerator / denominator) timed in the same round (the
@@ -493,6 +544,20 @@ def main(argv=None):
             "skfem_default_quadrature_iteration", "newton_step_first_iterate", ">=",
             TARGETS["skfem_iteration_over_newton_iteration"]),
     }
+    if tube_pardiso is not None:
+        ratios.update({
+            "newton_iteration_over_splu_pardiso": ratio(
+                "newton_step_first_iterate_pardiso", "splu_factor_solve", "<=",
+                TARGETS["newton_iteration_over_splu"]),
+            "skfem_iteration_over_newton_iteration_pardiso": ratio(
+                "skfem_iteration", "newton_step_first_iterate_pardiso", ">=",
+                TARGETS["skfem_iteration_over_newton_iteration"]),
+            "path_time_s_pardiso": {"value": comp["pardiso"]["path"]["median_s"], "op": "<=",
+                                    "target": TARGETS["path_time_s"]},
+            "skfem_default_quadrature_iteration_over_newton_iteration_pardiso": ratio(
+                "skfem_default_quadrature_iteration", "newton_step_first_iterate_pardiso", ">=",
+                TARGETS["skfem_iteration_over_newton_iteration"]),
+        })
     for r in ratios.values():
         r["met"] = bool(r["value"] <= r["target"] if r["op"] == "<=" else r["value"] >= r["target"])
     res = {

@@ -39,7 +39,7 @@ import numpy as np
 from . import self_contact as sc
 from .mesh import AnnulusMesh
 from .model import DEFAULT_KAPPA, DIAGONAL_SHIFT, ConfinedTube, Growth, TubeParams
-from .solvers.linear import SparseMatrix, sparse_solve
+from .solvers.linear import SparseMatrix
 from .solvers.psd import project_psd_blocks
 from .solvers.newton import NewtonOptions, NewtonProblem, NewtonStatus, newton_solve
 
@@ -242,7 +242,7 @@ class ContactTube(ConfinedTube):
 
     def _linear_solve(self, H, rhs):
         full = jnp.concatenate([rhs, jnp.zeros((self.n_dummy,) + rhs.shape[1:], rhs.dtype)])
-        return sparse_solve(H, full)[: rhs.shape[0]]
+        return self._sparse_solve(H, full)[: rhs.shape[0]]
 
     def _skin_max_step(self, y, p, params, contact):
         """Largest α keeping every boundary node within skin/2 of its position at the build."""

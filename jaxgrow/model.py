@@ -50,8 +50,8 @@ from .solvers.continuation import (ContinuationOptions, ContinuationProblem, con
 from .solvers.continuation import step as continuation_step
 from .solvers.eigen import EigenResult, smallest_eigenpairs
 from .solvers.psd import project_psd_blocks
-from .solvers.linear import (SparseMatrix, factorize, require_float64, sparse_matvec,
-                             sparse_solve)
+from .solvers.linear import SparseMatrix, factorize, require_float64, sparse_matvec
+from .solvers.linear import linear_solver as get_linear_solver
 from .solvers.newton import (
     NewtonOptions,
     NewtonProblem,
@@ -184,12 +184,18 @@ class ConfinedTube:
         mu: shear modulus (default 1: stresses are then in units of μ).
         dhat_rel, stiffness_rel: wall barrier scaling, see :mod:`jaxgrow.contact`.
         options: Newton options (tolerance, iteration caps).
+        linear_solver: the sparse direct solver of every Newton and tangent solve: ``"klu"``
+            (default; KLU through klujax) or ``"pardiso"`` (Intel MKL PARDISO's symmetric
+            LDLᵀ, the optional ``pardiso`` extra; faster on large meshes, see
+            ``benchmarks/README.md``). Paths agree to the solver tolerance, not bit for bit.
     """
 
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
                  mu: float = 1.0, dhat_rel: float = 1e-3, stiffness_rel: float = 0.1,
-                 options: NewtonOptions = NewtonOptions()):
+                 options: NewtonOptions = NewtonOptions(), linear_solver: str = "klu"):
         require_float64()
+        self.linear_solver = linear_solver
+        self._sparse_solve = get_linear_solver(linear_solver)
         theory.validate_geometry(mesh.ab, gap)
         if not (math.isfinite(kappa) and kappa > 0):
             raise ValueError(f"kappa (κ/μ) must be finite and > 0; got {kappa}")
@@ -355,7 +361,7 @@ class ConfinedTube:
             value=lambda y, a: self.energy(y, *a),
             value_and_grad=lambda y, a: jax.value_and_grad(self.energy)(y, *a),
             hessian=lambda y, a: self.hessian(y, *a),
-            linear_solve=sparse_solve,
+            linear_solve=self._sparse_solve,
             residual_scale=lambda a: a[0].force_scale,
             max_step=lambda y, p, a: self.newton_max_step_clipped(y, p, a[0]),
             retract=lambda y, p, alpha, a: self.retract_clipped(y, p, alpha, a[0]),
@@ -577,7 +583,7 @@ class ConfinedTube:
             residual=lambda y, g, a: jax.grad(self.energy)(y, a[0], self.growth(g)),
             jacobian=lambda y, g, a: self.hessian(y, a[0], self.growth(g)),
             residual_lam=lambda y, g, a: self.growth_rate_of_gradient(y, a[0], g),
-            linear_solve=sparse_solve,
+            linear_solve=self._sparse_solve,
             residual_scale=lambda a: a[0].force_scale,
             max_step=lambda y, p, a: self.max_step(y, p, a[0]),
             project=lambda y, p, a: self._project_rotation(y, p, a[0]),
@@ -876,7 +882,7 @@ class ConfinedTube:
 
     def _tangent_impl(self, y, params, g):
         dgrad = self.growth_rate_of_gradient(y, params, g)
-        t = sparse_solve(self.hessian(y, params, self.growth(g)), -dgrad)
+        t = self._sparse_solve(self.hessian(y, params, self.growth(g)), -dgrad)
         return self._project_rotation(y, t, params)
 
     def tangent(self, y, g: float, params: TubeParams | None = None):

@@ -1,8 +1,13 @@
 """Sparse direct linear solves callable from JAX (jit, vmap, grad), float64.
 
-The backend is KLU through ``klujax`` (an XLA custom call on the CPU). ``klujax`` switches
-on float64 and selects the CPU platform when it is imported, so it is imported lazily, the
-first time a solve is traced, never by ``import jaxgrow``.
+The default backend is KLU through ``klujax`` (an XLA custom call on the CPU). ``klujax``
+switches on float64 and selects the CPU platform when it is imported, so it is imported
+lazily, the first time a solve is traced, never by ``import jaxgrow``.
+
+A second backend, for symmetric matrices only, is Intel MKL PARDISO
+(:mod:`jaxgrow.solvers.pardiso`, the optional ``pardiso`` extra): a supernodal LDLᵀ that
+factorises this package's Hessians several times faster than KLU. :func:`linear_solver`
+returns either by name; models take it as ``linear_solver="klu" | "pardiso"``.
 """
 
 from __future__ import annotations
@@ -12,7 +17,8 @@ import functools
 import jax
 import jax.numpy as jnp
 
-__all__ = ["SparseMatrix", "sparse_solve", "sparse_matvec", "require_float64", "factorize"]
+__all__ = ["SparseMatrix", "sparse_solve", "sparse_matvec", "require_float64", "factorize",
+           "linear_solver", "LINEAR_SOLVERS"]
 
 
 class SparseMatrix(tuple):
@@ -60,6 +66,27 @@ def require_float64() -> None:
 def sparse_solve(matrix: SparseMatrix, rhs):
     """x = A⁻¹ rhs with KLU (LU with partial pivoting; fresh factorisation each call)."""
     return _klujax().solve(matrix.rows, matrix.cols, matrix.values, rhs)
+
+
+LINEAR_SOLVERS = ("klu", "pardiso")
+"""Names accepted by :func:`linear_solver`."""
+
+
+def linear_solver(name: str):
+    """The sparse solve ``(matrix, rhs) -> A⁻¹ rhs`` of backend ``name``.
+
+    ``"klu"``: :func:`sparse_solve` (LU with partial pivoting, any square matrix; forward and
+    reverse-mode derivatives). ``"pardiso"``: :func:`jaxgrow.solvers.pardiso.pardiso_solve`
+    (symmetric matrices only; reverse-mode derivatives). Raises ValueError for an unknown name
+    and ImportError when PARDISO's library (the ``mkl`` wheel) is not installed."""
+    if name == "klu":
+        return sparse_solve
+    if name == "pardiso":
+        from .pardiso import _load_mkl, pardiso_solve  # noqa: PLC0415  (optional backend)
+
+        _load_mkl()
+        return pardiso_solve
+    raise ValueError(f"linear_solver must be one of {', '.join(LINEAR_SOLVERS)}; got {name!r}")
 
 
 def sparse_matvec(matrix: SparseMatrix, x):
