@@ -93,6 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--stability", type=_number(int), default=0,
                    help="with --arclength: record the K smallest-|λ| Hessian eigenvalues per point "
                    "and classify folds/bifurcations (default 0: off)")
+    g.add_argument("--linear-solver", choices=("klu", "pardiso"), default="klu",
+                   help="sparse direct solver: klu (default) or pardiso (Intel MKL's symmetric "
+                   "LDLᵀ, faster on large meshes; needs the pardiso extra)")
     g.add_argument("--out", required=True, help="output folder (created)")
     g.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     g.set_defaults(func=_cmd_grow)
@@ -243,6 +246,12 @@ def _validate_grow(args):
         raise UsageError(f"--stability must lie in [0, 32]; got {args.stability}")
     if args.stability and not args.arclength:
         raise UsageError("--stability needs --arclength")
+    if args.linear_solver == "pardiso":
+        from .solvers.pardiso import pardiso_available
+
+        if not pardiso_available():
+            raise UsageError("--linear-solver pardiso needs Intel MKL: pip install "
+                             "'jaxgrow[pardiso]' (x86-64), or use --linear-solver klu")
     _check_out(args.out)
 
 
@@ -296,9 +305,9 @@ def _cmd_grow(args) -> int:
     if args.self_contact:
         from .contact_tube import ContactTube
 
-        tube = ContactTube(mesh, gap=args.gap, kappa=args.kappa)
+        tube = ContactTube(mesh, gap=args.gap, kappa=args.kappa, linear_solver=args.linear_solver)
     else:
-        tube = ConfinedTube(mesh, gap=args.gap, kappa=args.kappa)
+        tube = ConfinedTube(mesh, gap=args.gap, kappa=args.kappa, linear_solver=args.linear_solver)
     dg = (args.g_max - 1.0) / args.steps
     progress = _progress(args.quiet)
     if args.self_contact:
@@ -342,7 +351,7 @@ def _cmd_grow(args) -> int:
                      "n_dofs": mesh.n_dofs},
             "kappa_over_mu": args.kappa, "mu": 1.0, "wall_radius": float(p.wall_radius),
             "barrier_dhat": float(p.dhat), "barrier_stiffness": float(p.wall_stiffness),
-            "newton_rtol": tube.options.rtol,
+            "newton_rtol": tube.options.rtol, "linear_solver": tube.linear_solver,
         },
         definitions={
             "units": "lengths in units of B, stresses in units of μ",

@@ -30,6 +30,11 @@ def test_readme_python_examples_run():
     status, a_fe, a_exact = out.getvalue().split()[:3]
     assert status == "converged"
     assert abs(float(a_fe) / float(a_exact) - 1) < 1e-3
+    # the PARDISO example ("Faster solves on large meshes"): a 64×8 mesh, closed form at 3e-3
+    line = [s for s in out.getvalue().splitlines() if s.startswith("PARDISO:")]
+    assert len(line) == 1
+    a_fe, a_exact = line[0].split()[1:]
+    assert abs(float(a_fe) / float(a_exact) - 1) < 3e-3
     states = ns["states"]
     assert (states.status == 0).all()
 

@@ -117,15 +117,15 @@ class _Factorisation:
         self.indptr = np.zeros(self.n + 1, np.int32)
         np.cumsum(np.bincount(r, minlength=self.n), out=self.indptr[1:])
         self.indices = c.astype(np.int32)
-        # transpose map for the symmetry check: the COO index of (j, i) for each entry (i, j)
+        # transpose map for the symmetry check: the COO index of (j, i) for each entry (i, j);
+        # an entry whose transpose is not in the pattern is compared with 0 (padding entries
+        # of a fixed-capacity pattern, which hold zeros)
         key = rows * self.n + cols
         sorter = np.argsort(key)
-        pos = np.searchsorted(key, cols * self.n + rows, sorter=sorter)
-        pos = np.minimum(pos, key.size - 1)
+        pos = np.minimum(np.searchsorted(key, cols * self.n + rows, sorter=sorter), key.size - 1)
         tpos = sorter[pos]
-        if not np.array_equal(key[tpos], cols * self.n + rows):
-            raise PardisoError("PARDISO needs a structurally symmetric sparsity pattern")
-        self.transpose = tpos
+        self.has_transpose = key[tpos] == cols * self.n + rows
+        self.transpose = np.where(self.has_transpose, tpos, 0)
         self.pt = np.zeros(64, np.int64)
         self.iparm = np.zeros(64, np.int32)
         self.iparm[0] = 1     # iparm given here, the rest at MKL's defaults for mtype -2 ...
@@ -158,7 +158,8 @@ class _Factorisation:
         numerical factorisation failed (a zero pivot, for instance), as KLU gives."""
         values = np.asarray(values, np.float64)
         scale = float(np.max(np.abs(values))) if values.size else 0.0
-        asym = float(np.max(np.abs(values - values[self.transpose]))) if values.size else 0.0
+        mirror = np.where(self.has_transpose, values[self.transpose], 0.0)
+        asym = float(np.max(np.abs(values - mirror))) if values.size else 0.0
         if not asym <= SYMMETRY_RTOL * scale:
             if not (np.all(np.isfinite(values)) and np.all(np.isfinite(rhs))):
                 return np.full(rhs.shape, np.nan)
