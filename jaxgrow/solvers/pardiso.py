@@ -132,6 +132,7 @@ class _Factorisation:
         self.iparm[1] = 2     # nested dissection (METIS)
         self.iparm[7] = 2     # up to two steps of iterative refinement
         self.iparm[9] = 8     # perturb pivots below 1e-8·‖A‖
+        self.iparm[20] = 1    # Bunch–Kaufman pivoting (1×1 and 2×2 pivots)
         self.iparm[34] = 1    # zero-based indices
         self.analysed = False
         self.lock = threading.Lock()
@@ -152,6 +153,11 @@ class _Factorisation:
                     None, i32(nrhs), self.iparm.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)),
                     i32(0), b.ctypes.data, x.ctypes.data, ctypes.byref(err))
         return int(err.value)
+
+    @property
+    def perturbed_pivots(self) -> int:
+        """How many pivots the last factorisation perturbed (MKL's iparm[13])."""
+        return int(self.iparm[13])
 
     def solve(self, values: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         """x = A⁻¹ rhs for A given by its COO values; rhs (n,) or (n, k). NaN where the
