@@ -91,6 +91,10 @@ def provenance(argv=None) -> dict:
     for mod in ("jaxlib", "klujax", "meshio"):
         with contextlib.suppress(Exception):
             versions[mod] = __import__(mod).__version__
+    with contextlib.suppress(Exception):  # the optional PARDISO backend's library
+        import importlib.metadata  # noqa: PLC0415
+
+        versions["mkl"] = importlib.metadata.version("mkl")
     return {
         "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "command": " ".join(sys.argv if argv is None else argv),

@@ -73,6 +73,7 @@ GROW = ["grow", "--ab", "0.6", "--g-max", "1.05", "--steps", "5", "--n-theta", "
         (("--steps", "0"), "--steps"),
         (("--steps", "2.5"), "--steps"),
         (("--bogus", "3"), "--bogus"),
+        (("--linear-solver", "umfpack"), "--linear-solver"),
     ],
 )
 def test_grow_bad_input(tmp_path, change, word):
@@ -89,6 +90,24 @@ def test_grow_bad_input(tmp_path, change, word):
     assert len(lines) == 1, proc.stderr
     assert word in lines[0]
     assert not out.exists()
+
+
+def test_grow_with_pardiso_matches_klu(tmp_path, capsys):
+    from jaxgrow.solvers.pardiso import pardiso_available
+
+    if not pardiso_available():
+        pytest.skip("Intel MKL (the pardiso extra) is not installed")
+    runs = {}
+    for ls in ("klu", "pardiso"):
+        out = tmp_path / ls
+        code, _, _ = run(capsys, *GROW, "--linear-solver", ls, "--quiet", "--out", str(out))
+        assert code == 0
+        runs[ls] = json.loads((out / "summary.json").read_text())
+    assert runs["pardiso"]["parameters"]["linear_solver"] == "pardiso"
+    assert runs["klu"]["parameters"]["linear_solver"] == "klu"
+    np.testing.assert_allclose(runs["pardiso"]["inner_radius"], runs["klu"]["inner_radius"],
+                               rtol=1e-12)
+    assert runs["pardiso"]["newton_iterations"] == runs["klu"]["newton_iterations"]
 
 
 def test_theory_bad_g(capsys):
