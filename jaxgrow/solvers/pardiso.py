@@ -128,7 +128,8 @@ class _Factorisation:
         self.transpose = np.where(self.has_transpose, tpos, 0)
         self.pt = np.zeros(64, np.int64)
         self.iparm = np.zeros(64, np.int32)
-        self.iparm[0] = 1     # iparm given here, the rest at MKL's defaults for mtype -2 ...
+        self.iparm[0] = 1     # use this iparm as given (an entry left at 0 means what MKL's
+        #                       documentation says 0 means, not necessarily its default)
         self.iparm[1] = 2     # nested dissection (METIS)
         self.iparm[7] = 2     # up to two steps of iterative refinement
         self.iparm[9] = 8     # perturb pivots below 1e-8·‖A‖
