@@ -81,6 +81,10 @@ def _load_mkl():
                            ctypes.c_void_p, i32p, i32p, i32p, i32p, i32p, i32p,
                            ctypes.c_void_p, ctypes.c_void_p, i32p]
             fn.restype = None
+            # a fixed thread count: with MKL's dynamic threading on, the count (and with it the
+            # order of the floating-point sums, hence the last bits) may change between runs
+            lib.MKL_Set_Dynamic.argtypes = [ctypes.c_int]
+            lib.MKL_Set_Dynamic(0)
             _lib = lib
             return lib
         raise ImportError(
@@ -134,6 +138,7 @@ class _Factorisation:
         self.iparm[7] = 2     # up to two steps of iterative refinement
         self.iparm[9] = 8     # perturb pivots below 1e-8·‖A‖
         self.iparm[20] = 1    # Bunch–Kaufman pivoting (1×1 and 2×2 pivots)
+        self.iparm[33] = max(1, int(_load_mkl().MKL_Get_Max_Threads()))  # CNR: fixed threads
         self.iparm[34] = 1    # zero-based indices
         self.analysed = False
         self.lock = threading.Lock()
