@@ -19,6 +19,12 @@ The symbolic analysis (ordering, supernodes) depends only on the sparsity patter
 once per pattern and reused by every later solve with that pattern. The matrix must be
 symmetric; a matrix whose entries differ from their transposes by more than 10⁻⁸ of its
 largest entry is refused with an error, because only the upper triangle is passed on.
+
+Reproducibility: MKL's dynamic threading is switched off and PARDISO is run in its
+conditional-numerical-reproducibility mode for the fixed thread count (``iparm[33]``), so a
+run repeated on the same machine with the same thread count (``MKL_NUM_THREADS``) gives the
+same bits. With dynamic threads a new process sometimes got a different thread count under
+load, and results differing in the last bits, which past a crease can change the path.
 """
 
 from __future__ import annotations
