@@ -129,3 +129,17 @@ def test_growth_path_equals_the_klu_path():
     assert b.inner_radius[-1] == pytest.approx(b.inner_radius_theory[-1], rel=3e-3)
     with pytest.raises(ValueError, match="linear_solver"):
         jaxgrow.ConfinedTube(mesh, linear_solver="lu")
+
+
+def test_thread_count_is_fixed_for_repeatable_results():
+    """MKL's dynamic threading changes the thread count with the load, and the thread count
+    changes the last bits (3 of 9 new processes differed by 7.6e-5 on the core benchmark's
+    matrix); the backend switches it off and asks PARDISO for reproducible results."""
+    from jaxgrow.solvers.pardiso import _factorisation, _load_mkl
+
+    A, dense = _indefinite_grid(n_side=4)
+    pardiso_solve(A, jnp.ones(dense.shape[0]))
+    lib = _load_mkl()
+    assert lib.MKL_Get_Dynamic() == 0
+    f = _factorisation(np.asarray(A.rows), np.asarray(A.cols), dense.shape[0])
+    assert f.iparm[33] == lib.MKL_Get_Max_Threads() >= 1
