@@ -187,7 +187,8 @@ class ConfinedTube:
         linear_solver: the sparse direct solver of every Newton and tangent solve: ``"klu"``
             (default; KLU through klujax) or ``"pardiso"`` (Intel MKL PARDISO's symmetric
             LDLᵀ, the optional ``pardiso`` extra; faster on large meshes, see
-            ``benchmarks/README.md``). Paths agree to the solver tolerance, not bit for bit.
+            ``benchmarks/README.md``). Paths agree to round-off, not bit for bit; past a crease or a
+            snap, where round-off steers the path, the two can part.
     """
 
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,

@@ -4,9 +4,9 @@ PARDISO factorises a real symmetric, possibly indefinite matrix (``mtype = -2``)
 P·A·Pᵀ = L·D·Lᵀ with a nested-dissection ordering (METIS), supernodes (dense BLAS-3 blocks)
 and Bunch–Kaufman pivoting inside each supernode; a pivot smaller than 10⁻⁸·‖A‖ is perturbed
 and the solution is corrected by iterative refinement (MKL's defaults for this matrix type).
-For the Hessians of this package (2-D P1 meshes, nearly incompressible) that is about twice as
-fast as KLU, which factorises the same matrix as an unsymmetric LU without BLAS
-(``benchmarks/README.md`` has the measurements).
+For the Hessians of this package (2-D P1 meshes, nearly incompressible) a factorisation and
+solve is three to four times faster than KLU's, which treats the same matrix as unsymmetric
+and uses no BLAS (20 736 DOFs: 31 against 123 ms; ``benchmarks/README.md``).
 
 What it needs: the ``mkl`` wheel (``pip install -e '.[pardiso]'``, x86-64 Linux and Windows),
 which ships ``libmkl_rt``; this module calls its ``pardiso`` function through ``ctypes``. The
@@ -150,8 +150,7 @@ class _Factorisation:
         self.lock = threading.Lock()
 
     def matches(self, rows, cols) -> bool:
-        return (rows.shape == self.rows.shape and np.array_equal(rows, self.rows)
-                and np.array_equal(cols, self.cols))
+        return np.array_equal(rows, self.rows) and np.array_equal(cols, self.cols)
 
     def _call(self, phase: int, data, b, x):
         lib = _load_mkl()
@@ -165,11 +164,6 @@ class _Factorisation:
                     None, i32(nrhs), self.iparm.ctypes.data_as(ctypes.POINTER(ctypes.c_int32)),
                     i32(0), b.ctypes.data, x.ctypes.data, ctypes.byref(err))
         return int(err.value)
-
-    @property
-    def perturbed_pivots(self) -> int:
-        """How many pivots the last factorisation perturbed (MKL's iparm[13])."""
-        return int(self.iparm[13])
 
     def solve(self, values: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         """x = A⁻¹ rhs for A given by its COO values; rhs (n,) or (n, k). NaN where the
