@@ -46,10 +46,19 @@ from .solvers.newton import NewtonOptions, NewtonProblem, NewtonStatus, newton_s
 __all__ = ["ContactData", "ContactTube", "SNAP_OPTIONS", "path_events", "phase_of",
            "lumen_angles_deg", "lumen_area"]
 
-#: Default Newton options with self-contact: through a snap (crease nucleation, a lobe
-#: detaching) the projected-Newton iterations converge only linearly and the state travels
-#: far, so a step gets up to 300 iterations (a step that cannot progress fails fast anyway).
-SNAP_OPTIONS = NewtonOptions(max_iterations=300)
+#: Default Newton options with self-contact. Once creases have formed, a load step moves the
+#: state along very soft modes (the creases deepen and shift) and Newton converges only
+#: linearly: steps of 0.005-0.01 in g take 150-650 iterations on the default 128×16 mesh.
+#: With a cap of 300 half of those steps failed and were cut back, and a cut step needs as
+#: many iterations again (A/B = 0.6 to g = 1.24: 15 failed attempts, 173 of 338 s of Newton);
+#: with 1 000 none failed (146 s). A step that cannot progress fails fast anyway (line search,
+#: divergence); a snap costs its few failed attempts before the relaxation takes over.
+SNAP_OPTIONS = NewtonOptions(max_iterations=1000)
+#: iteration cap of the retries of a load step that ran out of its whole budget: the step is
+#: halved until the relaxation takes over (``snap_dg``), and at a snap every halved attempt
+#: fails too (A/B = 0.9 at g ≈ 1.98: four attempts of ~1 000 iterations, 40 s each, before
+#: the relaxation); a retry that reaches the branch again converges well within this
+RETRY_ITERATIONS = 300
 #: iteration cap of the plain Newton solves with which :meth:`ContactTube.relax` tests whether
 #: it has reached an equilibrium (every fourth outer iteration): a probe, not a solve
 PROBE_ITERATIONS = 40
@@ -112,6 +121,7 @@ class ContactTube(ConfinedTube):
         self._predictor_bounds = jax.jit(self._predictor_bounds_impl)
         self.relax_progress = None  # a callable receiving one line per relaxation iteration
         self._g_accepted = None
+        self._ran_out = False  # a load step since the last accepted state used all its budget
         self.boundary_nodes = np.concatenate([mesh.inner_nodes, mesh.outer_nodes]).astype(np.int64)
         self.boundary_edges = np.concatenate([mesh.inner_edges, mesh.outer_edges]).astype(np.int64)
         xb = mesh.nodes[self.boundary_edges]
@@ -322,10 +332,6 @@ class ContactTube(ConfinedTube):
         return self._solve_prox(y0, params, growth, contact, zero,
                                 self.options if options is None else options)
 
-    def _csolve_probe(self, y0, params, growth, contact):
-        return self._csolve(y0, params, growth, contact,
-                            self.options._replace(max_iterations=PROBE_ITERATIONS))
-
     def relax(self, y0, params=None, g=None, c0_rel=1e-3, max_outer=1000, max_iterations=30000,
               progress=None):
         """Proximal-point relaxation at fixed g, for snaps (a crease nucleating, a lobe detaching).
@@ -386,21 +392,24 @@ class ContactTube(ConfinedTube):
         return state, contact, max_outer, total + int(state.iteration)
 
     def solve_contact(self, y0, params=None, growth=None, g=None, max_refresh=500,
-                      probe: bool = False):
+                      probe: bool = False, max_iterations: int | None = None):
         """Newton solve with candidate rebuilds; returns (state, contact data, n_rebuilds).
 
-        ``options.max_iterations`` bounds the iterations of the whole solve, all rebuilds
-        together; ``probe``: at most PROBE_ITERATIONS (a quick test whether y0 lies near an
+        ``max_iterations`` (default ``options.max_iterations``) bounds the iterations of the
+        whole solve, all rebuilds together (each resumed solve gets what is left of it);
+        ``probe``: at most PROBE_ITERATIONS (a quick test whether y0 lies near an
         equilibrium)."""
-        cap = PROBE_ITERATIONS if probe else self.options.max_iterations
-        solve = self._csolve_probe if probe else self._csolve
+        cap = PROBE_ITERATIONS if probe else (
+            self.options.max_iterations if max_iterations is None else int(max_iterations))
         params = self.params if params is None else params
         growth = self.growth(g) if growth is None else growth
         y = jnp.asarray(y0, jnp.float64)
         total_it = 0
         for k in range(max_refresh):
             contact = self.build_contact(y, params)
-            state = solve(y, params, growth, contact)
+            # the budget left is an argument of the one compiled program, not a constant
+            state = self._csolve(y, params, growth, contact,
+                                 self.options._replace(max_iterations=cap - total_it))
             total_it += int(state.iteration)
             if int(state.status) != NewtonStatus.NEEDS_REFRESH:
                 return state._replace(iteration=jnp.asarray(total_it)), contact, k
@@ -452,7 +461,9 @@ class ContactTube(ConfinedTube):
 
     # ------------------------------------------------------------------ growth-path hooks
     def _step_solve(self, y0, params, g):
-        state, contact, rebuilds = self.solve_contact(y0, params, g=g)
+        cap = RETRY_ITERATIONS if self._ran_out else None
+        state, contact, rebuilds = self.solve_contact(y0, params, g=g, max_iterations=cap)
+        self._ran_out |= int(state.status) == NewtonStatus.MAX_ITERATIONS
         relaxed = 0
         g_last = getattr(self, "_g_accepted", None)
         if (int(state.status) != NewtonStatus.CONVERGED and self.snap_dg > 0
@@ -508,6 +519,7 @@ class ContactTube(ConfinedTube):
 
     def _step_record(self, y, params, g, extra) -> dict:
         self._g_accepted = float(g)
+        self._ran_out = False
         contact = extra["contact"]
         d = self.pair_distances(y, contact, params)
         pr = np.asarray(contact.pairs)

@@ -219,3 +219,23 @@ def test_predictor_bound_stops_at_a_wall_beyond_the_first_list():
     bound = tube._predictor_max_step(y, dy, params)
     assert bound <= a_wall
     assert bound > 0.99 * a_wall
+
+
+def test_solve_contact_budget_covers_the_candidate_rebuilds():
+    # options.max_iterations bounds the whole solve: each solve resumed after a candidate
+    # rebuild gets what is left of the budget, not a fresh one (a fresh one let a capped load
+    # step run up to twice its cap). A tiny skin forces a rebuild every few iterations.
+    from jaxgrow.solvers.newton import NewtonOptions
+
+    mesh = jg.annulus_mesh(0.6, 32, 4)
+    free = ContactTube(mesh, skin_rel=0.02)
+    path = free.grow(1.05, dg=0.025)
+    y = jnp.asarray(path.u[-1].ravel())
+    state, _, rebuilds = free.solve_contact(y, g=1.1)
+    assert int(state.status) == NewtonStatus.CONVERGED and rebuilds >= 2
+    needed = int(state.iteration)
+    cap = needed - 1
+    capped = ContactTube(mesh, skin_rel=0.02, options=NewtonOptions(max_iterations=cap))
+    state, _, rebuilds = capped.solve_contact(y, g=1.1)
+    assert int(state.status) == NewtonStatus.MAX_ITERATIONS and rebuilds >= 1
+    assert int(state.iteration) == cap
