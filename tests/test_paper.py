@@ -10,8 +10,9 @@ from jaxgrow import theory
 
 @pytest.mark.longrun
 def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
-    """The Contact issue's three runs at the default resolution (128×16, 0.01 h), ~26 min
-    on the 2-core CI machine at 868a22f (at 2e53e5c: 435 s, 735 s and 1 559 s here)."""
+    """The Contact issue's three runs at the default resolution (128×16, 0.01 h): ~23 min
+    on a 2-core VM at a4ad9f7 (174 s, 194 s and 985 s; ~26 min at 868a22f, whose load
+    steps had 300 Newton iterations instead of 1 000)."""
     from jaxgrow.figures import evolution_figures
 
     files = evolution_figures(tmp_path)
