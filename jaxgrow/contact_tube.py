@@ -461,7 +461,7 @@ class ContactTube(ConfinedTube):
 
     # ------------------------------------------------------------------ growth-path hooks
     def _step_solve(self, y0, params, g):
-        cap = RETRY_ITERATIONS if self._ran_out else None
+        cap = min(RETRY_ITERATIONS, self.options.max_iterations) if self._ran_out else None
         state, contact, rebuilds = self.solve_contact(y0, params, g=g, max_iterations=cap)
         self._ran_out |= int(state.status) == NewtonStatus.MAX_ITERATIONS
         relaxed = 0

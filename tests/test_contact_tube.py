@@ -239,3 +239,26 @@ def test_solve_contact_budget_covers_the_candidate_rebuilds():
     state, _, rebuilds = capped.solve_contact(y, g=1.1)
     assert int(state.status) == NewtonStatus.MAX_ITERATIONS and rebuilds >= 1
     assert int(state.iteration) == cap
+
+
+def test_retries_of_a_step_that_ran_out_get_the_retry_budget(monkeypatch):
+    # A load step that used its whole budget is halved and retried with RETRY_ITERATIONS (at a
+    # snap every retry fails too); the next step after an accepted state has the full budget.
+    from jaxgrow.contact_tube import RETRY_ITERATIONS
+
+    tube = ContactTube(jg.annulus_mesh(0.6, 32, 4))
+    real = tube.solve_contact
+    calls = []
+
+    def solve(y0, params=None, growth=None, g=None, max_iterations=None, **kw):
+        calls.append((g, max_iterations))
+        st, contact, n = real(y0, params, growth, g=g, max_iterations=max_iterations, **kw)
+        if len(calls) == 2:  # the first load step (after the solve at g = 1) runs out
+            st = st._replace(status=jnp.asarray(NewtonStatus.MAX_ITERATIONS, jnp.int32))
+        return st, contact, n
+
+    monkeypatch.setattr(tube, "solve_contact", solve)
+    path = tube.grow(1.04, dg=0.02)
+    assert path.status == "converged" and path.cutbacks == 1
+    assert [c[1] for c in calls] == [None, None, RETRY_ITERATIONS, None, None], calls
+    np.testing.assert_allclose([c[0] for c in calls], [1.0, 1.02, 1.01, 1.03, 1.04])
