@@ -70,6 +70,14 @@ PREDICTOR_CHUNKS = 16
 #: stalls in the flat valleys after a snap: subproblems stop near 1e-7 after 300 full Newton
 #: steps, count as unfinished, and the proximal weight doubles, which slows the descent further
 PROX_RTOL = 1e-6
+#: scaled residual above which :meth:`ContactTube.relax`'s subproblems take the PSD-projected
+#: Hessian first (``NewtonOptions.psd_rtol``). While a snap travels, the exact Hessian is
+#: indefinite and its Newton steps, though downhill, are cut to α ~ 1e-3 by the line search
+#: and the wall bound; the projected ones are taken at α ~ 0.2-0.8 (a trace of the thin
+#: tube's snap). Below it (near an equilibrium) the exact Hessian restores quadratic
+#: convergence. The thin tube's snap from its saved start: 327 s and 5 624 iterations,
+#: against 541 s before
+PROX_PSD_RTOL = 1.0
 #: size of the diagonal blocks of the dummy unknowns that hold the padding's explicit zeros
 DUMMY_BLOCK = 16
 
@@ -109,15 +117,20 @@ class ContactTube(ConfinedTube):
         capacity: initial number of candidate slots (grows automatically).
         snap_dg: a growth step no larger than this that Newton cannot solve is handed to
             :meth:`relax` (proximal-point relaxation at fixed g) before it is cut; 0: never.
+        relax_on_budget: a load step whose first attempt runs through its whole Newton
+            budget (``options.max_iterations``) without converging is handed to
+            :meth:`relax` at once, from the attempt's last iterate, whatever its size
+            (needs ``snap_dg`` > 0); False: only steps no larger than ``snap_dg`` are.
     """
 
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
                  mu: float = 1.0, contact_dhat_rel: float = 1e-2,
                  contact_stiffness_rel: float = 0.1, skin_rel: float = 1.0,
                  capacity: int | None = None, options: NewtonOptions = SNAP_OPTIONS,
-                 snap_dg: float = 1e-3, **kwargs):
+                 snap_dg: float = 1e-3, relax_on_budget: bool = True, **kwargs):
         super().__init__(mesh, gap=gap, kappa=kappa, mu=mu, options=options, **kwargs)
         self.snap_dg = float(snap_dg)
+        self.relax_on_budget = bool(relax_on_budget)
         self._predictor_bounds = jax.jit(self._predictor_bounds_impl)
         self.relax_progress = None  # a callable receiving one line per relaxation iteration
         self._g_accepted = None
@@ -323,7 +336,8 @@ class ContactTube(ConfinedTube):
         return newton_solve(self.prox_problem, y0, (params, growth, contact, prox), options)
 
     def _psolve(self, y0, params, growth, contact, prox):
-        opts = self.options._replace(rtol=max(self.options.rtol, PROX_RTOL))
+        opts = self.options._replace(rtol=max(self.options.rtol, PROX_RTOL),
+                                     psd_rtol=min(self.options.psd_rtol, PROX_PSD_RTOL))
         prox = tuple(jnp.asarray(v, jnp.float64) for v in prox)
         return self._solve_prox(y0, params, growth, contact, prox, opts)
 
@@ -461,13 +475,25 @@ class ContactTube(ConfinedTube):
 
     # ------------------------------------------------------------------ growth-path hooks
     def _step_solve(self, y0, params, g):
-        cap = min(RETRY_ITERATIONS, self.options.max_iterations) if self._ran_out else None
+        retry = self._ran_out
+        cap = min(RETRY_ITERATIONS, self.options.max_iterations) if retry else None
         state, contact, rebuilds = self.solve_contact(y0, params, g=g, max_iterations=cap)
-        self._ran_out |= int(state.status) == NewtonStatus.MAX_ITERATIONS
+        ran_out = int(state.status) == NewtonStatus.MAX_ITERATIONS
+        self._ran_out |= ran_out
         relaxed = 0
         g_last = getattr(self, "_g_accepted", None)
-        if (int(state.status) != NewtonStatus.CONVERGED and self.snap_dg > 0
-                and g_last is not None and 0 < g - g_last <= self.snap_dg):
+        stepped = g_last is not None and g > g_last
+        if self.snap_dg > 0 and stepped and ran_out and not retry and self.relax_on_budget:
+            # a whole budget of descent iterations without converging: the branch has ended
+            # (a snap). Relax at this g from where the attempt stopped (a feasible state below
+            # the predictor's energy) instead of halving the step down to snap_dg, which at a
+            # snap only repeats failing attempts (see RETRY_ITERATIONS)
+            spent = int(state.iteration)
+            state, contact, relaxed, total = self.relax(state.y, params, g=g,
+                                                        progress=self.relax_progress)
+            state = state._replace(iteration=jnp.asarray(spent + total))
+        elif (int(state.status) != NewtonStatus.CONVERGED and self.snap_dg > 0 and stepped
+                and g - g_last <= self.snap_dg):
             # a small step that still fails: the branch has ended (a snap); relax at fixed g
             state, contact, relaxed, total = self.relax(y0, params, g=g,
                                                         progress=self.relax_progress)

@@ -246,7 +246,7 @@ def test_retries_of_a_step_that_ran_out_get_the_retry_budget(monkeypatch):
     # snap every retry fails too); the next step after an accepted state has the full budget.
     from jaxgrow.contact_tube import RETRY_ITERATIONS
 
-    tube = ContactTube(jg.annulus_mesh(0.6, 32, 4))
+    tube = ContactTube(jg.annulus_mesh(0.6, 32, 4), relax_on_budget=False)
     real = tube.solve_contact
     calls = []
 
@@ -262,3 +262,49 @@ def test_retries_of_a_step_that_ran_out_get_the_retry_budget(monkeypatch):
     assert path.status == "converged" and path.cutbacks == 1
     assert [c[1] for c in calls] == [None, None, RETRY_ITERATIONS, None, None], calls
     np.testing.assert_allclose([c[0] for c in calls], [1.0, 1.02, 1.01, 1.03, 1.04])
+
+
+def test_a_step_that_runs_out_of_budget_is_relaxed_from_where_it_stopped(monkeypatch):
+    # The first attempt of a load step stops after one Newton iteration with MAX_ITERATIONS
+    # (a genuine run-out: its budget is 1). With relax_on_budget the step is not cut: the
+    # relaxation starts from that attempt's last iterate, at the same g, and the state it
+    # returns is accepted. Reference: a fresh autodiff gradient of the energy there (an
+    # equilibrium to the tube's rtol), and the same scenario without the rule, which halves.
+    mesh = jg.annulus_mesh(0.6, 32, 4)
+    for rule in (True, False):
+        tube = ContactTube(mesh, relax_on_budget=rule)
+        real_solve, real_relax = tube.solve_contact, tube.relax
+        calls, ends, starts = [], [], []
+
+        def solve(y0, params=None, growth=None, g=None, max_iterations=None, **kw):
+            calls.append(g)
+            if len(calls) == 2:  # the first load step (after the solve at g = 1)
+                max_iterations = 1
+            st, contact, n = real_solve(y0, params, growth, g=g, max_iterations=max_iterations,
+                                        **kw)
+            if len(calls) == 2:
+                assert int(st.status) == NewtonStatus.MAX_ITERATIONS
+                ends.append(np.asarray(st.y))
+            return st, contact, n
+
+        def relax(y0, params=None, g=None, **kw):
+            starts.append((g, np.asarray(y0)))
+            return real_relax(y0, params, g=g, **kw)
+
+        monkeypatch.setattr(tube, "solve_contact", solve)
+        monkeypatch.setattr(tube, "relax", relax)
+        path = tube.grow(1.04, dg=0.02)
+        assert path.status == "converged", path.message
+        if rule:
+            assert path.cutbacks == 0 and len(starts) == 1
+            assert starts[0][0] == pytest.approx(1.02)
+            np.testing.assert_array_equal(starts[0][1], ends[0])
+            assert path.extra["relaxation_steps"][1] >= 1
+            assert path.g[1] == pytest.approx(1.02)
+            u = jnp.asarray(path.u[1].ravel())
+            contact = tube.build_contact(u)
+            r = jax.grad(tube.contact_energy)(u, tube.params, tube.growth(1.02), contact)
+            assert float(jnp.linalg.norm(r) / tube.params.force_scale) <= 1e-8
+        else:
+            assert path.cutbacks == 1 and starts == []
+            assert path.g[1] == pytest.approx(1.01)
