@@ -141,7 +141,9 @@ class _Factorisation:
         self.iparm[0] = 1     # use this iparm as given (an entry left at 0 means what MKL's
         #                       documentation says 0 means, not necessarily its default)
         self.iparm[1] = 2     # nested dissection (METIS)
-        self.iparm[7] = 2     # up to two steps of iterative refinement
+        self.iparm[7] = 0     # two steps of iterative refinement only where pivots were
+        #                       perturbed (MKL's meaning of 0): always two cost ~1/3 of a
+        #                       solve on the 128×16 contact Hessian (5.5 against 3.7 ms)
         self.iparm[9] = 8     # perturb pivots below 1e-8·‖A‖
         self.iparm[20] = 1    # Bunch–Kaufman pivoting (1×1 and 2×2 pivots)
         self.iparm[33] = max(1, int(_load_mkl().MKL_Get_Max_Threads()))  # CNR: fixed threads
