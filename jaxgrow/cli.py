@@ -105,6 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "(axisymmetric state); evolution: Figs 7, 8, 9 (self-contact runs at "
                    "A/B = 0.6, 0.9, 0.75, every accepted state checked)")
     _out_quick_quiet(f, "output folder (created)", "coarser meshes (for a smoke test)")
+    f.add_argument("--jobs", type=_number(int), default=None,
+                   help="evolution: 1 runs the three runs one after another; 2 runs the "
+                   "longest (Fig 8, the thin tube's snap) in a second process (default: 2 when "
+                   "the machine has at least 2 cores)")
     f.set_defaults(func=_cmd_figures)
 
     pp = sub.add_parser("paper", help="every figure of the paper (Figs 2-4, 6-10, 12, 13) from "
@@ -430,11 +434,17 @@ def _write_snapshots(args, tube, path) -> list:
 
 
 def _cmd_figures(args) -> int:
+    jobs = args.jobs if args.jobs is not None else (2 if (os.cpu_count() or 1) >= 2 else 1)
+    if jobs not in (1, 2):
+        raise UsageError(f"--jobs must be 1 or 2; got {jobs}")
     _check_out(args.out)
     from .figures import base_figures, evolution_figures
 
-    make = base_figures if args.which == "base" else evolution_figures
-    files = make(args.out, quick=args.quick, progress=_progress(args.quiet))
+    if args.which == "base":
+        files = base_figures(args.out, quick=args.quick, progress=_progress(args.quiet))
+    else:
+        files = evolution_figures(args.out, quick=args.quick, progress=_progress(args.quiet),
+                                  jobs=jobs)
     for f in files:
         print(f)
     return 0

@@ -75,8 +75,7 @@ PROX_RTOL = 1e-6
 #: indefinite and its Newton steps, though downhill, are cut to α ~ 1e-3 by the line search
 #: and the wall bound; the projected ones are taken at α ~ 0.2-0.8 (a trace of the thin
 #: tube's snap). Below it (near an equilibrium) the exact Hessian restores quadratic
-#: convergence. The thin tube's snap from its saved start: 327 s and 5 624 iterations,
-#: against 541 s before
+#: convergence.
 PROX_PSD_RTOL = 1.0
 #: size of the diagonal blocks of the dummy unknowns that hold the padding's explicit zeros
 DUMMY_BLOCK = 16
@@ -119,8 +118,9 @@ class ContactTube(ConfinedTube):
             :meth:`relax` (proximal-point relaxation at fixed g) before it is cut; 0: never.
         relax_on_budget: a load step whose first attempt runs through its whole Newton
             budget (``options.max_iterations``) without converging is handed to
-            :meth:`relax` at once, from the attempt's last iterate, whatever its size
-            (needs ``snap_dg`` > 0); False: only steps no larger than ``snap_dg`` are.
+            :meth:`relax` at once (from the step's start point, at the step's g), whatever
+            its size (needs ``snap_dg`` > 0); False: only steps no larger than ``snap_dg``
+            are, after the step has been halved down to them.
     """
 
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
@@ -369,7 +369,10 @@ class ContactTube(ConfinedTube):
         # eager on purpose (it compiles op by op, ~15 s on a 2-core CPU the first time): the
         # jitted Hessian differs from it in the last bits, and a snap's path follows c's bits
         H = self.contact_hessian(y, params, growth, contact)
-        c_scale = float(jnp.mean(H.values[contact.diag]))
+        # the median, not the mean: a node jammed against a barrier (as a failed attempt at a
+        # snap can leave one) has a diagonal ~1/d², which made the mean ~1e16 and c so large
+        # that the iterates could not move (the relaxation stalled and gave up)
+        c_scale = float(jnp.median(H.values[contact.diag]))
         c = c0_rel * c_scale
         total, stalled = 0, 0
         for k in range(max_outer):
@@ -484,12 +487,13 @@ class ContactTube(ConfinedTube):
         g_last = getattr(self, "_g_accepted", None)
         stepped = g_last is not None and g > g_last
         if self.snap_dg > 0 and stepped and ran_out and not retry and self.relax_on_budget:
-            # a whole budget of descent iterations without converging: the branch has ended
-            # (a snap). Relax at this g from where the attempt stopped (a feasible state below
-            # the predictor's energy) instead of halving the step down to snap_dg, which at a
-            # snap only repeats failing attempts (see RETRY_ITERATIONS)
+            # a whole budget of descent iterations without converging: the branch has most
+            # likely ended (a snap). Relax at this g from the step's start point instead of
+            # halving the step down to snap_dg, which at a snap only repeats failing attempts
+            # (see RETRY_ITERATIONS). Not from where the attempt stopped: at a snap its last
+            # iterates pile up against a barrier, and the relaxation cannot move from there
             spent = int(state.iteration)
-            state, contact, relaxed, total = self.relax(state.y, params, g=g,
+            state, contact, relaxed, total = self.relax(y0, params, g=g,
                                                         progress=self.relax_progress)
             state = state._replace(iteration=jnp.asarray(spent + total))
         elif (int(state.status) != NewtonStatus.CONVERGED and self.snap_dg > 0 and stepped

@@ -6,6 +6,7 @@ and ``figures_base.json`` with every number plotted and how it was made.
 
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -266,21 +267,108 @@ def _pick_snapshots(g, events, g_ref, n=5):
     return picks
 
 
+#: the evolution run that takes longest (A/B = 0.9, through its snap), run in a second
+#: process when ``jobs`` = 2
+PARALLEL_RUN = "fig8"
+
+
+def evolution_job(out_dir, quick, runs, json_name, verbose):
+    """One :func:`evolution_figures` call in a worker process (spawned: a fresh interpreter,
+    so float64 is switched on here). Its progress lines go to stderr prefixed with
+    "[worker]", without the per-step lines. Returns (files written, wall time in s)."""
+    import sys
+    import time
+
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+
+    def say(msg):
+        if verbose and not msg.startswith("g="):  # the per-step lines stay in the main process
+            print(f"[worker] {msg}", file=sys.stderr, flush=True)
+
+    t0 = time.perf_counter()
+    files = evolution_figures(out_dir, quick=quick, progress=say, runs=runs, json_name=json_name)
+    return files, time.perf_counter() - t0
+
+
+def start_parallel_run(out_dir, quick, verbose, runs=EVOLUTION_RUNS):
+    """Start the PARALLEL_RUN of ``runs`` in a spawned process; returns (pool, future, the
+    runs left for this process). Finish with :func:`merge_parallel_run`."""
+    import concurrent.futures
+    import multiprocessing
+
+    par = tuple(r for r in runs if f"fig{r[2]}" == PARALLEL_RUN)
+    rest = tuple(r for r in runs if f"fig{r[2]}" != PARALLEL_RUN)
+    pool = concurrent.futures.ProcessPoolExecutor(
+        max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+    future = pool.submit(evolution_job, out_dir, quick, par,
+                         f"figures_evolution_{PARALLEL_RUN}.json", verbose)
+    return pool, future, rest
+
+
+def merge_parallel_run(out_dir, pool, future, runs=EVOLUTION_RUNS,
+                       json_name="figures_evolution.json"):
+    """Wait for the second process, merge its run into ``json_name`` (in the order of
+    ``runs``) and return (its files, its wall time in s)."""
+    files, wall = future.result()
+    pool.shutdown()
+    part = os.path.join(out_dir, f"figures_evolution_{PARALLEL_RUN}.json")
+    with open(os.path.join(out_dir, json_name)) as fh:
+        merged = json.load(fh)
+    with open(part) as fh:
+        merged["runs"].update(json.load(fh)["runs"])
+    order = [f"fig{r[2]}" for r in runs]
+    merged["runs"] = {k: merged["runs"][k] for k in order if k in merged["runs"]}
+    merged["second_process"] = PARALLEL_RUN
+    write_json(os.path.join(out_dir, json_name), merged)
+    os.remove(part)
+    return [f for f in files if not f.endswith(".json")], wall
+
+
 def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,
-                      json_name="figures_evolution.json"):
+                      json_name="figures_evolution.json", jobs: int = 1):
     """The paper's Figs 7–9: a self-contact run per A/B (default mesh 128×16, or 64×8 with
     ``quick``; imperfection 0.01 h random, seed 0) and a strip of deformed states coloured by
     von Mises stress with the wall drawn, the g of each panel in its title and the events in
     the caption. Every accepted state is checked by :func:`jaxgrow.check.check_mesh_state`
     (no inverted triangle, no crossing boundary segments, no node outside the wall); the
-    counts, the events and the run times go to ``figures_evolution.json``."""
+    counts, the events and the run times go to ``figures_evolution.json``.
+
+    ``jobs`` = 2: the longest run (PARALLEL_RUN, the thin tube's snap) goes to a second,
+    spawned process while this one does the others; the runs are the same solves, so the
+    results are too, and on a 2-core CPU the wall time falls from the sum of the runs to
+    about the longer share. ``wall_time_s`` in the JSON is the whole call's."""
     import time
+
+    if jobs not in (1, 2):
+        raise ValueError(f"jobs must be 1 or 2; got {jobs}")
+    if jobs == 2 and len(runs) > 1 and any(f"fig{r[2]}" == PARALLEL_RUN for r in runs):
+        t0 = time.perf_counter()
+        pool, future, rest = start_parallel_run(out_dir, quick, progress is not None, runs)
+        if progress:
+            progress(f"[figures] {PARALLEL_RUN} runs in a second process")
+        try:
+            files = evolution_figures(out_dir, quick=quick, progress=progress, runs=rest,
+                                      json_name=json_name)
+        except BaseException:
+            pool.shutdown(cancel_futures=True)
+            raise
+        more, _ = merge_parallel_run(out_dir, pool, future, runs, json_name)
+        fj = os.path.join(out_dir, json_name)
+        with open(fj) as fh:
+            data = json.load(fh)
+        data["jobs"] = 2
+        data["wall_time_s"] = time.perf_counter() - t0
+        write_json(fj, data)
+        return more + files
 
     from .check import check_mesh_state
     from .contact_tube import ContactTube
     from .plotting import plot_mesh
 
     os.makedirs(out_dir, exist_ok=True)
+    t_all = time.perf_counter()
     n_theta, n_r = (64, 8) if quick else (128, 16)
     data = {"mesh": {"n_theta": n_theta, "n_r": n_r, "pattern": "alternating", "grading": 1.5},
             "imperfection": {"amplitude": 0.01, "mode": None, "seed": 0},
@@ -345,6 +433,8 @@ def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,
                      "active_outer_contacts": path.extra["active_outer_contacts"]},
         }
     fj = os.path.join(out_dir, json_name)
+    data["jobs"] = 1
+    data["wall_time_s"] = time.perf_counter() - t_all
     write_json(fj, data)
     files.append(fj)
     return files

@@ -43,31 +43,6 @@ def _verdict(ok):
     return "**agrees**" if ok else "**disagrees**"
 
 
-#: the evolution run that takes longest (A/B = 0.9, through its snap: ~26 of the full run's
-#: ~50 evolution minutes), run in a second process when ``jobs`` = 2
-PARALLEL_RUN = "fig8"
-
-
-def _evolution_job(evo_dir, quick, runs, json_name, verbose):
-    """One evolution_figures call in a worker process (spawned: a fresh interpreter, so float64
-    is switched on here). Its progress lines go to stderr prefixed with "[worker]", without the
-    per-step lines. Returns the wall time (s)."""
-    import sys
-
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    from .figures import evolution_figures
-
-    def say(msg):
-        if verbose and not msg.startswith("g="):  # the per-step lines stay in the main process
-            print(f"[worker] {msg}", file=sys.stderr, flush=True)
-
-    t0 = time.perf_counter()
-    evolution_figures(evo_dir, quick=quick, progress=say, runs=runs, json_name=json_name)
-    return time.perf_counter() - t0
-
-
 def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
     """Run everything and write ``report.md``, ``report.html`` and ``paper.json`` under
     ``out_dir``; returns the report's data. Sweeps resume from ``out_dir`` if rerun.
@@ -76,8 +51,9 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
     thin tube's snap) in a second, spawned process while this one runs the rest (same
     solves, same results; on a 2-core CPU the wall time falls from about the sum of all
     runs to about the longer of the two shares)."""
-    from .figures import (EVOLUTION_RUNS, GAP_EVOLUTION_RUN, base_figures, evolution_figures,
-                          gap_figure, phase_figure)
+    from .figures import (EVOLUTION_RUNS, GAP_EVOLUTION_RUN, PARALLEL_RUN, base_figures,
+                          evolution_figures, gap_figure, merge_parallel_run, phase_figure,
+                          start_parallel_run)
     from .sweep import Case, SweepSettings, phase_boundaries, run_sweep
 
     if jobs not in (1, 2):
@@ -88,15 +64,9 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
     timings, sections = {}, []
     evo_dir = os.path.join(out_dir, "evolution")
     worker = pool = None
+    here = EVOLUTION_RUNS
     if jobs == 2:  # start the longest evolution first, in its own process
-        import concurrent.futures
-        import multiprocessing
-
-        par = tuple(r for r in EVOLUTION_RUNS if f"fig{r[2]}" == PARALLEL_RUN)
-        pool = concurrent.futures.ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-        worker = pool.submit(_evolution_job, evo_dir, quick, par,
-                             f"figures_evolution_{PARALLEL_RUN}.json", progress is not None)
+        pool, worker, here = start_parallel_run(evo_dir, quick, progress is not None)
         if progress:
             progress(f"[paper] {PARALLEL_RUN} runs in a second process")
 
@@ -145,25 +115,13 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
     if worker is None:
         timed("figs 7 8 9", evolution_figures, evo_dir, quick=quick, progress=progress)
     else:
-        here = tuple(r for r in EVOLUTION_RUNS if f"fig{r[2]}" != PARALLEL_RUN)
         timed("figs 7 9", evolution_figures, evo_dir, quick=quick, progress=progress, runs=here)
     timed("fig 13", evolution_figures, evo_dir, quick=quick, progress=progress,
           runs=GAP_EVOLUTION_RUN, json_name="figures_gap_evolution.json")
     if worker is not None:  # wait for the second process and merge its run into the JSON
         t0 = time.perf_counter()
-        timings[f"{PARALLEL_RUN} (second process)"] = worker.result()
+        _, timings[f"{PARALLEL_RUN} (second process)"] = merge_parallel_run(evo_dir, pool, worker)
         timings[f"waiting for {PARALLEL_RUN}"] = time.perf_counter() - t0
-        pool.shutdown()
-        part = os.path.join(evo_dir, f"figures_evolution_{PARALLEL_RUN}.json")
-        with open(os.path.join(evo_dir, "figures_evolution.json")) as fh:
-            merged = json.load(fh)
-        with open(part) as fh:
-            merged["runs"].update(json.load(fh)["runs"])
-        order = [f"fig{r[2]}" for r in EVOLUTION_RUNS]
-        merged["runs"] = {k: merged["runs"][k] for k in order}
-        merged["second_process"] = PARALLEL_RUN
-        write_json(os.path.join(evo_dir, "figures_evolution.json"), merged)
-        os.remove(part)
     with open(os.path.join(evo_dir, "figures_evolution.json")) as fh:
         evo = json.load(fh)["runs"]
     with open(os.path.join(evo_dir, "figures_gap_evolution.json")) as fh:

@@ -297,3 +297,13 @@ def test_cached_programs_give_the_same_numbers(tmp_path):
     assert runs[0]["inner_radius"] == runs[1]["inner_radius"]
     assert runs[0]["newton_iterations"] == runs[1]["newton_iterations"]
     assert abs(runs[1]["inner_radius"][-1] / runs[1]["inner_radius_theory"][-1] - 1) < 1e-2
+
+
+def test_figures_jobs_must_be_1_or_2(tmp_path):
+    out = tmp_path / "figs"
+    proc = subprocess.run([sys.executable, "-m", "jaxgrow", "figures", "evolution", "--jobs", "3",
+                           "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--jobs" in lines[0], proc.stderr
+    assert not out.exists()

@@ -264,17 +264,17 @@ def test_retries_of_a_step_that_ran_out_get_the_retry_budget(monkeypatch):
     np.testing.assert_allclose([c[0] for c in calls], [1.0, 1.02, 1.01, 1.03, 1.04])
 
 
-def test_a_step_that_runs_out_of_budget_is_relaxed_from_where_it_stopped(monkeypatch):
+def test_a_step_that_runs_out_of_budget_is_relaxed_at_once(monkeypatch):
     # The first attempt of a load step stops after one Newton iteration with MAX_ITERATIONS
     # (a genuine run-out: its budget is 1). With relax_on_budget the step is not cut: the
-    # relaxation starts from that attempt's last iterate, at the same g, and the state it
+    # relaxation starts from the attempt's start point, at the same g, and the state it
     # returns is accepted. Reference: a fresh autodiff gradient of the energy there (an
     # equilibrium to the tube's rtol), and the same scenario without the rule, which halves.
     mesh = jg.annulus_mesh(0.6, 32, 4)
     for rule in (True, False):
         tube = ContactTube(mesh, relax_on_budget=rule)
         real_solve, real_relax = tube.solve_contact, tube.relax
-        calls, ends, starts = [], [], []
+        calls, start_points, starts = [], [], []
 
         def solve(y0, params=None, growth=None, g=None, max_iterations=None, **kw):
             calls.append(g)
@@ -284,7 +284,7 @@ def test_a_step_that_runs_out_of_budget_is_relaxed_from_where_it_stopped(monkeyp
                                         **kw)
             if len(calls) == 2:
                 assert int(st.status) == NewtonStatus.MAX_ITERATIONS
-                ends.append(np.asarray(st.y))
+                start_points.append(np.asarray(y0))
             return st, contact, n
 
         def relax(y0, params=None, g=None, **kw):
@@ -298,7 +298,7 @@ def test_a_step_that_runs_out_of_budget_is_relaxed_from_where_it_stopped(monkeyp
         if rule:
             assert path.cutbacks == 0 and len(starts) == 1
             assert starts[0][0] == pytest.approx(1.02)
-            np.testing.assert_array_equal(starts[0][1], ends[0])
+            np.testing.assert_array_equal(starts[0][1], start_points[0])
             assert path.extra["relaxation_steps"][1] >= 1
             assert path.g[1] == pytest.approx(1.02)
             u = jnp.asarray(path.u[1].ravel())

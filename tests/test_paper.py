@@ -62,3 +62,28 @@ def test_paper_quick_writes_every_figure_and_the_report(tmp_path):
     base = json.loads((tmp_path / "base" / "figures_base.json").read_text())
     err = np.asarray(base["fig6"]["rel_error"])[np.asarray(base["fig6"]["g"]) <= 1.15 + 1e-9]
     assert f"{err.max():.1e}" in md
+
+
+@pytest.mark.slow
+def test_evolution_in_two_processes_equals_one(tmp_path):
+    """jobs = 2 runs the thin tube (Fig 8) in a spawned process and merges its run into the
+    JSON: the same solves as jobs = 1 (a second way of running them), so the same states and
+    events, bit for bit, and the runs in the order of EVOLUTION_RUNS."""
+    from jaxgrow.figures import evolution_figures
+
+    runs = ((0.6, 1.03, 7, 0.0), (0.9, 1.03, 8, 0.0))
+    got = {}
+    for jobs in (1, 2):
+        out = tmp_path / f"jobs{jobs}"
+        files = evolution_figures(out, quick=True, runs=runs, jobs=jobs)
+        data = json.loads((out / "figures_evolution.json").read_text())
+        assert data["jobs"] == jobs and data["wall_time_s"] > 0
+        assert sorted(os.path.basename(f) for f in files) == sorted(
+            ["fig7_evolution_ab0.6.png", "fig8_evolution_ab0.9.png", "figures_evolution.json"])
+        assert not (out / "figures_evolution_fig8.json").exists()
+        got[jobs] = data
+    assert list(got[2]["runs"]) == ["fig7", "fig8"] and got[2]["second_process"] == "fig8"
+    for key in ("fig7", "fig8"):
+        a, b = got[1]["runs"][key], got[2]["runs"][key]
+        assert a["path"] == b["path"] and a["events"] == b["events"], key
+        assert a["accepted_states"] == b["accepted_states"] >= 3
