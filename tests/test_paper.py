@@ -10,12 +10,13 @@ from jaxgrow import theory
 
 @pytest.mark.longrun
 def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
-    """The Contact issue's three runs at the default resolution (128×16, 0.01 h): ~23 min
-    on a 2-core VM at a4ad9f7 (174 s, 194 s and 985 s; ~26 min at 868a22f, whose load
-    steps had 300 Newton iterations instead of 1 000)."""
+    """The Contact issue's three runs at the default resolution (128×16, 0.01 h), as
+    ``jaxgrow figures evolution`` runs them (two processes): 11.2 min on a 2-core VM at
+    a0479d9 (169 s + 226 s in one process, 665 s in the other; ~23 min in one process at
+    a4ad9f7)."""
     from jaxgrow.figures import evolution_figures
 
-    files = evolution_figures(tmp_path)
+    files = evolution_figures(tmp_path, jobs=2)
     runs = json.loads((tmp_path / "figures_evolution.json").read_text())["runs"]
     for name in files:
         assert os.path.getsize(name) > 1000
