@@ -73,7 +73,7 @@ PROX_RTOL = 1e-6
 #: scaled residual above which :meth:`ContactTube.relax`'s subproblems take the PSD-projected
 #: Hessian first (``NewtonOptions.psd_rtol``). While a snap travels, the exact Hessian is
 #: indefinite and its Newton steps, though downhill, are cut to α ~ 1e-3 by the line search
-#: and the wall bound; the projected ones are taken at α ~ 0.2-0.8 (a trace of the thin
+#: and the wall bound; the projected ones are taken at α ~ 0.2-0.9 (a trace of the thin
 #: tube's snap). Below it (near an equilibrium) the exact Hessian restores quadratic
 #: convergence.
 PROX_PSD_RTOL = 1.0

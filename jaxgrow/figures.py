@@ -321,6 +321,8 @@ def merge_parallel_run(out_dir, pool, future, runs=EVOLUTION_RUNS,
     order = [f"fig{r[2]}" for r in runs]
     merged["runs"] = {k: merged["runs"][k] for k in order if k in merged["runs"]}
     merged["second_process"] = PARALLEL_RUN
+    merged["jobs"] = 2
+    merged.pop("wall_time_s", None)  # the first process's share only: the caller knows the whole
     write_json(os.path.join(out_dir, json_name), merged)
     os.remove(part)
     return [f for f in files if not f.endswith(".json")], wall
@@ -358,7 +360,6 @@ def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,
         fj = os.path.join(out_dir, json_name)
         with open(fj) as fh:
             data = json.load(fh)
-        data["jobs"] = 2
         data["wall_time_s"] = time.perf_counter() - t0
         write_json(fj, data)
         return more + files
