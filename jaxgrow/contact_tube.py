@@ -486,22 +486,21 @@ class ContactTube(ConfinedTube):
         relaxed = 0
         g_last = getattr(self, "_g_accepted", None)
         stepped = g_last is not None and g > g_last
-        if self.snap_dg > 0 and stepped and ran_out and not retry and self.relax_on_budget:
-            # a whole budget of descent iterations without converging: the branch has most
-            # likely ended (a snap). Relax at this g from the step's start point instead of
-            # halving the step down to snap_dg, which at a snap only repeats failing attempts
-            # (see RETRY_ITERATIONS). Not from where the attempt stopped: at a snap its last
-            # iterates pile up against a barrier, and the relaxation cannot move from there
-            spent = int(state.iteration)
+        # a whole budget of descent iterations without converging: the branch has most likely
+        # ended (a snap); relax at once instead of halving the step down to snap_dg, which at
+        # a snap only repeats failing attempts (see RETRY_ITERATIONS)
+        on_budget = ran_out and not retry and self.relax_on_budget
+        # or a small step that still fails: the branch has ended
+        small = (int(state.status) != NewtonStatus.CONVERGED and stepped
+                 and g - g_last <= self.snap_dg)
+        if self.snap_dg > 0 and stepped and (on_budget or small):
+            # relax at this g from the step's start point. Not from where the attempt stopped:
+            # at a snap its last iterates pile up against a barrier, and the relaxation cannot
+            # move from there. A run-out attempt's iterations count with the relaxation's
+            spent = int(state.iteration) if on_budget else 0
             state, contact, relaxed, total = self.relax(y0, params, g=g,
                                                         progress=self.relax_progress)
             state = state._replace(iteration=jnp.asarray(spent + total))
-        elif (int(state.status) != NewtonStatus.CONVERGED and self.snap_dg > 0 and stepped
-                and g - g_last <= self.snap_dg):
-            # a small step that still fails: the branch has ended (a snap); relax at fixed g
-            state, contact, relaxed, total = self.relax(y0, params, g=g,
-                                                        progress=self.relax_progress)
-            state = state._replace(iteration=jnp.asarray(total))
         return state, {"contact": contact, "rebuilds": rebuilds, "relaxed": relaxed}
 
     def _ctangent_impl(self, y, params, g, contact):

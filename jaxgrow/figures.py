@@ -308,9 +308,13 @@ def start_parallel_run(out_dir, quick, verbose, runs=EVOLUTION_RUNS):
 
 
 def merge_parallel_run(out_dir, pool, future, runs=EVOLUTION_RUNS,
-                       json_name="figures_evolution.json"):
+                       json_name="figures_evolution.json", started=None):
     """Wait for the second process, merge its run into ``json_name`` (in the order of
-    ``runs``) and return (its files, its wall time in s)."""
+    ``runs``) and return (its files, its wall time in s). ``started``: the
+    ``time.perf_counter()`` at which the two-process call began; its wall time then goes to
+    the JSON as ``wall_time_s``."""
+    import time
+
     files, wall = future.result()
     pool.shutdown()
     part = os.path.join(out_dir, f"figures_evolution_{PARALLEL_RUN}.json")
@@ -322,7 +326,9 @@ def merge_parallel_run(out_dir, pool, future, runs=EVOLUTION_RUNS,
     merged["runs"] = {k: merged["runs"][k] for k in order if k in merged["runs"]}
     merged["second_process"] = PARALLEL_RUN
     merged["jobs"] = 2
-    merged.pop("wall_time_s", None)  # the first process's share only: the caller knows the whole
+    merged.pop("wall_time_s", None)  # the first process's share only
+    if started is not None:
+        merged["wall_time_s"] = time.perf_counter() - started
     write_json(os.path.join(out_dir, json_name), merged)
     os.remove(part)
     return [f for f in files if not f.endswith(".json")], wall
@@ -356,12 +362,7 @@ def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,
         except BaseException:
             pool.shutdown(cancel_futures=True)
             raise
-        more, _ = merge_parallel_run(out_dir, pool, future, runs, json_name)
-        fj = os.path.join(out_dir, json_name)
-        with open(fj) as fh:
-            data = json.load(fh)
-        data["wall_time_s"] = time.perf_counter() - t0
-        write_json(fj, data)
+        more, _ = merge_parallel_run(out_dir, pool, future, runs, json_name, started=t0)
         return more + files
 
     from .check import check_mesh_state
