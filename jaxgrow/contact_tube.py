@@ -353,12 +353,15 @@ class ContactTube(ConfinedTube):
         Each outer iteration minimises E(y) + (c/2)|y − y_k|² by Newton from y_k (the
         proximal term adds c to the Hessian's diagonal, so the subproblem is well conditioned
         and its minimiser lies close to y_k even where E has no nearby minimum); E decreases
-        monotonically along the y_k. c starts at ``c0_rel`` times the mean Hessian diagonal,
+        monotonically along the y_k. c starts at ``c0_rel`` times the median Hessian diagonal,
         is divided by 4 after an easy subproblem (≤ 8 iterations) and doubled after an
         unfinished one (whose progress is kept: every accepted iterate lowers E). Every
         fourth outer iteration, and once c is negligible, a plain Newton solve from y_k is
         tried (at most PROBE_ITERATIONS iterations: a probe, so that a long snap does not
-        spend its budget on it); the relaxation stops when it converges (y_k is near an equilibrium of E), or
+        spend its budget on it), unless the last subproblem stopped at NEEDS_REFRESH: its
+        iterates then moved a boundary node by 0.4 skin, so y_k is still travelling and a
+        probe would be spent in vain (while a lobe slides, that was ~90 probes and a quarter
+        of the relaxation's time). The relaxation stops when a probe converges (y_k is near an equilibrium of E), or
         gives up when two outer iterations in a row do not move (iterates jammed against a
         barrier). Returns (state, contact, n_outer, total Newton
         iterations); check ``state.status``."""
@@ -374,10 +377,11 @@ class ContactTube(ConfinedTube):
         # that the iterates could not move (the relaxation stalled and gave up)
         c_scale = float(jnp.median(H.values[contact.diag]))
         c = c0_rel * c_scale
-        total, stalled = 0, 0
+        total, stalled, travelling = 0, 0, False
         for k in range(max_outer):
             contact = self.build_contact(y, params)
-            if c < 1e-9 * c_scale or k % 4 == 3:  # near an equilibrium of E already?
+            # near an equilibrium of E already? (not while the iterates still travel)
+            if (c < 1e-9 * c_scale or k % 4 == 3) and not travelling:
                 # the probe's candidate list is built around ITS last iterate, not around y:
                 # keep it out of ``contact``, which the proximal solve below starts from y with
                 state, probe_contact, _ = self.solve_contact(y, params, growth, probe=True)
@@ -387,6 +391,7 @@ class ContactTube(ConfinedTube):
             st = self._psolve(y, params, growth, contact, (jnp.asarray(c), y))
             it = int(st.iteration)
             total += it
+            travelling = int(st.status) == NewtonStatus.NEEDS_REFRESH
             moved = float(jnp.linalg.norm(st.y - y))
             if progress is not None:
                 progress(f"relax g={g:.5f} outer={k} c={c:.3e} newton={it} "

@@ -112,6 +112,41 @@ def test_relax_returns_to_the_equilibrium_and_lowers_the_energy():
     assert np.linalg.norm(d) <= 1e-6 * np.linalg.norm(np.asarray(y_eq))
 
 
+def test_relax_does_not_probe_while_the_iterates_travel(monkeypatch):
+    # a subproblem that stopped at NEEDS_REFRESH moved a boundary node by 0.4 skin: the next
+    # outer iteration must not spend a probe (plain Newton from y_k) on it, even where the
+    # every-fourth-iteration rule asks for one; later probes still find the equilibrium
+    mesh = jg.annulus_mesh(0.6, 32, 4)
+    tube = ContactTube(mesh)
+    path = tube.grow(1.05, dg=0.025)
+    y_eq = jnp.asarray(path.u[-1].ravel())
+    kick = 2e-4 * np.random.default_rng(3).standard_normal((mesh.n_nodes, 2))
+    kick[mesh.outer_nodes] = 0.0
+    calls, real_solve, real_psolve = [], tube.solve_contact, tube._psolve
+
+    def solve(y, params, growth, probe=False, **kw):
+        calls.append("probe" if probe else "solve")
+        return real_solve(y, params, growth, probe=probe, **kw)
+
+    def psolve(*args):
+        st = real_psolve(*args)
+        if sum(c.startswith("prox") for c in calls) == 2:  # the third subproblem (k = 2)
+            st = st._replace(status=jnp.asarray(NewtonStatus.NEEDS_REFRESH, jnp.int32))
+        calls.append(f"prox:{NewtonStatus(int(st.status)).name}")
+        return st
+
+    monkeypatch.setattr(tube, "solve_contact", solve)
+    monkeypatch.setattr(tube, "_psolve", psolve)
+    state, _, n_outer, _ = tube.relax(y_eq + jnp.asarray(kick.ravel()), g=1.05, max_outer=12)
+    assert calls[:4] == ["prox:CONVERGED", "prox:CONVERGED", "prox:NEEDS_REFRESH",
+                         "prox:CONVERGED"]  # outer iteration 3 did not probe
+    assert "probe" in calls[4:]  # ... a later one did
+    assert int(state.status) == NewtonStatus.CONVERGED and 3 < n_outer < 12
+    grad = jax.grad(tube.contact_energy)(state.y, tube.params, tube.growth(1.05),
+                                         tube.build_contact(state.y))
+    assert float(jnp.linalg.norm(grad)) <= 1e-6 * float(tube.params.force_scale)
+
+
 @pytest.mark.slow  # ~60 s
 def test_relax_never_starts_a_proximal_solve_with_the_probes_candidate_list(monkeypatch):
     # The probe (plain Newton from y_k, every fourth outer iteration) refreshes its candidate
