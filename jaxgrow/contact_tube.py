@@ -38,9 +38,9 @@ import numpy as np
 
 from . import self_contact as sc
 from .mesh import AnnulusMesh
-from .model import DEFAULT_KAPPA, DIAGONAL_SHIFT, TRIANGLE_BASIS, ConfinedTube, Growth, TubeParams
+from .model import DEFAULT_KAPPA, DIAGONAL_SHIFT, ConfinedTube, Growth, TubeParams
 from .solvers.linear import SparseMatrix
-from .solvers.psd import project_psd_blocks, translation_complement
+from .solvers.psd import project_psd_blocks
 from .solvers.newton import NewtonOptions, NewtonProblem, NewtonStatus, newton_solve
 
 __all__ = ["ContactData", "ContactTube", "SNAP_OPTIONS", "path_events", "phase_of",
@@ -77,13 +77,6 @@ PROX_RTOL = 1e-6
 #: tube's snap). Below it (near an equilibrium) the exact Hessian restores quadratic
 #: convergence.
 PROX_PSD_RTOL = 1.0
-#: (6, 4) basis of a point–edge pair's non-translational motions (its barrier depends on the
-#: three nodes' differences only); see :func:`solvers.psd.project_psd_blocks`
-PAIR_BASIS = translation_complement(3)
-#: the PSD projection sends at most max(64, capacity/8) non-zero pair blocks to the
-#: eigensolver (pairs beyond the barrier's reach have zero blocks): 2 of 2 048 in the middle
-#: of the thin tube's snap, ≤ ~60 in a creased tube; more than that projects them all
-PSD_PAIR_FRACTION = 8
 #: size of the diagonal blocks of the dummy unknowns that hold the padding's explicit zeros
 DUMMY_BLOCK = 16
 
@@ -267,10 +260,8 @@ class ContactTube(ConfinedTube):
 
     def contact_hessian_psd(self, y, params, growth, contact) -> SparseMatrix:
         """The same with every element, wall and pair block projected onto PSD matrices."""
-        blocks = project_psd_blocks(*self._blocks(y, params, growth, contact),
-                                    bases=(TRIANGLE_BASIS, None, PAIR_BASIS),
-                                    compact=(None, None, max(64, self.capacity // PSD_PAIR_FRACTION)))
-        return self._assemble(blocks, params, contact)
+        return self._assemble(project_psd_blocks(*self._blocks(y, params, growth, contact)),
+                              params, contact)
 
     def _linear_solve(self, H, rhs):
         full = jnp.concatenate([rhs, jnp.zeros((self.n_dummy,) + rhs.shape[1:], rhs.dtype)])

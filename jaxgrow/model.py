@@ -49,7 +49,7 @@ from .solvers.continuation import (ContinuationOptions, ContinuationProblem, con
                                    initial_point, switch_branch)
 from .solvers.continuation import step as continuation_step
 from .solvers.eigen import EigenResult, smallest_eigenpairs
-from .solvers.psd import project_psd_blocks, translation_complement
+from .solvers.psd import project_psd_blocks
 from .solvers.linear import SparseMatrix, factorize, require_float64, sparse_matvec
 from .solvers.linear import linear_solver as get_linear_solver
 from .solvers.newton import (
@@ -71,9 +71,6 @@ WALL_CLOSE_FRACTION = 0.9
 #: Diagonal shift of every assembled Newton Hessian, relative to κ (see the module doc: it
 #: changes the step, never the equations ∇E = 0).
 DIAGONAL_SHIFT = 1e-10
-#: (6, 4) basis of a triangle's non-translational motions: its energy's Hessian lives there, and
-#: the PSD projection works on the 4×4 blocks in that basis (exact, ~2× cheaper; solvers.psd)
-TRIANGLE_BASIS = translation_complement(3)
 
 
 def rotation_generator(y, X):
@@ -300,8 +297,7 @@ class ConfinedTube:
         the volumetric stress κ(J − 1) ≫ μ makes the element Hessians strongly indefinite
         (the geometric term κ(J − 1)∇²J), and the plain Newton direction is then often not a
         descent direction."""
-        h_el, h_wall = project_psd_blocks(*self.hessian_blocks(y, params, growth),
-                                          bases=(TRIANGLE_BASIS, None))
+        h_el, h_wall = project_psd_blocks(*self.hessian_blocks(y, params, growth))
         vals = self.pattern.assemble([h_el, h_wall], diagonal_shift=DIAGONAL_SHIFT * params.kappa)
         return SparseMatrix(self._rows, self._cols, vals)
 
