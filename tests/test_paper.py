@@ -11,9 +11,9 @@ from jaxgrow import theory
 @pytest.mark.longrun
 def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
     """The Contact issue's three runs at the default resolution (128×16, 0.01 h), as
-    ``jaxgrow figures evolution`` runs them (two processes): 11.2 min on a 2-core VM at
-    a0479d9 (169 s + 226 s in one process, 665 s in the other; ~23 min in one process at
-    a4ad9f7)."""
+    ``jaxgrow figures evolution`` runs them (two processes): 452 s on a 2-core VM at
+    2a6524e with an empty compile cache (159 s + 203 s in one process, 445 s in the other;
+    11.2 min at a0479d9, ~23 min in one process at a4ad9f7)."""
     from jaxgrow.figures import evolution_figures
 
     files = evolution_figures(tmp_path, jobs=2)
