@@ -90,18 +90,23 @@ def test_groove_angles_closed_form():
     assert ang[k] < 90.0 and np.argmin(ang) == k
 
 
-def test_relax_returns_to_the_equilibrium_and_lowers_the_energy():
-    """Proximal-point relaxation from a perturbed equilibrium (a second method) reaches the same
-    state as Newton (up to the free rigid rotation), and the energy falls at every outer step."""
+def _kicked_equilibrium():
+    """A 32×4 A/B = 0.6 tube, its equilibrium at g = 1.05, and a small random kick (2e-4 B) of
+    every node off the outer surface (the kicked state stays inside the wall)."""
     mesh = jg.annulus_mesh(0.6, 32, 4)
     tube = ContactTube(mesh)
     path = tube.grow(1.05, dg=0.025)
     assert path.status == "converged", path.message
-    y_eq = jnp.asarray(path.u[-1].ravel())
-    rng = np.random.default_rng(3)
-    kick = 2e-4 * rng.standard_normal((mesh.n_nodes, 2))
-    kick[mesh.outer_nodes] = 0.0  # keep the start inside the wall
-    y0 = y_eq + jnp.asarray(kick.ravel())
+    kick = 2e-4 * np.random.default_rng(3).standard_normal((mesh.n_nodes, 2))
+    kick[mesh.outer_nodes] = 0.0
+    return mesh, tube, jnp.asarray(path.u[-1].ravel()), jnp.asarray(kick.ravel())
+
+
+def test_relax_returns_to_the_equilibrium_and_lowers_the_energy():
+    """Proximal-point relaxation from a perturbed equilibrium (a second method) reaches the same
+    state as Newton (up to the free rigid rotation), and the energy falls at every outer step."""
+    mesh, tube, y_eq, kick = _kicked_equilibrium()
+    y0 = y_eq + kick
     lines = []
     state, _, n_outer, total = tube.relax(y0, g=1.05, progress=lines.append)
     assert int(state.status) == 0 and n_outer >= 1 and total > 0
@@ -116,12 +121,7 @@ def test_relax_does_not_probe_while_the_iterates_travel(monkeypatch):
     # a subproblem that stopped at NEEDS_REFRESH moved a boundary node by 0.4 skin: the next
     # outer iteration must not spend a probe (plain Newton from y_k) on it, even where the
     # every-fourth-iteration rule asks for one; later probes still find the equilibrium
-    mesh = jg.annulus_mesh(0.6, 32, 4)
-    tube = ContactTube(mesh)
-    path = tube.grow(1.05, dg=0.025)
-    y_eq = jnp.asarray(path.u[-1].ravel())
-    kick = 2e-4 * np.random.default_rng(3).standard_normal((mesh.n_nodes, 2))
-    kick[mesh.outer_nodes] = 0.0
+    mesh, tube, y_eq, kick = _kicked_equilibrium()
     calls, real_solve, real_psolve = [], tube.solve_contact, tube._psolve
 
     def solve(y, params, growth, probe=False, **kw):
@@ -137,7 +137,7 @@ def test_relax_does_not_probe_while_the_iterates_travel(monkeypatch):
 
     monkeypatch.setattr(tube, "solve_contact", solve)
     monkeypatch.setattr(tube, "_psolve", psolve)
-    state, _, n_outer, _ = tube.relax(y_eq + jnp.asarray(kick.ravel()), g=1.05, max_outer=12)
+    state, _, n_outer, _ = tube.relax(y_eq + kick, g=1.05, max_outer=12)
     assert calls[:4] == ["prox:CONVERGED", "prox:CONVERGED", "prox:NEEDS_REFRESH",
                          "prox:CONVERGED"]  # outer iteration 3 did not probe
     assert "probe" in calls[4:]  # ... a later one did
@@ -153,12 +153,7 @@ def test_relax_never_starts_a_proximal_solve_with_the_probes_candidate_list(monk
     # list around its own iterates; the proximal solve that follows starts from y_k again and
     # must use a list built at y_k (a list built elsewhere misses the pairs near y_k and its
     # skin bound bounds nothing: the source of the post-snap interpenetrations at A/B 0.9)
-    mesh = jg.annulus_mesh(0.6, 32, 4)
-    tube = ContactTube(mesh)
-    path = tube.grow(1.05, dg=0.025)
-    y_eq = jnp.asarray(path.u[-1].ravel())
-    kick = 2e-4 * np.random.default_rng(3).standard_normal((mesh.n_nodes, 2))
-    kick[mesh.outer_nodes] = 0.0
+    mesh, tube, y_eq, kick = _kicked_equilibrium()
     # a state far (> skin) from the relaxation's iterates: the equilibrium rotated by 0.5 rad
     x = np.asarray(tube.params.X + y_eq.reshape(-1, 2))
     c, s = np.cos(0.5), np.sin(0.5)
@@ -182,7 +177,7 @@ def test_relax_never_starts_a_proximal_solve_with_the_probes_candidate_list(monk
 
     monkeypatch.setattr(tube, "solve_contact", probe_elsewhere)
     monkeypatch.setattr(tube, "_psolve", recording_psolve)
-    tube.relax(y_eq + jnp.asarray(kick.ravel()), g=1.05, max_outer=6)
+    tube.relax(y_eq + kick, g=1.05, max_outer=6)
     assert len(starts) >= 4  # the fourth follows the (failed) probe of outer iteration 3
     assert max(starts) == 0.0  # every proximal solve starts at its list's build state
     assert float(np.max(np.linalg.norm(np.asarray(far - y_eq).reshape(-1, 2)[tube._bn], axis=1))) \
