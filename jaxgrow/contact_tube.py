@@ -361,9 +361,9 @@ class ContactTube(ConfinedTube):
         spend its budget on it), unless the last subproblem stopped at NEEDS_REFRESH: its
         iterates then moved a boundary node by 0.4 skin, so y_k is still travelling and a
         probe would be spent in vain (while a lobe slides, that was ~90 probes and a quarter
-        of the relaxation's time). The relaxation stops when a probe converges (y_k is near an equilibrium of E), or
-        gives up when two outer iterations in a row do not move (iterates jammed against a
-        barrier). Returns (state, contact, n_outer, total Newton
+        of the relaxation's time). The relaxation stops when a probe converges (y_k is near
+        an equilibrium of E), or gives up when two outer iterations in a row do not move
+        (iterates jammed against a barrier). Returns (state, contact, n_outer, total Newton
         iterations); check ``state.status``."""
         params = self.params if params is None else params
         growth = self.growth(g)
