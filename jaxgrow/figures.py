@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 
 import numpy as np
 
@@ -146,8 +147,6 @@ PHASE_LETTERS = {"crease": "A", "crease-then-detach": "B", "detach": "C"}
 
 
 def _load_rows(results_json):
-    import json
-
     with open(results_json) as fh:
         return json.load(fh)
 
@@ -277,7 +276,6 @@ def evolution_job(out_dir, quick, runs, json_name, verbose):
     so float64 is switched on here). Its progress lines go to stderr prefixed with
     "[worker]", without the per-step lines. Returns (files written, wall time in s)."""
     import sys
-    import time
 
     import jax
 
@@ -313,8 +311,6 @@ def merge_parallel_run(out_dir, pool, future, runs=EVOLUTION_RUNS,
     ``runs``) and return (its files, its wall time in s). ``started``: the
     ``time.perf_counter()`` at which the two-process call began; its wall time then goes to
     the JSON as ``wall_time_s``."""
-    import time
-
     files, wall = future.result()
     pool.shutdown()
     part = os.path.join(out_dir, f"figures_evolution_{PARALLEL_RUN}.json")
@@ -347,8 +343,6 @@ def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,
     spawned process while this one does the others; the runs are the same solves, so the
     results are too, and on a 2-core CPU the wall time falls from the sum of the runs to
     about the longer share. ``wall_time_s`` in the JSON is the whole call's."""
-    import time
-
     if jobs not in (1, 2):
         raise ValueError(f"jobs must be 1 or 2; got {jobs}")
     if jobs == 2 and len(runs) > 1 and any(f"fig{r[2]}" == PARALLEL_RUN for r in runs):
