@@ -1,0 +1,76 @@
+"""Regression pins: two growth paths recorded by the package itself (not physics references),
+so that a change of the code's layout that should leave the arithmetic alone is seen to.
+
+- a smooth path: default 128×16 mesh, A/B = 0.6, wall-only tube, g = 1 → 1.15 in steps of 0.01;
+- a path through a crease with self-contact: 32×4 mesh, A/B = 0.6, imperfection 0.01 h
+  (seed 0), until the crease's flanks touch (the first active inner-surface contact).
+
+Every displacement must agree to 1e-12 (units of B). Rewrite the pins (only after a change that
+is meant to alter the arithmetic, and say why in the commit) with
+
+    python tests/test_behaviour_pins.py --write
+"""
+
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+DATA = pathlib.Path(__file__).parent / "data"
+
+
+def smooth_path():
+    import jaxgrow as jg
+
+    return jg.ConfinedTube(jg.annulus_mesh(0.6)).grow(1.15, dg=0.01)
+
+
+def crease_path():
+    import jaxgrow as jg
+    from jaxgrow.contact_tube import ContactTube
+
+    mesh = jg.annulus_mesh(0.6, 32, 4).with_imperfection(0.01, seed=0)
+    tube = ContactTube(mesh)
+
+    def stop(path):
+        return "lumen contact" if path.extra["active_inner_contacts"][-1] > 0 else None
+
+    path = tube.grow(1.6, dg=0.01, stop=stop)
+    return path, tube.events(path)
+
+
+def _save(name, path):
+    np.savez_compressed(DATA / f"behaviour_{name}.npz", g=np.asarray(path.g),
+                        u=np.stack(path.u), status=path.status, message=path.message)
+
+
+def _check(name, path):
+    pin = np.load(DATA / f"behaviour_{name}.npz")
+    assert path.status == str(pin["status"]) and path.message == str(pin["message"])
+    np.testing.assert_array_equal(np.asarray(path.g), pin["g"])
+    np.testing.assert_allclose(np.stack(path.u), pin["u"], rtol=0, atol=1e-12)
+
+
+def test_smooth_path_is_unchanged():
+    _check("smooth_ab0.6_128x16", smooth_path())
+
+
+def test_path_through_a_crease_is_unchanged():
+    path, (events, phase) = crease_path()
+    _check("crease_ab0.6_32x4", path)
+    # the pin does go through the crease: the fold comes before the flanks touch
+    assert events["crease"] is not None and events["crease"] < events["crease_contact"]
+    assert phase == "crease"
+
+
+if __name__ == "__main__" and "--write" in sys.argv:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    _save("smooth_ab0.6_128x16", smooth_path())
+    p, ev = crease_path()
+    print(ev)
+    _save("crease_ab0.6_32x4", p)
+elif __name__ == "__main__":
+    pytest.main([__file__])
