@@ -11,11 +11,17 @@ same either way (the cache stores executables, bit for bit).
 The cache is a fresh temporary folder, removed at the end, so every run starts cold, as CI's
 clean clone does. Under pytest-xdist (``pytest -n 2``) each worker process runs this file and
 keeps its own folder; set JAXGROW_TEST_XLA_CACHE to a folder to keep one between runs instead.
+
+Where the test extra is installed, every package of it must be there: a missing one (a wheel
+that failed to install) stops the session with a message naming it, instead of turning the
+tests that need it into skips.
 """
 
 import os
 import shutil
 import tempfile
+
+import pytest
 
 _KEEP = os.environ.get("JAXGROW_TEST_XLA_CACHE")
 _CACHE = _KEEP or tempfile.mkdtemp(prefix="jaxgrow-test-xla-")
@@ -37,3 +43,57 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 def pytest_unconfigure(config):
     if not _KEEP:
         shutil.rmtree(_CACHE, ignore_errors=True)
+
+
+def _missing_test_extra() -> list[str]:
+    """The test extra's requirements (``pip install -e '.[test]'``) that this environment does not
+    meet, as ``"name (why)"``; [] when the extra is complete or was not installed at all.
+
+    The extra counts as installed when any of its packages other than pytest is present, so a
+    checkout tested with a bare ``pip install pytest`` is left alone, while a partial install
+    (one wheel that failed, an old environment missing a newer entry) is named here rather than
+    turning the tests that need the package into skips. Requirements carry their platform
+    markers: mkl is only required on x86-64, where it must also load (PARDISO's library)."""
+    from importlib import metadata
+
+    from packaging.requirements import Requirement
+
+    try:
+        required = metadata.requires("jaxgrow") or []
+    except metadata.PackageNotFoundError:  # run from a source tree that was never installed
+        return []
+    reqs = [r for r in map(Requirement, required)
+            if r.marker is not None and r.marker.evaluate({"extra": "test"})
+            and not r.marker.evaluate({"extra": ""})]
+    missing, present = [], []
+    for req in reqs:
+        try:
+            version = metadata.version(req.name)
+        except metadata.PackageNotFoundError:
+            missing.append(f"{req.name} (not installed)")
+            continue
+        if req.name != "pytest":
+            present.append(req.name)
+        if version not in req.specifier:
+            missing.append(f"{req.name} (version {version}; the extra needs {req.specifier})")
+        for extra in sorted(req.extras):  # e.g. dask[distributed]: what that extra pulls in
+            for sub in map(Requirement, metadata.requires(req.name) or []):
+                if sub.marker is not None and sub.marker.evaluate({"extra": extra}):
+                    try:
+                        metadata.version(sub.name)
+                    except metadata.PackageNotFoundError:
+                        missing.append(f"{sub.name} (not installed; {req.name}[{extra}] needs it)")
+        if req.name == "mkl":
+            from jaxgrow.solvers.pardiso import pardiso_available
+
+            if not pardiso_available():
+                missing.append("mkl (installed, but libmkl_rt does not load)")
+    return missing if present else []
+
+
+def pytest_configure(config):
+    missing = _missing_test_extra()
+    if missing:
+        raise pytest.UsageError(
+            "the test extra is installed only in part; missing: " + "; ".join(missing)
+            + ". Reinstall it: .venv/bin/pip install -e '.[test]'")

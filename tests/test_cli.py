@@ -2,6 +2,7 @@
 
 import json
 import os
+import platform
 import subprocess
 import sys
 
@@ -92,11 +93,10 @@ def test_grow_bad_input(tmp_path, change, word):
     assert not out.exists()
 
 
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
+                    reason=f"no MKL wheel for {platform.machine()} (the test extra installs it on "
+                    "x86-64, and conftest stops the session where it is missing)")
 def test_grow_with_pardiso_matches_klu(tmp_path, capsys):
-    from jaxgrow.solvers.pardiso import pardiso_available
-
-    if not pardiso_available():
-        pytest.skip("Intel MKL (the pardiso extra) is not installed")
     runs = {}
     for ls in ("klu", "pardiso"):
         out = tmp_path / ls

@@ -1,6 +1,8 @@
 """The optional PARDISO backend (jaxgrow.solvers.pardiso) against dense solves, central finite
 differences and the KLU backend on the same problems."""
 
+import platform
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -8,11 +10,12 @@ import pytest
 
 import jaxgrow
 from jaxgrow.solvers.linear import SparseMatrix, linear_solver, sparse_solve
-from jaxgrow.solvers.pardiso import (PardisoError, clear_pardiso_cache, pardiso_available,
-                                     pardiso_solve)
+from jaxgrow.solvers.pardiso import PardisoError, clear_pardiso_cache, pardiso_solve
 
-pytestmark = pytest.mark.skipif(not pardiso_available(),
-                                reason="Intel MKL (the pardiso extra) is not installed")
+#: the test extra installs MKL on x86-64 (conftest stops the session where it is missing); it has
+#: no wheel for other machines, and there these tests do not apply
+MKL_PLATFORM = platform.machine() in ("x86_64", "AMD64")
+pytestmark = pytest.mark.skipif(not MKL_PLATFORM, reason=f"no MKL wheel for {platform.machine()}")
 
 
 def _indefinite_grid(n_side=7, shift=3.0, seed=0):

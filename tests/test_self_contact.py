@@ -259,7 +259,7 @@ def _ipctk_reference(ipctk, zi, dhat, kappa):
 
 @pytest.mark.parametrize("dhat", [0.3, 1e-3])
 def test_matches_ipctk_distance_and_barrier(dhat):
-    ipctk = pytest.importorskip("ipctk")
+    import ipctk  # the reference implementation, from the test extra
     rng = np.random.default_rng(4)
     kappa = 3.7
     z, regimes = random_configs(rng, 8, dhat)
@@ -282,7 +282,7 @@ def test_matches_ipctk_distance_and_barrier(dhat):
 
 def test_matches_ipctk_barrier_potential():
     """End to end: ipctk.BarrierPotential(dhat, stiffness=κ) on a 3-vertex collision mesh."""
-    ipctk = pytest.importorskip("ipctk")
+    import ipctk  # the reference implementation, from the test extra
     rng = np.random.default_rng(5)
     dhat, kappa = 0.1, 11.0
     z, _ = random_configs(rng, 4, dhat)
@@ -300,7 +300,7 @@ def test_matches_ipctk_barrier_potential():
 
 
 def test_time_of_impact_matches_ipctk_ccd():
-    ipctk = pytest.importorskip("ipctk")
+    import ipctk  # the reference implementation, from the test extra
     rng = np.random.default_rng(6)
     z = rng.uniform(-1, 1, (60, 6))
     dz = 1.5 * rng.standard_normal((60, 6))

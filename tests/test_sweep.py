@@ -210,7 +210,6 @@ def test_critical_g_scales_with_the_contact_growth_ratio():
 
 @pytest.mark.slow
 def test_local_cluster_gives_the_same_results(tmp_path):
-    pytest.importorskip("dask.distributed")
     args = ["phase", "--ab", "0.5,0.6", *SMALL, "--quiet"]
     r1 = _run_cli([*args, "--out", str(tmp_path / "local")])
     r2 = _run_cli([*args, "--workers", "2", "--out", str(tmp_path / "dask")])
