@@ -35,7 +35,8 @@ sys.path.insert(0, str(HERE))
 
 from core import machine_info  # noqa: E402
 
-from jaxgrow.sweep import Case, SweepSettings, _SmoothStepper, smooth_stage  # noqa: E402
+from jaxgrow.smooth_stage import SmoothStepper
+from jaxgrow.sweep import Case, SweepSettings, smooth_stage  # noqa: E402
 from jaxgrow.model import ConfinedTube  # noqa: E402
 
 
@@ -49,7 +50,7 @@ def main():
     a = ap.parse_args()
     settings = SweepSettings(n_theta=a.n_theta, n_r=a.n_r)
     cases = [Case(round(0.55 + 0.05 * i, 4)) for i in range(a.batch)]
-    stepper = _SmoothStepper(ConfinedTube(settings.mesh(cases[0]), kappa=settings.kappa))
+    stepper = SmoothStepper(ConfinedTube(settings.mesh(cases[0]), kappa=settings.kappa))
     info = machine_info()
 
     def run(method):

@@ -8,5 +8,6 @@ __version__ = "0.1.0"
 
 from . import theory  # noqa: F401
 from .mesh import AnnulusMesh, annulus_mesh  # noqa: F401
-from .model import ConfinedTube, Growth, GrowthPath, SolveFailed, TubeParams  # noqa: F401
+from .contact_tube import ContactTube  # noqa: F401
+from .model import ConfinedTube, Growth, GrowthPath, PathStatus, SolveFailed, TubeParams  # noqa: F401
 from .solvers.newton import NewtonOptions, NewtonStatus  # noqa: F401

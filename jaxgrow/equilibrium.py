@@ -45,9 +45,9 @@ import numpy as np
 from .contact import wall_barrier_parameters
 from .energy import element_geometry
 from .mesh import angular_positions
-from .model import (DIAGONAL_SHIFT, ConfinedTube, Growth, SolveFailed, TubeParams,
-                    rotation_generator)
-from .model import project_out as _project_out
+from .model import DIAGONAL_SHIFT, ConfinedTube, Growth, SolveFailed, TubeParams
+from .tube.feasibility import project_out as _project_out
+from .tube.feasibility import rotation_generator
 from .solvers.linear import sparse_matvec, sparse_solve
 from .solvers.newton import NewtonStatus, status_message
 

@@ -317,7 +317,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
         if g_try < g_min:
             lost = f"reached g_min={g_min} without losing the branch"
             break
-        y_pred = tube._predict(y_b, g_list[-1], g_try, tube.params, None, y_prev, g_prev)
+        y_pred = tube.predict(y_b, g_list[-1], g_try, y_prev, g_prev)
         st, _, _ = tube.solve_contact(y_pred, g=g_try)
         n_solves += 1
         ok = int(st.status) == NewtonStatus.CONVERGED

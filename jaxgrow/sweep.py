@@ -7,8 +7,8 @@ mesh topology, so the smooth part of their paths runs as one batch. A case runs 
 1. **Smooth stage (batched).** The wall-only tube (:class:`~jaxgrow.model.ConfinedTube`)
    grows on the grid g = g₀·s, s = 1, 1 + Δs, 1 + 2Δs, … (g₀ = 1 + δ/B is the growth
    ratio of first contact), from the stress-free state at g₀ shrunk to d̂/2 inside the wall
-   (for δ = 0 exactly how :meth:`ConfinedTube.grow` starts). Each step uses the tangent predictor of :meth:`ConfinedTube.grow` (clipped at
-   the wall) and a Newton solve. The whole batch advances together through one jit-compiled
+   (for δ = 0 exactly how :meth:`ConfinedTube.grow` starts). Each step uses the
+   predictor of :func:`jaxgrow.drivers.predictor.predict` (clipped at the wall) and a Newton solve. The whole batch advances together through one jit-compiled
    ``jax.vmap``-ed step (``method="vmap"``), or case by case through the same step without
    vmap (``method="sequential"``). A case leaves this stage at its first Newton failure, or
    once its inner surface starts to fold (smallest lumen angle below ``smooth_angle_deg``)
@@ -20,7 +20,7 @@ mesh topology, so the smooth part of their paths runs as one batch. A case runs 
    smooth state on the same grid to g_max = ``g_max_fraction``·g_close. It stops early
    once the tube has detached (the phase is then known) or the lumen has closed.
 
-Events and the phase come from :func:`jaxgrow.contact_tube.path_events` on the two stages
+Events and the phase come from :func:`jaxgrow.tube.events.path_events` on the two stages
 together. Steps, the smallest step and the snap threshold are all scaled by g₀ and the
 imperfection is relative to h, so a case with a gap is the zero-gap case magnified by g₀
 up to the wall barrier's d̂ (fixed in reference units): in this quasi-static model every
@@ -48,12 +48,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import theory
-from .contact import clip_to_wall
-from .contact_tube import lumen_angles_deg, lumen_area
+from .drivers.strategy import StepMemory
 from .io import atomic_write, provenance, write_json
 from .mesh import annulus_mesh
-from .model import ConfinedTube, DEFAULT_KAPPA
-from .solvers.newton import NewtonStatus, status_message
+from .model import DEFAULT_KAPPA
+from .smooth_stage import smooth_stage
+from .solvers.newton import NewtonStatus
 
 __all__ = ["Case", "SweepSettings", "smooth_stage", "run_case", "run_batch", "run_sweep",
            "scaled_events", "parse_range", "phase_boundaries", "RESULT_COLUMNS"]
@@ -169,153 +169,6 @@ def parse_range(text: str, name: str = "range") -> list[float]:
                          f"got {text!r}") from None
 
 
-# ---------------------------------------------------------------------- stage 1: smooth, batched
-class _SmoothStepper:
-    """The smooth stage's step for one mesh topology: predictor + Newton, jit-compiled once
-    for single cases and once vmapped over a batch.
-
-    With several local CPU devices (``jax.local_devices(backend="cpu")``, made with
-    ``XLA_FLAGS=--xla_force_host_platform_device_count=N``; CPU because the KLU solve is a
-    CPU-only custom call) the vmapped step runs under ``jax.shard_map``: the batch axis is
-    split over a one-axis device mesh, each device runs the vmapped step on its share, and a batch
-    whose size is not a multiple of the device count is padded with copies of its last case,
-    whose results are dropped. ``n_devices`` says how many devices a batch is sharded over."""
-
-    def __init__(self, tube: ConfinedTube, devices=None):
-        self.tube = tube
-        self.loop = jnp.asarray(tube.mesh.inner_loop(), jnp.int32)
-        self.single = jax.jit(self._step)
-        devices = list(jax.local_devices(backend="cpu") if devices is None else devices)
-        self.n_devices = len(devices)
-        vstep = jax.vmap(self._step)
-        if self.n_devices > 1:
-            from jax.sharding import Mesh, PartitionSpec
-
-            mesh = Mesh(np.asarray(devices), ("batch",))
-            spec = PartitionSpec("batch")
-            vstep = jax.shard_map(vstep, mesh=mesh, in_specs=spec, out_specs=spec,
-                                  check_vma=False)
-        self._batched = jax.jit(vstep)
-
-    def batched(self, *args):
-        """The vmapped step over a batch (leading axis of every argument), sharded over the
-        local devices when there are several."""
-        n = self.n_devices
-        B = int(jax.tree_util.tree_leaves(args)[0].shape[0])
-        pad = (-B) % n
-        if pad:
-            args = jax.tree_util.tree_map(
-                lambda a: jnp.concatenate([a, jnp.repeat(a[-1:], pad, axis=0)]), args)
-        out = self._batched(*args)
-        return jax.tree_util.tree_map(lambda a: a[:B], out) if pad else out
-
-    def _step(self, y_cur, y_prev, has_prev, g_prev, g, g_try, params):
-        t = self.tube
-        dy = t._tangent_impl(y_cur, params, g) * (g_try - g)
-        secant = (y_cur - y_prev) * ((g_try - g) / jnp.where(has_prev, g - g_prev, 1.0))
-        dy = jnp.where(jnp.all(jnp.isfinite(dy)), dy, jnp.where(has_prev, secant, 0.0))
-        x = params.X + y_cur.reshape(-1, 2)
-        d = dy.reshape(-1, 2)
-        on = t.outer_nodes
-        d = d.at[on].set(clip_to_wall(x[on], d[on], params.wall_radius)).ravel()
-        a = t.max_step(y_cur, d, params)
-        y_pred = y_cur + jnp.minimum(1.0, 0.9 * a) * d
-        state = t._solve_impl(y_pred, params, t.growth(g_try))
-        xs = params.X + state.y.reshape(-1, 2)
-        gap = jnp.max(params.wall_radius - jnp.linalg.norm(xs[on], axis=1))
-        return state, gap, jnp.min(lumen_angles_deg(xs, self.loop)), lumen_area(xs, self.loop)
-
-
-def _stack(trees):
-    return jax.tree_util.tree_map(lambda *v: jnp.stack(v), *trees)
-
-
-def smooth_stage(cases: Sequence[Case], settings: SweepSettings, method: str = "vmap",
-                 stepper: _SmoothStepper | None = None) -> list[dict]:
-    """Stage 1 for cases sharing one topology. Returns per case a dict with ``g``
-    (accepted growth ratios), ``y`` (last accepted state, (2N,)), ``max_wall_gap``,
-    ``min_groove_angle_deg`` (per accepted state), ``reason`` (why it ended),
-    ``newton_iterations`` (per step) and ``failed_at`` (g of the failed step or None).
-
-    ``method``: "vmap" advances the whole batch per call of one vmapped step (a batch of one
-    too, so a case gets bitwise the same states alone or in a batch); "sequential" runs each
-    case through the same step compiled without vmap (states equal to round-off)."""
-    if method not in ("vmap", "sequential"):
-        raise ValueError(f"method must be 'vmap' or 'sequential'; got {method!r}")
-    meshes = [settings.mesh(c) for c in cases]
-    if stepper is None:
-        stepper = _SmoothStepper(ConfinedTube(meshes[0], gap=cases[0].gap, kappa=settings.kappa))
-    tube = stepper.tube
-    params = [tube.make_params(m, c.gap) for m, c in zip(meshes, cases)]
-    if method == "sequential" and len(cases) > 1:
-        return [smooth_stage([c], settings, "sequential", stepper)[0] for c in cases]
-    B = len(cases)
-    g0 = np.array([c.g_contact for c in cases])
-    dgs = settings.dg * g0
-    g_max = np.array([settings.g_max(c) for c in cases])
-    h = np.array([(1.0 - c.ab) * c.g_contact for c in cases])
-    gap_stop = 0.1 * settings.detach_threshold * h
-    # start: the stress-free state at g₀ shrunk uniformly to d̂/2 inside the wall (for δ = 0
-    # this is ConfinedTube.initial_displacement), solved by Newton at g₀ in the first call
-    g = g0.copy()
-    X = [np.asarray(p.X) for p in params]
-    on = np.asarray(tube.mesh.outer_nodes)
-    y_cur = np.empty((B, X[0].size))
-    for i in range(B):
-        r_out = np.max(np.linalg.norm(g0[i] * X[i][on], axis=1))
-        target = float(params[i].wall_radius) - 0.5 * float(params[i].dhat)
-        y_cur[i] = ((g0[i] * min(1.0, target / r_out) - 1.0) * X[i]).ravel()
-    y_prev, g_prev = y_cur.copy(), g.copy()
-    has_prev = np.zeros(B, bool)
-    k = np.full(B, -1)  # grid index: g = g0 (1 + k dg); k = -1 → the first call solves at g0
-    active = np.ones(B, bool)
-    out = [dict(g=[], max_wall_gap=[], min_groove_angle_deg=[], lumen_area=[],
-                newton_iterations=[], reason="", failed_at=None) for _ in range(B)]
-    batched = method == "vmap"  # (a batch of one too: the same vmapped program)
-    p_batch = _stack(params) if batched else None
-    while active.any():
-        g_try = np.where(active, np.minimum(g0 * (1.0 + (k + 1) * settings.dg), g_max), g)
-        args = (y_cur, y_prev, has_prev, g_prev, g, g_try)
-        if batched:
-            state, gap, ang, area = stepper.batched(*(jnp.asarray(a) for a in args), p_batch)
-        else:
-            res = stepper.single(*(jnp.asarray(a[0]) for a in args), params[0])
-            state, gap, ang, area = jax.tree_util.tree_map(lambda v: jnp.asarray(v)[None], res)
-        status = np.asarray(state.status)
-        ys = np.asarray(state.y)
-        gap, ang, its = np.asarray(gap), np.asarray(ang), np.asarray(state.iteration)
-        area = np.asarray(area)
-        for i in np.flatnonzero(active):
-            if status[i] != NewtonStatus.CONVERGED:
-                if k[i] < 0:
-                    raise RuntimeError(f"case {cases[i].key}: the initial solve at g₀ = "
-                                       f"{g0[i]:.6f} failed: {status_message(int(status[i]))}")
-                active[i] = False
-                out[i]["failed_at"] = float(g_try[i])
-                out[i]["reason"] = (f"Newton failed at g={g_try[i]:.6f}: "
-                                    f"{status_message(int(status[i]))}")
-                continue
-            y_prev[i], g_prev[i], has_prev[i] = y_cur[i], g[i], k[i] >= 0
-            y_cur[i], g[i], k[i] = ys[i], g_try[i], k[i] + 1
-            o = out[i]
-            o["g"].append(float(g[i]))
-            o["max_wall_gap"].append(float(gap[i]))
-            o["min_groove_angle_deg"].append(float(ang[i]))
-            o["lumen_area"].append(float(area[i]))
-            o["newton_iterations"].append(int(its[i]))
-            if g[i] >= g_max[i] - 1e-12:
-                active[i], o["reason"] = False, "reached g_max"
-            elif ang[i] < settings.smooth_angle_deg:
-                active[i], o["reason"] = False, (f"lumen angle {ang[i]:.1f}° < "
-                                                 f"{settings.smooth_angle_deg}°")
-            elif gap[i] > gap_stop[i]:
-                active[i], o["reason"] = False, f"wall gap {gap[i]:.2e} > {gap_stop[i]:.2e}"
-    for i in range(B):
-        out[i]["y"] = y_cur[i]
-        out[i]["dg"] = float(dgs[i])
-    return out
-
-
 # ---------------------------------------------------------------------- stage 2 and one case
 def _record_keys():
     return ("min_groove_angle_deg", "active_inner_contacts", "active_outer_contacts",
@@ -347,8 +200,7 @@ def _contact_stage(case: Case, settings: SweepSettings, smooth: dict,
     if g_start >= g_max - 1e-12:
         path = None
         # the smooth stage reached g_max: record its last state once with the contact model
-        records = ct._step_record(smooth["y"], ct.params, g_start,
-                                  {"contact": ct.build_contact(smooth["y"]), "rebuilds": 0})
+        records = ct.contact_record(smooth["y"], ct.build_contact(smooth["y"]))
         return ct, path, {k: [records[k]] for k in _record_keys()}
     path = ct.grow(g_max, dg=smooth["dg"], g_start=g_start, y_start=smooth["y"],
                    min_dg=1e-5 * g0, keep_states=True, stop=stop, progress=progress)
@@ -363,7 +215,7 @@ def run_case(case: Case, settings: SweepSettings, smooth: dict | None = None,
     ``events_scaled`` (divided by g₀), ``phase``, ``complete`` (False when the contact stage
     failed before g_max, detachment or lumen closure: the phase is then what was seen up to
     ``g_end``), the closed-form crease ratio, the path's key records, and timings."""
-    from .contact_tube import path_events, phase_of
+    from .tube.events import path_events, phase_of
 
     t0 = time.perf_counter()
     if smooth is None:
@@ -431,13 +283,15 @@ def run_case(case: Case, settings: SweepSettings, smooth: dict | None = None,
 def _refine_event(ct, g_lo, y_lo, g_hi, hit, bisections):
     """Bisect [g_lo, g_hi] (no event at g_lo, the event at g_hi) by solves from the last
     state without the event. Returns (g_hi, bracket width); stops early if a solve fails."""
+    steps = ct.steps()
     for _ in range(bisections):
         g_mid = 0.5 * (g_lo + g_hi)
-        ct._g_accepted = g_lo  # the relaxation fallback applies to steps from g_lo
-        state, extra = ct._step_solve(jnp.asarray(y_lo), ct.params, g_mid)
+        # the snap relaxation applies to steps from the last state without the event
+        state, extra, _ = steps.solve(StepMemory(g_accepted=g_lo), jnp.asarray(y_lo), ct.params,
+                                      g_mid)
         if int(state.status) != NewtonStatus.CONVERGED:
             break
-        if hit(ct._step_record(state.y, ct.params, g_mid, extra)):
+        if hit(ct.contact_record(state.y, extra["contact"])):
             g_hi = g_mid
         else:
             g_lo, y_lo = g_mid, np.asarray(state.y)

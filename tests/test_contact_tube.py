@@ -83,7 +83,7 @@ def test_groove_angles_closed_form():
     X = mesh.nodes[node]
     y.reshape(-1, 2)[node] = s * X / np.linalg.norm(X)
     ang = tube.groove_angles(y)
-    k = int(np.flatnonzero(tube._inner_loop[:, 0] == node)[0])
+    k = int(np.flatnonzero(tube.boundary.inner_loop[:, 0] == node)[0])
     t = 2 * np.pi / n
     expected = np.degrees(2 * np.arctan(ab * np.sin(t) / (ab + s - ab * np.cos(t))))
     assert abs(ang[k] - expected) < 1e-9
@@ -112,32 +112,57 @@ def test_relax_returns_to_the_equilibrium_and_lowers_the_energy():
     assert int(state.status) == 0 and n_outer >= 1 and total > 0
     energies = [float(l.split("energy=")[1].split()[0]) for l in lines]
     assert all(b <= a + 1e-12 for a, b in zip(energies, energies[1:]))
-    from jaxgrow.model import project_out, rotation_generator
+    from jaxgrow.tube.feasibility import project_out, rotation_generator
     d = np.asarray(project_out(state.y - y_eq, rotation_generator(y_eq, tube.params.X)))
     assert np.linalg.norm(d) <= 1e-6 * np.linalg.norm(np.asarray(y_eq))
 
 
-def test_relax_does_not_probe_while_the_iterates_travel(monkeypatch):
+class _RecordingSystem:
+    """The tube's contact system seen through the relaxation's seam (build, newton, diagonal),
+    recording each Newton call: a probe or rebuild-loop solve has c = 0, a proximal one c > 0.
+    ``edit(kind, n_prox, state)`` may change what a call returns."""
+
+    def __init__(self, inner, edit=None):
+        self.inner, self.options, self.edit, self.calls = inner, inner.options, edit, []
+        self.prox_starts = []  # distance of each proximal start from its list's build state
+
+    def build(self, y):
+        return self.inner.build(y)
+
+    def diagonal(self, y, contact):
+        return self.inner.diagonal(y, contact)
+
+    def newton(self, y0, contact, c, y_ref, options):
+        kind = "prox" if float(c) > 0 else "probe"
+        if kind == "prox":
+            xb = np.asarray((self.inner.params.X + y0.reshape(-1, 2))[self.inner.tube.boundary.bn])
+            self.prox_starts.append(
+                float(np.max(np.linalg.norm(xb - np.asarray(contact.x_build), axis=1))))
+        st = self.inner.newton(y0, contact, c, y_ref, options)
+        n_prox = sum(k.startswith("prox") for k in self.calls)
+        if self.edit is not None:
+            st = self.edit(kind, n_prox, st)
+        self.calls.append(f"prox:{NewtonStatus(int(st.status)).name}" if kind == "prox"
+                          else "probe")
+        return st
+
+
+def test_relax_does_not_probe_while_the_iterates_travel():
     # a subproblem that stopped at NEEDS_REFRESH moved a boundary node by 0.4 skin: the next
     # outer iteration must not spend a probe (plain Newton from y_k) on it, even where the
     # every-fourth-iteration rule asks for one; later probes still find the equilibrium
+    from jaxgrow.drivers.relax import RelaxOptions, relax
+
     mesh, tube, y_eq, kick = _kicked_equilibrium()
-    calls, real_solve, real_psolve = [], tube.solve_contact, tube._psolve
 
-    def solve(y, params, growth, probe=False, **kw):
-        calls.append("probe" if probe else "solve")
-        return real_solve(y, params, growth, probe=probe, **kw)
-
-    def psolve(*args):
-        st = real_psolve(*args)
-        if sum(c.startswith("prox") for c in calls) == 2:  # the third subproblem (k = 2)
-            st = st._replace(status=jnp.asarray(NewtonStatus.NEEDS_REFRESH, jnp.int32))
-        calls.append(f"prox:{NewtonStatus(int(st.status)).name}")
+    def edit(kind, n_prox, st):
+        if kind == "prox" and n_prox == 2:  # the third subproblem (k = 2)
+            return st._replace(status=jnp.asarray(NewtonStatus.NEEDS_REFRESH, jnp.int32))
         return st
 
-    monkeypatch.setattr(tube, "solve_contact", solve)
-    monkeypatch.setattr(tube, "_psolve", psolve)
-    state, _, n_outer, _ = tube.relax(y_eq + kick, g=1.05, max_outer=12)
+    system = _RecordingSystem(tube.contact_system(g=1.05), edit)
+    state, _, n_outer, _ = relax(system, y_eq + kick, 1.05, RelaxOptions(max_outer=12))
+    calls = system.calls
     assert calls[:4] == ["prox:CONVERGED", "prox:CONVERGED", "prox:NEEDS_REFRESH",
                          "prox:CONVERGED"]  # outer iteration 3 did not probe
     assert "probe" in calls[4:]  # ... a later one did
@@ -148,39 +173,37 @@ def test_relax_does_not_probe_while_the_iterates_travel(monkeypatch):
 
 
 @pytest.mark.slow  # ~60 s
-def test_relax_never_starts_a_proximal_solve_with_the_probes_candidate_list(monkeypatch):
+def test_relax_never_starts_a_proximal_solve_with_the_probes_candidate_list():
     # The probe (plain Newton from y_k, every fourth outer iteration) refreshes its candidate
     # list around its own iterates; the proximal solve that follows starts from y_k again and
     # must use a list built at y_k (a list built elsewhere misses the pairs near y_k and its
     # skin bound bounds nothing: the source of the post-snap interpenetrations at A/B 0.9)
+    from jaxgrow.drivers.relax import RelaxOptions, relax
+
     mesh, tube, y_eq, kick = _kicked_equilibrium()
     # a state far (> skin) from the relaxation's iterates: the equilibrium rotated by 0.5 rad
     x = np.asarray(tube.params.X + y_eq.reshape(-1, 2))
     c, s = np.cos(0.5), np.sin(0.5)
     far = jnp.asarray((x @ np.array([[c, s], [-s, c]]) - np.asarray(tube.params.X)).ravel())
-    real_solve = tube.solve_contact
 
-    def probe_elsewhere(y, params, growth, probe=False, **kw):
-        st, contact, n = real_solve(y, params, growth, probe=probe, **kw)
-        if probe:  # pretend the probe did not converge and refreshed its list elsewhere
-            return st._replace(status=jnp.asarray(NewtonStatus.MAX_ITERATIONS)), \
-                tube.build_contact(far, params), n
-        return st, contact, n
+    probes = []
 
-    starts = []
-    real_psolve = tube._psolve
+    def edit(kind, n_prox, st):
+        # a probe stops for a rebuild at the far state, then gives up there: the list it
+        # returns is built around ``far``
+        if kind != "probe":
+            return st
+        probes.append(1)
+        status = NewtonStatus.NEEDS_REFRESH if len(probes) % 2 else NewtonStatus.MAX_ITERATIONS
+        return st._replace(y=far, status=jnp.asarray(status, jnp.int32))
 
-    def recording_psolve(y, params, growth, contact, prox):
-        xb = np.asarray((params.X + y.reshape(-1, 2))[tube._bn])
-        starts.append(float(np.max(np.linalg.norm(xb - np.asarray(contact.x_build), axis=1))))
-        return real_psolve(y, params, growth, contact, prox)
-
-    monkeypatch.setattr(tube, "solve_contact", probe_elsewhere)
-    monkeypatch.setattr(tube, "_psolve", recording_psolve)
-    tube.relax(y_eq + kick, g=1.05, max_outer=6)
-    assert len(starts) >= 4  # the fourth follows the (failed) probe of outer iteration 3
-    assert max(starts) == 0.0  # every proximal solve starts at its list's build state
-    assert float(np.max(np.linalg.norm(np.asarray(far - y_eq).reshape(-1, 2)[tube._bn], axis=1))) \
+    system = _RecordingSystem(tube.contact_system(g=1.05), edit)
+    relax(system, y_eq + kick, 1.05, RelaxOptions(max_outer=6))
+    assert "probe" in system.calls
+    assert len(system.prox_starts) >= 4  # the fourth follows the (failed) probe of iteration 3
+    assert max(system.prox_starts) == 0.0  # every proximal solve starts at its list's build
+    bn = tube.boundary.bn
+    assert float(np.max(np.linalg.norm(np.asarray(far - y_eq).reshape(-1, 2)[bn], axis=1))) \
         > tube.skin  # the probe's list would have been stale by more than the skin
 
 
@@ -219,7 +242,7 @@ def test_predictor_walks_past_the_first_candidate_lists_skin():
     # (jitted: run eagerly, each operation would compile on its own, ~10 s in all)
     first = float(jax.jit(tube.contact_max_step)(y, dy, params, tube.build_contact(y, params)))
     assert 0.25 < first < 0.4
-    assert tube._predictor_max_step(y, dy, params) == np.inf
+    assert tube.predictor_max_step(y, dy, params) == np.inf
     # independent: all pairs, no broad phase
     bn, be = tube.boundary_nodes, tube.boundary_edges
     allpairs = np.array([(p, a, b) for p in bn for a, b in be if p != a and p != b])
@@ -246,7 +269,7 @@ def test_predictor_bound_stops_at_a_wall_beyond_the_first_list():
     rate = gap / 0.8
     dy = jnp.asarray((rate * X / R[:, None]).ravel())
     a_wall = gap / rate  # 0.8: every node moves radially at `rate`
-    bound = tube._predictor_max_step(y, dy, params)
+    bound = tube.predictor_max_step(y, dy, params)
     assert bound <= a_wall
     assert bound > 0.99 * a_wall
 
@@ -274,7 +297,9 @@ def test_solve_contact_budget_covers_the_candidate_rebuilds():
 def test_retries_of_a_step_that_ran_out_get_the_retry_budget(monkeypatch):
     # A load step that used its whole budget is halved and retried with RETRY_ITERATIONS (at a
     # snap every retry fails too); the next step after an accepted state has the full budget.
-    from jaxgrow.contact_tube import RETRY_ITERATIONS
+    from jaxgrow.drivers.strategy import SnapOptions
+
+    RETRY_ITERATIONS = SnapOptions().retry_iterations
 
     tube = ContactTube(jg.annulus_mesh(0.6, 32, 4), relax_on_budget=False)
     real = tube.solve_contact

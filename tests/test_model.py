@@ -197,7 +197,7 @@ def test_tangent_matches_central_differences():
     fd = (np.asarray(yp.y) - np.asarray(ym.y)) / (2 * h)
     t = np.asarray(tube.tangent(y, 1.05))
     # both are defined up to a rigid rotation: compare after projecting it out of the FD
-    from jaxgrow.model import project_out, rotation_generator
+    from jaxgrow.tube.feasibility import project_out, rotation_generator
     fd = np.asarray(project_out(jnp.asarray(fd), rotation_generator(y, tube.params.X)))
     assert np.linalg.norm(t - fd) <= 1e-4 * np.linalg.norm(fd)
 
@@ -211,7 +211,7 @@ def test_predictor_clip_halves_at_most_the_wall_gap():
     y = np.asarray(tube.initial_displacement()).ravel()
     rng = np.random.default_rng(0)
     dy = 1e-3 * rng.standard_normal(y.size)
-    out = tube._clip_predictor_at_wall(y, dy, p)
+    out = np.asarray(tube.clip_step(y, dy, p))
     x = mesh.nodes + y.reshape(-1, 2)
     rc = float(p.wall_radius)
     gap0 = rc - np.linalg.norm(x[mesh.outer_nodes], axis=1)
@@ -223,7 +223,9 @@ def test_predictor_clip_halves_at_most_the_wall_gap():
 
 
 def test_clipped_retraction_caps_the_wall_approach_and_is_the_polar_path_below_it():
-    from jaxgrow.model import WALL_CLOSE_FRACTION
+    from jaxgrow.tube.feasibility import FeasibilityOptions
+
+    WALL_CLOSE_FRACTION = FeasibilityOptions().wall_close_fraction
 
     tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 16, 2))
     p = tube.params

@@ -8,7 +8,7 @@ import pytest
 
 import jaxgrow as jg
 from jaxgrow.contact_tube import ContactTube
-from jaxgrow.model import rotation_generator
+from jaxgrow.tube.feasibility import rotation_generator
 
 
 @pytest.mark.parametrize("cls", [jg.ConfinedTube,
@@ -21,9 +21,9 @@ def test_lowest_modes_match_dense_eigensolver(cls):
     res = tube.lowest_modes(y, 1.05, k=4)
     # dense reference: the Hessian column by column through the same operator, shift removed,
     # rotation projected out
-    args = tube._continuation_args(y, tube.params)
+    args = tube.steps().continuation_args(y, tube.params)
     # (jitted: assembled eagerly, the Hessian compiles op by op, ~20 s)
-    Hs, n_total = jax.jit(lambda y, a: tube._stability_operators(y, tube.params, 1.05, a))(y, args)
+    Hs, n_total = jax.jit(lambda y, a: tube.steps().stability_operators(y, tube.params, 1.05, a))(y, args)
     n_total = int(n_total)
     full = np.zeros((n_total, n_total))
     full[np.asarray(Hs.rows), np.asarray(Hs.cols)] = np.asarray(Hs.values)

@@ -61,10 +61,11 @@ import jax
 jax.config.update("jax_enable_x64", True)
 from jaxgrow import sweep
 from jaxgrow.model import ConfinedTube
+from jaxgrow.smooth_stage import SmoothStepper
 from jaxgrow.sweep import Case, SweepSettings
 assert jax.local_device_count() == 2, jax.local_devices()
 cases, settings = [Case(0.6), Case(0.7), Case(0.6, 0.8)], SweepSettings(n_theta=32, n_r=4)
-stepper = sweep._SmoothStepper(ConfinedTube(settings.mesh(cases[0]), kappa=settings.kappa))
+stepper = SmoothStepper(ConfinedTube(settings.mesh(cases[0]), kappa=settings.kappa))
 out = sweep.smooth_stage(cases, settings, "vmap", stepper)
 json.dump({"n_devices": stepper.n_devices, "g": [o["g"] for o in out],
            "y": [o["y"].tolist() for o in out]}, sys.stdout)

@@ -1,0 +1,128 @@
+"""Parameters of a confined tube: the pytrees that a solve, a sweep or a gradient carries.
+
+:class:`TubeParams` (geometry, material, wall) and :class:`Growth` (per-element growth ratios)
+are registered dataclasses of arrays, so they may be batched with ``jax.vmap`` (a geometry
+sweep) or differentiated (an inverse fit). The static part of a tube (topology, sparsity
+pattern) is :class:`TubeTopology`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import theory
+from ..contact import wall_barrier_parameters
+from ..energy import ElementGeometry, block_pattern, element_geometry
+from ..mesh import AnnulusMesh
+
+__all__ = ["DEFAULT_KAPPA", "DIAGONAL_SHIFT", "TubeParams", "Growth", "TubeTopology",
+           "make_params", "uniform_growth"]
+
+#: κ/μ of the nearly incompressible model: the error from compressibility is ≲ 1e-3.
+DEFAULT_KAPPA = 3.0e4
+#: Diagonal shift of every assembled Hessian, relative to κ: it changes a Newton step, never
+#: the equations ∇E = 0, and keeps the rigid-rotation null space solvable.
+DIAGONAL_SHIFT = 1e-10
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class TubeParams:
+    """Geometry, material and contact parameters (a pytree of arrays; vmappable).
+
+    Attributes:
+        X: (N, 2) reference node coordinates (units of B).
+        geom: per-element reference geometry.
+        wall_radius: () Rc/B.
+        wall_weights: (n_theta,) reference outer boundary length per outer node.
+        dhat: () barrier activation distance d̂ (units of B).
+        wall_stiffness: () barrier stiffness κ_b (units of μ/B).
+        mu, kappa: () shear modulus and bulk-like modulus (units of μ, so mu = 1 by default).
+        force_scale: () μ·sqrt(|Ω₀|), the scale of the relative residual.
+    """
+
+    X: jax.Array
+    geom: ElementGeometry
+    wall_radius: jax.Array
+    wall_weights: jax.Array
+    dhat: jax.Array
+    wall_stiffness: jax.Array
+    mu: jax.Array
+    kappa: jax.Array
+    force_scale: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Growth:
+    """Per-element growth ratios in the local polar frame: g_r (E,), g_theta (E,)."""
+
+    g_r: jax.Array
+    g_theta: jax.Array
+
+
+@dataclasses.dataclass(frozen=True)
+class TubeTopology:
+    """The static part of a tube: connectivity and the sparsity pattern of its Hessian.
+
+    Attributes:
+        triangles: (E, 3) int32 node indices; outer_nodes, inner_nodes: (n_theta,) int32.
+        n_elements: E.
+        pattern: :class:`~jaxgrow.energy.BlockPattern` of the element and wall blocks.
+        rows, cols: the pattern's coordinates as device arrays.
+    """
+
+    triangles: jax.Array
+    outer_nodes: jax.Array
+    inner_nodes: jax.Array
+    n_elements: int
+    pattern: object
+    rows: jax.Array
+    cols: jax.Array
+
+    @classmethod
+    def of(cls, mesh: AnnulusMesh) -> "TubeTopology":
+        pattern = block_pattern([mesh.triangles, mesh.outer_nodes[:, None]], mesh.n_nodes)
+        return cls(triangles=jnp.asarray(mesh.triangles, dtype=jnp.int32),
+                   outer_nodes=jnp.asarray(mesh.outer_nodes, dtype=jnp.int32),
+                   inner_nodes=jnp.asarray(mesh.inner_nodes, dtype=jnp.int32),
+                   n_elements=int(mesh.n_elements), pattern=pattern,
+                   rows=jnp.asarray(pattern.rows), cols=jnp.asarray(pattern.cols))
+
+
+def uniform_growth(n_elements: int, g_r, g_theta=None) -> Growth:
+    """Growth field from scalars (uniform) or (E,) arrays; isotropic when g_theta is None."""
+    g_theta = g_r if g_theta is None else g_theta
+    return Growth(g_r=jnp.broadcast_to(jnp.asarray(g_r, jnp.float64), (n_elements,)),
+                  g_theta=jnp.broadcast_to(jnp.asarray(g_theta, jnp.float64), (n_elements,)))
+
+
+def make_params(mesh: AnnulusMesh, triangles, gap: float, mu: float, kappa_rel: float,
+                dhat_rel: float, stiffness_rel: float) -> TubeParams:
+    """Parameters for ``mesh`` and gap δ/h; ``triangles`` (E, 3) are the tube's connectivity.
+
+    The wall barrier is scaled on the outer element layer (see
+    :func:`jaxgrow.contact.wall_barrier_parameters`); each outer node is weighted by half the
+    reference length of its two outer edges; force_scale = μ·sqrt(|Ω₀|)."""
+    theory.validate_geometry(mesh.ab, gap)
+    X = jnp.asarray(mesh.nodes)
+    # eager on purpose: the reference geometry then has the bits of the eager predictor bound
+    geom = element_geometry(X, triangles)
+    R = mesh.layer_radii()
+    layer_size = float(R[-1] - R[-2])
+    dhat, k_b = wall_barrier_parameters(mu, layer_size, dhat_rel, stiffness_rel)
+    xo = mesh.nodes[mesh.outer_nodes]
+    seg = np.linalg.norm(xo - np.roll(xo, -1, axis=0), axis=1)
+    weights = 0.5 * (seg + np.roll(seg, 1))
+    f = lambda v: jnp.asarray(v, dtype=jnp.float64)  # noqa: E731
+    return TubeParams(
+        X=X, geom=geom, wall_radius=f(theory.confinement_radius(mesh.ab, gap)),
+        wall_weights=f(weights), dhat=f(dhat), wall_stiffness=f(k_b), mu=f(mu),
+        kappa=f(kappa_rel * mu),
+        force_scale=f(mu * math.sqrt(float(np.sum(mesh.element_areas())))),
+    )
