@@ -24,36 +24,36 @@ __all__ = ["RelaxOptions", "solve_contact", "relax"]
 
 @dataclasses.dataclass(frozen=True)
 class RelaxOptions:
-    """Tuning of the snap relaxation (an inexact proximal-point method).
+    """Tuning of the snap relaxation (an inexact proximal-point method); each field's reason
+    stands above it."""
 
-    Attributes:
-        c0_rel: starting proximal weight c, relative to the median Hessian diagonal (the
-            median: a node jammed against a barrier has a diagonal ~1/d² that would swamp a mean).
-        max_outer: most outer iterations; max_iterations: most Newton iterations in all.
-        probe_every: a plain Newton probe from y_k every this many outer iterations.
-        probe_iterations: Newton budget of a probe (a quick test, not a solve).
-        easy_iterations: a subproblem converged within this many iterations is easy: c shrinks.
-        shrink, grow: factors applied to c after an easy / an unfinished subproblem.
-        negligible_c: below this times the proximal scale, every outer iteration probes.
-        stall_rtol: an outer iteration moving y by less than this times (|y| + 1) has stalled;
-            two in a row (iterates jammed against a barrier) end the relaxation.
-        prox_rtol: relative residual of the subproblems (only the probe decides convergence;
-            tighter subproblems stall in the flat valleys after a snap).
-        prox_psd_rtol: scaled residual above which subproblems take the PSD-projected Hessian
-            first (while a snap travels, exact-Hessian steps are cut to α ~ 1e-3).
-    """
-
+    #: starting proximal weight c, relative to the median Hessian diagonal (the median: a node
+    #: jammed against a barrier has a diagonal ~1/d² that would swamp a mean)
     c0_rel: float = 1e-3
+    #: most outer iterations
     max_outer: int = 1000
+    #: most Newton iterations in all (a snap that needs more is not converging)
     max_iterations: int = 30000
+    #: a plain Newton probe from y_k every this many outer iterations
     probe_every: int = 4
+    #: Newton budget of a probe (a quick test whether y_k is near an equilibrium, not a solve)
     probe_iterations: int = 40
+    #: a subproblem converged within this many iterations was easy: c shrinks
     easy_iterations: int = 8
+    #: factor on c after an easy subproblem
     shrink: float = 0.25
+    #: factor on c after an unfinished one
     grow: float = 2.0
+    #: below this times the proximal scale c is negligible and every outer iteration probes
     negligible_c: float = 1e-9
+    #: an outer iteration moving y by less than this times (|y| + 1) has stalled; two in a
+    #: row (iterates jammed against a barrier) end the relaxation
     stall_rtol: float = 1e-10
+    #: relative residual of the subproblems (only the probe decides convergence; tighter
+    #: subproblems stall in the flat valleys after a snap)
     prox_rtol: float = 1e-6
+    #: scaled residual above which subproblems take the PSD-projected Hessian first (while a
+    #: snap travels, exact-Hessian steps are cut to α ~ 1e-3)
     prox_psd_rtol: float = 1.0
 
 

@@ -43,19 +43,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .newton import NewtonStatus
+
 __all__ = ["ContinuationProblem", "ContinuationOptions", "PathPoint", "CorrectorState",
            "CorrectorStatus", "initial_point", "tangent_at", "corrector_init",
            "corrector_step", "corrector_solve", "step", "continue_path", "ContinuationPath",
            "Fold", "switch_branch", "save_point", "load_point"]
 
 
-class CorrectorStatus(enum.IntEnum):
-    RUNNING = -1
-    CONVERGED = 0
-    MAX_ITERATIONS = 1
-    LINE_SEARCH_FAILED = 2
-    NONFINITE = 3
-    NEEDS_REFRESH = 4
+#: the corrector's result codes: those of Newton (same values) but DIVERGED
+CorrectorStatus = enum.IntEnum("CorrectorStatus", {m.name: m.value for m in NewtonStatus
+                                                   if m.name != "DIVERGED"})
 
 
 _MESSAGES = {
