@@ -244,7 +244,7 @@ def test_paper_bad_jobs(tmp_path, capsys, jobs):
 
 
 def test_xla_cache_folder_choice(tmp_path):
-    from jaxgrow.cli import xla_cache_dir
+    from jaxgrow.cli.common import xla_cache_dir
 
     home = os.path.expanduser("~")
     assert xla_cache_dir({}) == os.path.join(home, ".cache", "jaxgrow", "xla")
@@ -257,7 +257,7 @@ def test_xla_cache_folder_choice(tmp_path):
 def test_xla_cache_leaves_jax_own_settings_alone(tmp_path):
     """With JAX_COMPILATION_CACHE_DIR set, JAX has read its cache settings (thresholds too)
     from the environment; the CLI must not override them. Without it, the CLI sets its own."""
-    from jaxgrow.cli import _enable_xla_cache
+    from jaxgrow.cli.common import enable_xla_cache as _enable_xla_cache
 
     class FakeJax:
         def __init__(self):

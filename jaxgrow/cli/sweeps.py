@@ -1,6 +1,6 @@
-"""``jaxgrow phase`` (phase diagram over A/B, the paper's Fig. 10) and ``jaxgrow gap``
-(critical g against the gap δ/h, Fig. 12): sweeps of :mod:`jaxgrow.sweep` with a results
-table, a figure and one summary per case. Resumable: rerun with the same ``--out``."""
+"""What ``jaxgrow phase`` and ``jaxgrow gap`` share: the options of a sweep of
+:mod:`jaxgrow.sweep`, their checks, the dask client, the run with its results table and
+figure. Resumable: rerun with the same ``--out``."""
 
 from __future__ import annotations
 
@@ -8,10 +8,14 @@ import math
 import os
 import sys
 
-__all__ = ["add_parser"]
+from .common import (CLI_MAX_N_R, CLI_MAX_N_THETA, CLI_MIN_N_R, CLI_MIN_N_THETA, KAPPA_RANGE,
+                     UsageError, check_out, number, progress_printer)
+
+__all__ = ["add_sweep_options", "sweep_values", "run_sweep_command"]
 
 
-def _common(p, number):
+def add_sweep_options(p):
+    """The options every sweep takes (mesh, material, imperfection, steps, batches, output)."""
     p.add_argument("--n-theta", type=number(int), default=64,
                    help="cells around (default 64: sweeps use a coarser mesh than `grow`)")
     p.add_argument("--n-r", type=number(int), default=8, help="cells through the wall (default 8)")
@@ -40,32 +44,14 @@ def _common(p, number):
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
-def add_parser(sub):
-    from .cli import _number
-
-    ph = sub.add_parser("phase", help="phase diagram over A/B (Fig. 10): crease, crease then "
-                        "detach, detach; writes results.json/.csv, phase.png, one summary per case")
-    ph.add_argument("--ab", required=True, help="A/B values: start:stop:count or a,b,c, each in (0, 1)")
-    ph.add_argument("--gap", type=_number(), default=0.0, help="gap δ/h ≥ 0 for every case (default 0)")
-    _common(ph, _number)
-    ph.set_defaults(func=_cmd_phase)
-
-    gp = sub.add_parser("gap", help="critical growth ratios against the gap δ/h (Fig. 12), and "
-                        "their scaling with g₀ = 1 + δ/B; writes results.json/.csv, gap.png")
-    gp.add_argument("--ab", type=_number(), default=0.6, help="A/B in (0, 1) (default 0.6)")
-    gp.add_argument("--gap", required=True, help="δ/h values: start:stop:count or a,b,c, each ≥ 0")
-    _common(gp, _number)
-    gp.set_defaults(func=_cmd_gap)
-
-
 def _settings(args):
-    from .cli import CLI_MAX_N_R, CLI_MAX_N_THETA, KAPPA_RANGE, UsageError
-    from .sweep import SweepSettings
+    from ..sweep import SweepSettings
 
-    if not 32 <= args.n_theta <= CLI_MAX_N_THETA or args.n_theta % 2:
-        raise UsageError(f"--n-theta must be even and lie in [32, {CLI_MAX_N_THETA}]; got {args.n_theta}")
-    if not 4 <= args.n_r <= CLI_MAX_N_R:
-        raise UsageError(f"--n-r must lie in [4, {CLI_MAX_N_R}]; got {args.n_r}")
+    if not CLI_MIN_N_THETA <= args.n_theta <= CLI_MAX_N_THETA or args.n_theta % 2:
+        raise UsageError(f"--n-theta must be even and lie in [{CLI_MIN_N_THETA}, "
+                         f"{CLI_MAX_N_THETA}]; got {args.n_theta}")
+    if not CLI_MIN_N_R <= args.n_r <= CLI_MAX_N_R:
+        raise UsageError(f"--n-r must lie in [{CLI_MIN_N_R}, {CLI_MAX_N_R}]; got {args.n_r}")
     if not 1.0 <= args.grading <= 4.0:
         raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
     if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
@@ -82,16 +68,16 @@ def _settings(args):
         raise UsageError("--batch-size and --workers must be ≥ 0")
     if args.workers and args.scheduler:
         raise UsageError("give --workers or --scheduler, not both")
-    if os.path.exists(args.out) and not os.path.isdir(args.out):
-        raise UsageError(f"--out must be a folder; {args.out!r} is a file")
+    check_out(args.out)
     return SweepSettings(n_theta=args.n_theta, n_r=args.n_r, grading=args.grading,
                          kappa=args.kappa, imperfection=args.imperfection, mode=args.mode,
                          seed=args.seed, dg=args.dg, g_max_fraction=args.g_max_fraction)
 
 
-def _values(text, name, lo, hi, lo_open, hi_open):
-    from .cli import UsageError
-    from .sweep import parse_range
+def sweep_values(text, name, lo, hi, lo_open, hi_open):
+    """The values of a ``start:stop:count`` or ``a,b,c`` option, each checked to lie in the
+    interval from lo to hi (open at an end where ``lo_open``/``hi_open``)."""
+    from ..sweep import parse_range
 
     try:
         vals = parse_range(text, name)
@@ -106,8 +92,6 @@ def _values(text, name, lo, hi, lo_open, hi_open):
 
 
 def _client(args):
-    from .cli import UsageError
-
     if not (args.workers or args.scheduler):
         return None, None
     try:
@@ -121,13 +105,14 @@ def _client(args):
     return Client(cluster), cluster
 
 
-def _run(args, cases, kind):
-    from .cli import _progress
-    from .figures import gap_figure, phase_figure
-    from .sweep import run_sweep
+def run_sweep_command(args, cases, kind) -> int:
+    """Run ``cases``, write the tables and ``{kind}.png``, print the table; 1 where a case
+    did not finish."""
+    from ..figures import gap_figure, phase_figure
+    from ..sweep import run_sweep
 
     settings = _settings(args)
-    progress = _progress(args.quiet)
+    progress = progress_printer(args.quiet)
     client, cluster = _client(args)
     if progress:
         where = (f"dask scheduler {args.scheduler}" if args.scheduler else
@@ -145,7 +130,7 @@ def _run(args, cases, kind):
             cluster.close()
     fig = (phase_figure if kind == "phase" else gap_figure)(
         os.path.join(args.out, "results.json"), os.path.join(args.out, f"{kind}.png"))
-    _print_table(results, kind)
+    _print_table(results)
     print(f"wrote {args.out}/results.json, results.csv, {os.path.basename(fig)}, cases/*.json")
     bad = [r for r in results if not r["complete"]]
     if bad:
@@ -156,7 +141,7 @@ def _run(args, cases, kind):
     return 0
 
 
-def _print_table(results, kind):
+def _print_table(results):
     f = lambda v: "-" if v is None else f"{v:.4f}"  # noqa: E731
     print(f"{'A/B':>6} {'δ/h':>6} {'phase':>20} {'crease':>8} {'detach':>8} {'g_c Hong':>8} "
           f"{'crease/g0':>9} {'end g':>8}  status")
@@ -166,27 +151,3 @@ def _print_table(results, kind):
               f"{f(ev['detach']):>8} {f(r['g_crease_theory']):>8} "
               f"{f(r['events_scaled']['crease']):>9} {f(r['g_end']):>8}  "
               f"{'complete' if r['complete'] else 'incomplete: ' + r['message']}")
-
-
-def _cmd_phase(args) -> int:
-    from .cli import _check_geometry
-    from .sweep import Case
-
-    _check_geometry(argparse_ns(ab=0.5, gap=args.gap))
-    abs_ = _values(args.ab, "--ab", 0.0, 1.0, lo_open=True, hi_open=True)
-    return _run(args, [Case(round(a, 10), args.gap) for a in abs_], "phase")
-
-
-def _cmd_gap(args) -> int:
-    from .cli import _check_geometry
-    from .sweep import Case
-
-    _check_geometry(argparse_ns(ab=args.ab, gap=0.0))
-    gaps = _values(args.gap, "--gap", 0.0, 100.0, lo_open=False, hi_open=False)
-    return _run(args, [Case(args.ab, round(d, 10)) for d in gaps], "gap")
-
-
-def argparse_ns(**kw):
-    import argparse
-
-    return argparse.Namespace(**kw)

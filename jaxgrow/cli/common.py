@@ -1,0 +1,141 @@
+"""What the subcommands share: number parsing, usage errors, the parser class, argument
+checks, the progress printer, the mesh limits and the compiled-program cache.
+
+Imports none of the subcommand modules; they import this one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+
+__all__ = ["CLI_MIN_N_THETA", "CLI_MAX_N_THETA", "CLI_MIN_N_R", "CLI_MAX_N_R", "KAPPA_RANGE",
+           "UsageError", "Parser", "number", "add_geometry", "add_run_options", "check_geometry",
+           "check_out", "check_run_options", "progress_printer", "xla_cache_dir", "enable_xla_cache"]
+
+#: Coarsest mesh the CLI accepts: below it the base-state error exceeds a few per cent.
+CLI_MIN_N_THETA, CLI_MAX_N_THETA = 32, 4096
+CLI_MIN_N_R, CLI_MAX_N_R = 4, 256
+KAPPA_RANGE = (10.0, 1e7)
+
+
+class UsageError(Exception):
+    """Bad command-line input (exit code 2)."""
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, no usage block
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def number(kind=float):
+    """An argparse ``type``: a finite float, or a whole number with ``kind=int``."""
+    def parse(text):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a {'number' if kind is float else 'whole number'}: {text!r}") from None
+        if kind is float and not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be a finite number; got {text!r}")
+        return value
+
+    parse.__name__ = kind.__name__
+    return parse
+
+
+def add_geometry(parser, ab_help="A/B in (0, 1)"):
+    """``--ab`` (required) and ``--gap`` (default 0)."""
+    parser.add_argument("--ab", type=number(), required=True, help=ab_help)
+    parser.add_argument("--gap", type=number(), default=0.0, help="initial gap δ/h ≥ 0 (default 0)")
+
+
+def add_run_options(parser, out_help, quick_help, jobs_help):
+    """``--out``, ``--quick``, ``--quiet`` and ``--jobs`` of ``figures`` and ``paper``."""
+    parser.add_argument("--out", required=True, help=out_help)
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    parser.add_argument("--jobs", type=number(int), default=None, help=jobs_help)
+
+
+def check_geometry(ab, gap):
+    if not 0.0 < ab < 1.0:
+        raise UsageError(f"--ab must lie in the open interval (0, 1); got {ab}")
+    if gap < 0.0:
+        raise UsageError(f"--gap (δ/h) must be ≥ 0; got {gap}")
+
+
+def check_out(path):
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise UsageError(f"--out must be a folder; {path!r} is a file")
+
+
+def check_run_options(args) -> int:
+    """Check ``--jobs`` (1 or 2; unset, 2 where the machine has at least 2 cores) and
+    ``--out`` of :func:`add_run_options`; returns the number of jobs."""
+    jobs = args.jobs if args.jobs is not None else (2 if (os.cpu_count() or 1) >= 2 else 1)
+    if jobs not in (1, 2):
+        raise UsageError(f"--jobs must be 1 or 2; got {jobs}")
+    check_out(args.out)
+    return jobs
+
+
+def progress_printer(quiet):
+    """None with ``--quiet``, else a callable printing one line to stderr."""
+    if quiet:
+        return None
+    return lambda line: print(line, file=sys.stderr, flush=True)
+
+
+#: the compiled-program cache's size cap where the ``filelock`` package is installed (JAX then
+#: evicts the least recently used entries past it; without it JAX cannot cap the folder)
+XLA_CACHE_MAX_BYTES = 2 * 1024**3
+
+
+def xla_cache_dir(environ=None) -> str | None:
+    """Where the CLI keeps compiled XLA programs between runs, or None for no cache.
+
+    ``JAXGROW_XLA_CACHE`` names the folder, or turns the cache off with ``off``/``0``/``none``;
+    unset, it is ``$XDG_CACHE_HOME/jaxgrow/xla`` (``~/.cache/jaxgrow/xla``). When JAX's own
+    ``JAX_COMPILATION_CACHE_DIR`` is set, that one is used as it is and this returns it.
+    """
+    env = os.environ if environ is None else environ
+    if env.get("JAX_COMPILATION_CACHE_DIR"):
+        return env["JAX_COMPILATION_CACHE_DIR"]
+    choice = env.get("JAXGROW_XLA_CACHE", "").strip()
+    if choice.lower() in ("off", "0", "none", "false", "no"):
+        return None
+    if choice:
+        return os.path.expanduser(choice)
+    base = env.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "jaxgrow", "xla")
+
+
+def enable_xla_cache(jax, environ=None) -> str | None:
+    """Compile each program once per machine, not once per run. The cache holds compiled
+    executables keyed by the program, the compiler and its options, so results are the same
+    with or without it. A folder that cannot be created means no cache (a notice, not an error).
+    Entries are small (a few kB each; ~3 MB for a run's worth); delete the folder to clear it.
+    Where ``JAX_COMPILATION_CACHE_DIR`` is set, JAX has configured its cache from its own
+    environment variables (thresholds included) and nothing here changes that."""
+    env = os.environ if environ is None else environ
+    folder = xla_cache_dir(env)
+    if folder is None or env.get("JAX_COMPILATION_CACHE_DIR"):
+        return folder
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        print(f"jaxgrow: notice: no compilation cache ({folder}: {exc.strerror}); set "
+              "JAXGROW_XLA_CACHE to a writable folder, or to off", file=sys.stderr)
+        return None
+    jax.config.update("jax_compilation_cache_dir", folder)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    try:
+        import filelock  # noqa: F401, PLC0415  (JAX's size cap needs it; optional here)
+    except ImportError:
+        pass
+    else:
+        jax.config.update("jax_compilation_cache_max_size", XLA_CACHE_MAX_BYTES)
+    return folder

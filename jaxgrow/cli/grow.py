@@ -1,0 +1,264 @@
+"""``jaxgrow grow``: one finite-element growth path; writes summary.json and final.vtu."""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+from .. import theory
+from ..io import atomic_write, provenance, write_json, write_vtu
+from ..mesh import annulus_mesh
+from ..model import ConfinedTube
+from .common import (CLI_MAX_N_R, CLI_MAX_N_THETA, CLI_MIN_N_R, CLI_MIN_N_THETA, KAPPA_RANGE,
+                     UsageError, add_geometry, check_geometry, check_out, number,
+                     progress_printer)
+
+
+#: the meaning of each entry of summary.json (written there as "definitions")
+DEFINITIONS = {
+    "units": "lengths in units of B, stresses in units of μ",
+    "g": "accepted growth ratios, g = 1 first",
+    "inner_radius": "mean |x| of the inner-surface nodes",
+    "outer_radius": "mean |x| of the outer-surface nodes",
+    "inner_radius_theory": "closed form a(g) of MODEL.md (incompressible)",
+    "min_J": "smallest det F over elements (validity: > 0)",
+    "min_Je/max_Je": "extreme elastic volume ratios det Fe",
+    "min_wall_gap": "smallest Rc - |x| over outer nodes (validity: > 0)",
+    "residual": "‖∇E‖₂ / (μ sqrt(|Ω₀|)) at convergence",
+    "backtracks": "line-search halvings in the step's Newton solve",
+    "cutbacks": "failed steps retried with half the increment",
+    "events": "g of first occurrence (null: none). crease: the lumen-side angle between the "
+              "two inner-surface edges at some inner node is below 90° (the surface has "
+              "folded); crease_contact: an inner-surface node within the contact barrier "
+              "distance of a non-adjacent inner-surface edge; detach: an outer node farther "
+              "than 0.01·g0·h from the wall after the tube has been on it (g0 = 1 + δ/B, "
+              "the growth at contact); lumen_closed: lumen area below 1% of π(g0·A)²",
+    "arclength": "with --arclength: arc length s at each point, ds² = |Δu|²/N + Δg² "
+                 "(N nodes)",
+    "tangent_g": "with --arclength: dg/ds at each point (negative: g decreasing)",
+    "step_jump": "with --arclength: metric distance from the previous point (≤ 3 ds)",
+    "folds": "with --arclength: limit points of g (kind max/min, located by bisection to "
+             "|dg/ds| ≤ 1e-10) and, with --stability, bifurcations (a change in the "
+             "number of negative eigenvalues with no fold; g interpolated in s) with the "
+             "dominant circumferential mode number",
+    "lowest_eigenvalues": "with --stability K: the K smallest-|λ| eigenvalues of the "
+                          "Hessian (units μ), rigid rotation excluded",
+    "n_negative": "with --stability: how many of those are negative",
+    "phase": "crease, crease-then-detach, detach, detach-then-crease or none (order of events)",
+}
+
+
+def add_parser(subparsers):
+    g = subparsers.add_parser("grow", help="finite-element growth path, writes summary.json and final.vtu")
+    add_geometry(g)
+    g.add_argument("--g-max", type=number(), required=True, help="final growth ratio, in (1, g_close)")
+    g.add_argument("--steps", type=number(int), help="growth steps from g=1 (default: increments of 0.01)")
+    g.add_argument("--n-theta", type=number(int), default=128, help="cells around (default 128)")
+    g.add_argument("--n-r", type=number(int), default=16, help="cells through the wall (default 16)")
+    g.add_argument("--grading", type=number(), default=1.5, help="radial grading toward the inner surface, in [1, 4] (default 1.5)")
+    g.add_argument("--pattern", choices=("alternating", "crossed", "one-way"), default="alternating",
+                   help="triangulation of each quad (default alternating)")
+    g.add_argument("--kappa", type=number(), default=3e4, help="κ/μ, bulk-like modulus (default 3e4)")
+    g.add_argument("--imperfection", type=number(), default=0.0,
+                   help="radial perturbation of the inner surface, amplitude relative to h, in [0, 0.2) (default 0)")
+    g.add_argument("--mode", type=number(int), help="single Fourier mode of the imperfection (default: random per node)")
+    g.add_argument("--seed", type=number(int), default=0, help="seed of the random imperfection (default 0)")
+    g.add_argument("--self-contact", action="store_true",
+                   help="IPC self-contact of the boundary (creases, folds); adds events and phase to the summary")
+    g.add_argument("--snapshots", help="comma-separated g values at which to write a VTU and a PNG "
+                   "(plus snapshots.pvd for ParaView)")
+    g.add_argument("--arclength", action="store_true",
+                   help="pseudo-arc-length continuation instead of steps in g: follows folds "
+                   "(g may decrease) and records the arc length and the folds found")
+    g.add_argument("--ds", type=number(), default=0.01,
+                   help="initial arc-length step with --arclength (default 0.01; grows up to 5×)")
+    g.add_argument("--stability", type=number(int), default=0,
+                   help="with --arclength: record the K smallest-|λ| Hessian eigenvalues per point "
+                   "and classify folds/bifurcations (default 0: off)")
+    g.add_argument("--linear-solver", choices=("klu", "pardiso"), default="klu",
+                   help="sparse direct solver: klu (default) or pardiso (Intel MKL's symmetric "
+                   "LDLᵀ, faster on large meshes; needs the pardiso extra)")
+    g.add_argument("--out", required=True, help="output folder (created)")
+    g.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    g.set_defaults(func=run)
+    return g
+
+
+def _validate_mesh(args):
+    if not CLI_MIN_N_THETA <= args.n_theta <= CLI_MAX_N_THETA:
+        raise UsageError(f"--n-theta must lie in [{CLI_MIN_N_THETA}, {CLI_MAX_N_THETA}] (a coarser "
+                         f"mesh does not resolve the tube); got {args.n_theta}")
+    if not CLI_MIN_N_R <= args.n_r <= CLI_MAX_N_R:
+        raise UsageError(f"--n-r must lie in [{CLI_MIN_N_R}, {CLI_MAX_N_R}] (a coarser mesh does "
+                         f"not resolve the wall); got {args.n_r}")
+    if args.pattern == "alternating" and args.n_theta % 2:
+        raise UsageError(f"--n-theta must be even with --pattern alternating; got {args.n_theta}")
+    if not 1.0 <= args.grading <= 4.0:
+        raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
+
+
+def _snapshot_values(args) -> list:
+    if not args.snapshots:
+        return []
+    try:
+        values = sorted(float(v) for v in args.snapshots.split(","))
+    except ValueError:
+        raise UsageError(f"--snapshots must be comma-separated numbers; got {args.snapshots!r}") from None
+    bad = [v for v in values if not (math.isfinite(v) and 1.0 <= v <= args.g_max)]
+    if bad:
+        raise UsageError(f"--snapshots values must lie in [1, --g-max={args.g_max}]; got {bad}")
+    return values
+
+
+def _validate(args):
+    """Check the arguments; sets ``args.steps`` (when not given) and ``args.snapshot_g``."""
+    check_geometry(args.ab, args.gap)
+    g_close = float(theory.g_close(args.ab, args.gap))
+    if not 1.0 < args.g_max < g_close:
+        raise UsageError(f"--g-max must lie in (1, g_close={g_close:.5f}) for --ab {args.ab} "
+                         f"--gap {args.gap}; got {args.g_max}")
+    if args.steps is None:
+        args.steps = max(1, math.ceil(round((args.g_max - 1.0) / 0.01, 9)))
+    if not 1 <= args.steps <= 100000:
+        raise UsageError(f"--steps must lie in [1, 100000]; got {args.steps}")
+    _validate_mesh(args)
+    if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
+        raise UsageError(f"--kappa (κ/μ) must lie in [{KAPPA_RANGE[0]:g}, {KAPPA_RANGE[1]:g}]; "
+                         f"got {args.kappa}")
+    if not 0.0 <= args.imperfection < 0.2:
+        raise UsageError(f"--imperfection must lie in [0, 0.2) (relative to h); got {args.imperfection}")
+    if args.mode is not None and not 0 <= args.mode <= args.n_theta // 2:
+        raise UsageError(f"--mode must lie in [0, n_theta/2 = {args.n_theta // 2}]; got {args.mode}")
+    args.snapshot_g = _snapshot_values(args)
+    if args.arclength:
+        if args.snapshot_g:
+            raise UsageError("--snapshots does not work with --arclength yet (continuation does "
+                             "not land on given g values)")
+        if not (0.0 < args.ds <= 0.1):
+            raise UsageError(f"--ds must lie in (0, 0.1]; got {args.ds}")
+    if not 0 <= args.stability <= 32:
+        raise UsageError(f"--stability must lie in [0, 32]; got {args.stability}")
+    if args.stability and not args.arclength:
+        raise UsageError("--stability needs --arclength")
+    if args.linear_solver == "pardiso":
+        from ..solvers.pardiso import pardiso_available
+
+        if not pardiso_available():
+            raise UsageError("--linear-solver pardiso needs Intel MKL: pip install "
+                             "'jaxgrow[pardiso]' (x86-64), or use --linear-solver klu")
+    check_out(args.out)
+
+
+def _solve(args, mesh, progress):
+    """(tube, path) of the run the arguments ask for."""
+    kw = dict(gap=args.gap, kappa=args.kappa, linear_solver=args.linear_solver)
+    if args.self_contact:
+        from ..contact_tube import ContactTube
+
+        tube = ContactTube(mesh, **kw)
+    else:
+        tube = ConfinedTube(mesh, **kw)
+    if progress:
+        progress(f"jaxgrow grow: A/B={args.ab} δ/h={args.gap} g 1 → {args.g_max} in {args.steps} "
+                 f"steps, {mesh.n_dofs} dofs (first step includes compilation)")
+    if args.arclength:
+        return tube, tube.follow(args.g_max, ds=args.ds, ds_min=1e-7, ds_max=5 * args.ds,
+                                 stability=args.stability, progress=progress)
+    # snaps can take minutes: the self-contact relaxation says what is happening
+    relax = {"relax_progress": progress} if args.self_contact else {}
+    return tube, tube.grow(args.g_max, dg=(args.g_max - 1.0) / args.steps, progress=progress,
+                           g_stops=args.snapshot_g, **relax)
+
+
+def _write_final(args, tube, path):
+    g_last = path.g[-1] if path.g else 1.0
+    y_last = path.u[-1] if path.u else tube.initial_displacement()
+    fields = tube.element_fields(y_last, growth=tube.growth(g_last))
+    write_vtu(os.path.join(args.out, "final.vtu"), tube.mesh, y_last,
+              {**{k: fields[k] for k in ("J", "Je", "von_mises", "sigma_tt", "sigma_rr", "sigma_rt",
+                                         "sigma_zz")}, "layer": tube.mesh.element_layer},
+              field_data={"wall_radius": float(tube.params.wall_radius), "g": float(g_last)})
+
+
+def _summary(args, tube, path, snapshot_files) -> dict:
+    mesh, p = tube.mesh, tube.params
+    summary = path.as_dict()
+    if args.self_contact:
+        events, phase = tube.events(path)
+        summary.update(events=events, phase=phase)
+    summary.update(
+        imperfection={"amplitude": args.imperfection, "mode": args.mode, "seed": args.seed},
+        self_contact=bool(args.self_contact),
+        snapshots=snapshot_files,
+    )
+    summary.update(
+        theory={k: float(getattr(theory, k)(args.ab, args.gap)) for k in ("g_contact", "g_crease", "g_close")},
+        parameters={
+            "ab": args.ab, "gap": args.gap, "g_max": args.g_max, "steps": args.steps,
+            "dg": (args.g_max - 1.0) / args.steps,
+            "arclength": bool(args.arclength), "ds": args.ds if args.arclength else None,
+            "stability": args.stability,
+            "mesh": {"n_theta": mesh.n_theta, "n_r": mesh.n_r, "pattern": mesh.pattern,
+                     "grading": mesh.grading, "n_nodes": mesh.n_nodes, "n_elements": mesh.n_elements,
+                     "n_dofs": mesh.n_dofs},
+            "kappa_over_mu": args.kappa, "mu": 1.0, "wall_radius": float(p.wall_radius),
+            "barrier_dhat": float(p.dhat), "barrier_stiffness": float(p.wall_stiffness),
+            "newton_rtol": tube.options.rtol, "linear_solver": tube.linear_solver,
+        },
+        definitions=DEFINITIONS,
+        provenance=provenance(),
+    )
+    return summary
+
+
+def run(args) -> int:
+    _validate(args)
+    mesh = annulus_mesh(args.ab, args.n_theta, args.n_r, pattern=args.pattern, grading=args.grading)
+    if args.imperfection > 0:
+        mesh = mesh.with_imperfection(args.imperfection, mode=args.mode, seed=args.seed)
+    progress = progress_printer(args.quiet)
+    tube, path = _solve(args, mesh, progress)
+    os.makedirs(args.out, exist_ok=True)
+    snapshot_files = _write_snapshots(args, tube, path) if args.snapshot_g else []
+    _write_final(args, tube, path)
+    write_json(os.path.join(args.out, "summary.json"), _summary(args, tube, path, snapshot_files))
+    if path.status != "converged":
+        print(f"jaxgrow grow: failed: {path.message} (summary written to {args.out})", file=sys.stderr)
+        return 1
+    if progress:
+        progress(f"jaxgrow grow: done in {path.wall_time_s:.1f} s; wrote {args.out}/summary.json, final.vtu")
+    return 0
+
+
+def _write_snapshots(args, tube, path) -> list:
+    """VTU + PNG per requested g, and snapshots.pvd listing the VTUs (ParaView time series)."""
+    import numpy as np
+
+    from ..plotting import new_figure, plot_mesh, save
+
+    files, rows = [], []
+    g_all = np.asarray(path.g)
+    for gs in args.snapshot_g:
+        if not len(g_all) or np.min(np.abs(g_all - gs)) > 1e-9:
+            continue  # the path stopped before gs (it failed): nothing to write
+        k = int(np.argmin(np.abs(g_all - gs)))
+        u, growth = path.u[k], tube.growth(gs)
+        f = tube.element_fields(u, growth=growth)
+        name = f"snapshot_g{gs:.4f}"
+        write_vtu(os.path.join(args.out, name + ".vtu"), tube.mesh, u,
+                  {k2: f[k2] for k2 in ("J", "Je", "von_mises", "sigma_tt", "sigma_rr")},
+                  field_data={"wall_radius": float(tube.params.wall_radius), "g": float(gs)})
+        fig, ax = new_figure(4.6, 4.2)
+        plot_mesh(ax, tube.mesh.nodes, tube.mesh.triangles, u, f["von_mises"],
+                  wall_radius=float(tube.params.wall_radius), cmap="viridis", label="von Mises / μ")
+        ax.set_title(f"A/B = {args.ab}, δ/h = {args.gap}, g = {gs:.4f}")
+        save(fig, os.path.join(args.out, name + ".png"))
+        files += [name + ".vtu", name + ".png"]
+        rows.append(f'    <DataSet timestep="{gs:.6f}" group="" part="0" file="{name}.vtu"/>')
+    if rows:
+        with atomic_write(os.path.join(args.out, "snapshots.pvd"), "w") as fh:
+            fh.write('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+                     + "\n".join(rows) + "\n  </Collection>\n</VTKFile>\n")
+        files.append("snapshots.pvd")
+    return files

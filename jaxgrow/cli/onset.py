@@ -1,0 +1,146 @@
+"""``jaxgrow onset``: energy-based onset of creasing or detachment (fold and Maxwell g)."""
+
+from __future__ import annotations
+
+import json
+import os
+
+from .. import theory
+from .common import (CLI_MAX_N_R, CLI_MAX_N_THETA, CLI_MIN_N_R, CLI_MIN_N_THETA, UsageError,
+                     add_geometry, check_geometry, check_out, number, progress_printer)
+
+
+def add_parser(subparsers):
+    o = subparsers.add_parser("onset", help="energy-based onset of creasing or detachment: the "
+                              "new branch continued back to its fold, and the Maxwell g where "
+                              "its energy equals the wall-supported branch's")
+    add_geometry(o)
+    o.add_argument("--kind", choices=("crease", "detach"), required=True,
+                   help="which branch: creased inner surface, or detached from the wall")
+    o.add_argument("--g-max", type=number(), default=None,
+                   help="the forward run's last g; the event must happen below it (default: "
+                   "0.97 × the closure g)")
+    o.add_argument("--n-theta", type=number(int), default=128, help="cells around (default 128)")
+    o.add_argument("--n-r", type=number(int), default=16, help="cells through the wall (default 16)")
+    o.add_argument("--levels", type=number(int), default=0,
+                   help="refine toward the inner surface: 0 (default) is the n-theta × n-r mesh; "
+                   "L in [1, 4] is a banded mesh (jaxgrow.mesh.banded_annulus_mesh) with n-theta "
+                   "cells at the outer surface and n-theta·2^L at the inner, its layers set by "
+                   "--band-layers (--n-r is then not used)")
+    o.add_argument("--band-layers", type=number(int), default=4,
+                   help="with --levels: quad layers per refined band (default 4)")
+    o.add_argument("--aspect", type=number(), default=None,
+                   help="with --levels: radial / angular size of the refined bands' cells, in "
+                   "[0.25, 4] (default 1, square; < 1 makes the cells at the inner surface thin)")
+    o.add_argument("--outer-aspect", type=number(), default=None,
+                   help="with --levels: the same for the outer band (default: --aspect)")
+    o.add_argument("--past-event", type=number(int), default=2,
+                   help="states the forward run accepts after the event before the new branch "
+                   "is followed down (default 2; more starts from a larger crease, which a fine "
+                   "mesh may need: a small crease can relax away once the imperfection is removed)")
+    o.add_argument("--imperfection", type=number(), default=0.01,
+                   help="random inner-surface imperfection amplitude / h (default 0.01, seed 0)")
+    o.add_argument("--from", dest="start", default=None, metavar="FILE",
+                   help="start the new branch from this state (the branch_start.npz that "
+                   "--out writes, e.g. of a coarser mesh) instead of a forward run: it is carried "
+                   "to this mesh and re-solved at its g (then g_observed is null)")
+    o.add_argument("--json", action="store_true", help="print one JSON object")
+    o.add_argument("--out", default=None, help="also write onset.json (with the branch's energies), "
+                   "onset.png (ΔE against g) and branch_start.npz (the new branch's first "
+                   "state, for --from) to this folder")
+    o.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    o.set_defaults(func=run)
+    return o
+
+
+def _banded_mesh(args):
+    """The mesh of ``--levels`` (None for 0), its options checked."""
+    if not args.levels and (args.aspect is not None or args.outer_aspect is not None):
+        raise UsageError("--aspect and --outer-aspect shape a banded mesh: give --levels too")
+    if not args.levels:
+        return None
+    from ..mesh import MAX_LEVELS, banded_annulus_mesh
+
+    if not 1 <= args.levels <= MAX_LEVELS:
+        raise UsageError(f"--levels must lie in [0, {MAX_LEVELS}]; got {args.levels}")
+    if not 1 <= args.band_layers <= 16:
+        raise UsageError(f"--band-layers must lie in [1, 16]; got {args.band_layers}")
+    if args.n_theta % 2:
+        raise UsageError(f"--n-theta must be even with --levels; got {args.n_theta}")
+    try:
+        return banded_annulus_mesh(args.ab, args.n_theta, args.levels, args.band_layers,
+                                   1.0 if args.aspect is None else args.aspect, args.outer_aspect)
+    except ValueError as e:
+        raise UsageError(f"--levels/--band-layers/--aspect: {e}") from None
+
+
+def _start_state(args):
+    """The state of ``--from`` (None without it), checked against ``--ab``."""
+    if args.start is None:
+        return None
+    import numpy as np
+
+    from ..transfer import MeshState
+
+    try:
+        start = MeshState.load(args.start)
+    except (OSError, ValueError) as e:
+        raise UsageError(f"--from: cannot read a mesh state from {args.start!r} ({e})") from None
+    r_in = float(np.mean(np.linalg.norm(start.nodes[start.inner_nodes], axis=1)))
+    if abs(r_in - args.ab) > 1e-9:
+        raise UsageError(f"--from: that state's mesh has A/B = {r_in:.6g}, not --ab {args.ab}")
+    return start
+
+
+def _validate(args):
+    """(banded mesh or None, the forward run's g_max, start state or None)."""
+    check_geometry(args.ab, args.gap)
+    if not (CLI_MIN_N_THETA <= args.n_theta <= CLI_MAX_N_THETA and CLI_MIN_N_R <= args.n_r <= CLI_MAX_N_R):
+        raise UsageError(f"--n-theta must lie in [{CLI_MIN_N_THETA}, {CLI_MAX_N_THETA}] and --n-r in "
+                         f"[{CLI_MIN_N_R}, {CLI_MAX_N_R}]; got {args.n_theta}, {args.n_r}")
+    if not 0.0 <= args.imperfection <= 0.2:
+        raise UsageError(f"--imperfection must lie in [0, 0.2]; got {args.imperfection}")
+    if not 1 <= args.past_event <= 50:
+        raise UsageError(f"--past-event must lie in [1, 50]; got {args.past_event}")
+    base_mesh = _banded_mesh(args)
+    g_close = float(theory.g_close(args.ab, args.gap))
+    g_max = 0.97 * g_close if args.g_max is None else args.g_max
+    if not float(theory.g_contact(args.ab, args.gap)) < g_max < g_close:
+        raise UsageError(f"--g-max must lie in (g_contact, g_close={g_close:.5f}) for --ab "
+                         f"{args.ab} --gap {args.gap}; got {g_max}")
+    start = _start_state(args)
+    if args.out is not None:
+        check_out(args.out)
+    return base_mesh, g_max, start
+
+
+def run(args) -> int:
+    base_mesh, g_max, start = _validate(args)
+    from ..io import _jsonable, provenance, write_json
+    from ..onset import energy_onset
+
+    res = energy_onset(args.ab, args.kind, g_max, gap=args.gap, n_theta=args.n_theta,
+                       n_r=args.n_r, imperfection=args.imperfection, base_mesh=base_mesh,
+                       past_event=args.past_event, start=start,
+                       progress=progress_printer(args.quiet))
+    out = res.summary()
+    out["imperfection"] = args.imperfection
+    out["started_from"] = None if start is None else {
+        "file": os.path.abspath(args.start), "g": start.g, "n_nodes": int(start.nodes.shape[0])}
+    if args.out is not None:
+        os.makedirs(args.out, exist_ok=True)
+        full = dict(out, branch=res.branch, provenance=provenance())
+        write_json(os.path.join(args.out, "onset.json"), full)
+        if res.start_state is not None:
+            res.start_state.save(os.path.join(args.out, "branch_start.npz"))
+        from ..plotting import onset_figure
+
+        onset_figure(res, os.path.join(args.out, "onset.png"))
+    if args.json:
+        print(json.dumps(_jsonable(out), allow_nan=False))
+    else:
+        f = lambda v: "not found" if v is None else f"{v:.5f}"  # noqa: E731
+        print(f"A/B = {args.ab}, δ/h = {args.gap}, {args.kind}: fold g {f(res.g_fold)}, Maxwell g "
+              f"{f(res.g_maxwell)}, observed g {f(res.g_observed)}"
+              + (f" ({res.message})" if res.message else ""))
+    return 0 if res.status == "ok" else 1

@@ -1,0 +1,25 @@
+"""``jaxgrow phase``: the phase diagram over A/B (the paper's Fig. 10) from a sweep."""
+
+from __future__ import annotations
+
+from .common import check_geometry, number
+from .sweeps import add_sweep_options, run_sweep_command, sweep_values
+
+
+def add_parser(subparsers):
+    ph = subparsers.add_parser("phase", help="phase diagram over A/B (Fig. 10): crease, crease "
+                               "then detach, detach; writes results.json/.csv, phase.png, one "
+                               "summary per case")
+    ph.add_argument("--ab", required=True, help="A/B values: start:stop:count or a,b,c, each in (0, 1)")
+    ph.add_argument("--gap", type=number(), default=0.0, help="gap δ/h ≥ 0 for every case (default 0)")
+    add_sweep_options(ph)
+    ph.set_defaults(func=run)
+    return ph
+
+
+def run(args) -> int:
+    from ..sweep import Case
+
+    check_geometry(0.5, args.gap)
+    abs_ = sweep_values(args.ab, "--ab", 0.0, 1.0, lo_open=True, hi_open=True)
+    return run_sweep_command(args, [Case(round(a, 10), args.gap) for a in abs_], "phase")

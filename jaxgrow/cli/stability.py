@@ -1,0 +1,56 @@
+"""``jaxgrow stability``: linear wrinkling onset of the axisymmetric branch, FE and ODE."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from ..io import _jsonable
+from .common import UsageError, add_geometry, check_geometry, number, progress_printer
+
+
+def add_parser(subparsers):
+    s = subparsers.add_parser("stability", help="linear wrinkling onset of the axisymmetric "
+                              "branch with the outer surface held on the wall: FE eigenvalues "
+                              "and the 1D ODE side by side")
+    add_geometry(s)
+    s.add_argument("--n-theta", type=number(int), default=128, help="FE cells around (default 128)")
+    s.add_argument("--n-r", type=number(int), default=16, help="FE cells through the wall (default 16)")
+    s.add_argument("--n-max", type=number(int), default=60, help="largest ODE mode number scanned (default 60)")
+    s.add_argument("--ode-only", action="store_true", help="skip the FE part (seconds instead of minutes)")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    s.set_defaults(func=run)
+    return s
+
+
+def run(args) -> int:
+    check_geometry(args.ab, args.gap)
+    if args.n_theta < 16 or args.n_r < 2:
+        raise UsageError(f"--n-theta must be ≥ 16 and --n-r ≥ 2; got {args.n_theta}, {args.n_r}")
+    if args.n_max < 1:
+        raise UsageError(f"--n-max must be ≥ 1; got {args.n_max}")
+    from ..model import SolveFailed
+    from ..stability import stability_report
+    from ..wrinkling import wrinkling_onset
+
+    if args.ode_only:
+        g_ode, n_ode, table = wrinkling_onset(args.ab, args.gap, n_max=args.n_max)
+        out = {"ab": args.ab, "gap": args.gap, "g_w": None, "mode": None, "g_w_ode": g_ode,
+               "mode_ode": n_ode, "ode_g_by_mode": {str(k): v for k, v in table.items()}}
+    else:
+        try:
+            out = stability_report(args.ab, args.gap, n_theta=args.n_theta, n_r=args.n_r,
+                                   n_max=args.n_max, progress=progress_printer(args.quiet))
+        except (RuntimeError, SolveFailed) as exc:  # a failed FE solve: say so, no traceback
+            print(f"jaxgrow stability: the FE analysis failed: {exc} (try a finer mesh, or "
+                  f"--ode-only)", file=sys.stderr)
+            return 1
+    if args.json:
+        print(json.dumps(_jsonable(out), allow_nan=False))
+    else:
+        fe = "not computed" if out["g_w"] is None else f"{out['g_w']:.6f} (n = {out['mode']})"
+        ode = "none before closure" if out["g_w_ode"] is None else \
+            f"{out['g_w_ode']:.6f} (n = {out['mode_ode']})"
+        print(f"A/B = {args.ab}, δ/h = {args.gap}: wrinkling onset g_w FE {fe}; ODE {ode}")
+    return 0
