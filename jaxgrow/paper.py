@@ -1,7 +1,7 @@
 """``jaxgrow paper``: every figure of the reference paper from real solves, with a report.
 
-Figs 2, 3, 4, 6 (the axisymmetric state, :func:`jaxgrow.figures.base_figures`), 7, 8, 9
-(self-contact evolutions, :func:`jaxgrow.figures.evolution_figures`), 10 and 12 (sweeps,
+Figs 2, 3, 4, 6 (the axisymmetric state, :func:`jaxgrow.runner.run_base`), 7, 8, 9
+(self-contact evolutions, :func:`jaxgrow.runner.run_evolutions`), 10 and 12 (sweeps,
 :mod:`jaxgrow.sweep`) and 13 (the evolution with a gap δ/h = 0.8). ``report.md`` and
 ``report.html`` put each figure next to the closed form or the paper's claim, with a sentence
 on agreement or disagreement and the numbers; ``paper.json`` holds the numbers and the
@@ -11,6 +11,7 @@ minutes on a 2-core CPU); the full run uses the default meshes.
 
 from __future__ import annotations
 
+import contextlib
 import html
 import json
 import os
@@ -19,7 +20,10 @@ import time
 import numpy as np
 
 from . import theory
+from .figures import base_plots, evolution_strip, gap_figure, phase_figure
 from .io import atomic_write, provenance, write_json
+from .runner import GAP_EVOLUTION_RUN, PARALLEL_RUN, SecondProcess, run_base, run_evolutions
+from .sweep import Case, SweepSettings, phase_boundaries, run_sweep
 
 __all__ = ["make_paper", "PAPER_PLAN"]
 
@@ -48,28 +52,43 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
     ``out_dir``; returns the report's data. Sweeps resume from ``out_dir`` if rerun.
 
     ``jobs``: 1 runs everything in this process; 2 runs the longest evolution (Fig. 8, the
-    thin tube's snap) in a second, spawned process while this one runs the rest (same
-    solves, same results; on a 2-core CPU the wall time falls from about the sum of all
-    runs to about the longer of the two shares)."""
-    from .figures import (EVOLUTION_RUNS, GAP_EVOLUTION_RUN, PARALLEL_RUN, base_figures,
-                          evolution_figures, gap_figure, merge_parallel_run, phase_figure,
-                          start_parallel_run)
-    from .sweep import Case, SweepSettings, phase_boundaries, run_sweep
-
+    thin tube's snap) in a second, spawned process (:class:`jaxgrow.runner.SecondProcess`)
+    while this one runs the rest (same solves, same results; on a 2-core CPU the wall time
+    falls from about the sum of all runs to about the longer of the two shares)."""
     if jobs not in (1, 2):
         raise ValueError(f"jobs must be 1 or 2; got {jobs}")
     plan = PAPER_PLAN["quick" if quick else "full"]
     os.makedirs(out_dir, exist_ok=True)
     t_start = time.perf_counter()
-    timings, sections = {}, []
+    timings = {}
+    timed = _timer(timings, progress)
     evo_dir = os.path.join(out_dir, "evolution")
-    worker = pool = None
-    here = EVOLUTION_RUNS
+    second = None
     if jobs == 2:  # start the longest evolution first, in its own process
-        pool, worker, here = start_parallel_run(evo_dir, quick, progress is not None)
+        second = SecondProcess(evo_dir, evolution_strip, quick, progress is not None)
         if progress:
             progress(f"[paper] {PARALLEL_RUN} runs in a second process")
+    with contextlib.nullcontext() if second is None else second:
+        sections = _base_sections(os.path.join(out_dir, "base"), quick, progress, timed)
+        evo, evo13 = _evolutions(evo_dir, quick, progress, timed, timings, second)
+    sections += _evolution_sections(evo, evo13)
+    n_t, n_r = plan["sweep_mesh"]
+    settings = SweepSettings(n_theta=n_t, n_r=n_r)
+    sections += _phase_section(out_dir, plan, settings, evo, progress, timed)
+    sections += _gap_section(out_dir, plan, settings, progress, timed)
 
+    total = time.perf_counter() - t_start
+    data = {"quick": bool(quick), "plan": plan, "jobs": jobs, "timings_s": timings,
+            "wall_time_s": total,
+            "sections": [{"title": t, "figure": f, "text": s} for t, f, s in sections],
+            "provenance": provenance()}
+    write_json(os.path.join(out_dir, "paper.json"), data)
+    _write_reports(out_dir, sections, quick, total)
+    return data
+
+
+def _timer(timings, progress):
+    """``timed(name, fn, *a, **kw)``: ``fn(*a, **kw)``, its wall time kept in ``timings[name]``."""
     def timed(name, fn, *a, **kw):
         t0 = time.perf_counter()
         out = fn(*a, **kw)
@@ -78,11 +97,15 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
             progress(f"[paper] {name} done in {timings[name]:.0f} s")
         return out
 
-    # ---- Figs 2, 3, 4, 6
-    base_dir = os.path.join(out_dir, "base")
-    timed("figs 2 3 4 6", base_figures, base_dir, quick=quick, progress=progress)
+    return timed
+
+
+def _base_sections(base_dir, quick, progress, timed):
+    """Figs 2, 3, 4, 6: run them, and a section on each."""
+    timed("figs 2 3 4 6", run_base, base_dir, base_plots, quick=quick, progress=progress)
     with open(os.path.join(base_dir, "figures_base.json")) as fh:
         base = json.load(fh)
+    sections = []
     err6 = np.asarray(base["fig6"]["rel_error"], float)
     g6 = np.asarray(base["fig6"]["g"], float)
     e6 = float(np.max(err6[g6 <= 1.15 + 1e-9]))
@@ -110,22 +133,34 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
                      f"and lumen closure: g_c(0.6) = {theory.g_crease(0.6):.5f}, "
                      f"g_c(0.9) = {theory.g_crease(0.9):.5f}. Closed form only: the observed "
                      "creases are in Figs 7 and 10."))
+    return sections
 
-    # ---- Figs 7, 8, 9 and 13
-    if worker is None:
-        timed("figs 7 8 9", evolution_figures, evo_dir, quick=quick, progress=progress)
+
+def _evolutions(evo_dir, quick, progress, timed, timings, second):
+    """Figs 7, 8, 9 and 13: run them (Fig 8 in ``second`` where given, merged here); their
+    records in ``figures_evolution.json`` and Fig 13's."""
+    if second is None:
+        timed("figs 7 8 9", run_evolutions, evo_dir, evolution_strip, quick=quick,
+              progress=progress)
     else:
-        timed("figs 7 9", evolution_figures, evo_dir, quick=quick, progress=progress, runs=here)
-    timed("fig 13", evolution_figures, evo_dir, quick=quick, progress=progress,
+        timed("figs 7 9", run_evolutions, evo_dir, evolution_strip, quick=quick,
+              progress=progress, runs=second.rest)
+    timed("fig 13", run_evolutions, evo_dir, evolution_strip, quick=quick, progress=progress,
           runs=GAP_EVOLUTION_RUN, json_name="figures_gap_evolution.json")
-    if worker is not None:  # wait for the second process and merge its run into the JSON
+    if second is not None:  # wait for the second process and merge its run into the JSON
         t0 = time.perf_counter()
-        _, timings[f"{PARALLEL_RUN} (second process)"] = merge_parallel_run(evo_dir, pool, worker)
+        _, timings[f"{PARALLEL_RUN} (second process)"] = second.merge()
         timings[f"waiting for {PARALLEL_RUN}"] = time.perf_counter() - t0
     with open(os.path.join(evo_dir, "figures_evolution.json")) as fh:
         evo = json.load(fh)["runs"]
     with open(os.path.join(evo_dir, "figures_gap_evolution.json")) as fh:
         evo13 = json.load(fh)["runs"]["fig13"]
+    return evo, evo13
+
+
+def _evolution_sections(evo, evo13):
+    """A section on each of Figs 7, 8, 9 and 13, against the paper's claims."""
+    sections = []
     claims = {"fig7": ("crease", "creases on the inner surface and stays on the wall"),
               "fig8": ("detach", "detaches and snaps inward before any crease"),
               "fig9": ("crease-then-detach", "creases first, then detaches")}
@@ -161,10 +196,11 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
                      f"), detach {_fmt(ev13['detach'])}; phase {evo13['phase']}. The paper shows "
                      f"creases and then detachment at this gap; see Fig. 12 for why the model "
                      f"predicts the zero-gap morphology instead."))
+    return sections
 
-    # ---- Figs 10, 12
-    n_t, n_r = plan["sweep_mesh"]
-    settings = SweepSettings(n_theta=n_t, n_r=n_r)
+
+def _phase_section(out_dir, plan, settings, evo, progress, timed):
+    """Fig. 10: the sweep over A/B (in quick mode the three evolution runs), and its section."""
     ph_dir = os.path.join(out_dir, "phase")
     os.makedirs(ph_dir, exist_ok=True)
     if plan["phase_ab"] is None:  # quick: the evolution runs are the cases
@@ -177,7 +213,7 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
     else:
         timed("fig 10", run_sweep, [Case(a) for a in plan["phase_ab"]], settings, ph_dir,
               progress=progress)
-        mesh10 = f"{n_t}×{n_r}"
+        mesh10 = f"{settings.n_theta}×{settings.n_r}"
     phase_figure(os.path.join(ph_dir, "results.json"), os.path.join(ph_dir, "phase.png"))
     with open(os.path.join(ph_dir, "results.json")) as fh:
         tab = json.load(fh)
@@ -187,12 +223,16 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
     thin = [r for r in res10 if r["ab"] >= 0.85]
     ok10 = (all(r["phase"] == "crease" for r in thick)
             and all(r["phase"] in ("detach", "detach-then-crease") for r in thin))
-    sections.append(("Fig. 10: phase diagram over A/B", "phase/phase.png",
-                     f"Mesh {mesh10}, imperfection 0.01 h. Phases: {table}. Boundaries: "
-                     + ("; ".join(f"{b['from']} → {b['to']} between {b['between'][0]:g} and "
-                                  f"{b['between'][1]:g}" for b in bounds) or "none")
-                     + f". The paper: thick tubes crease only, thin ones detach, a transition band "
-                     f"creases then detaches: {_verdict(ok10)}."))
+    return [("Fig. 10: phase diagram over A/B", "phase/phase.png",
+             f"Mesh {mesh10}, imperfection 0.01 h. Phases: {table}. Boundaries: "
+             + ("; ".join(f"{b['from']} → {b['to']} between {b['between'][0]:g} and "
+                          f"{b['between'][1]:g}" for b in bounds) or "none")
+             + f". The paper: thick tubes crease only, thin ones detach, a transition band "
+             f"creases then detaches: {_verdict(ok10)}.")]
+
+
+def _gap_section(out_dir, plan, settings, progress, timed):
+    """Fig. 12: the sweep over δ/h, and its section."""
     gap_dir = os.path.join(out_dir, "gap")
     res12 = timed("fig 12", run_sweep, [Case(0.6, d) for d in plan["gap_values"]], settings,
                   gap_dir, progress=progress)
@@ -200,23 +240,14 @@ def make_paper(out_dir, quick=False, progress=None, jobs: int = 1) -> dict:
     sc = [r["events_scaled"]["crease"] for r in res12 if r["events_scaled"]["crease"]]
     spread = (max(sc) / min(sc) - 1) if len(sc) > 1 else float("nan")
     phases12 = ", ".join(f"δ/h = {r['case']['gap']:g}: {r['phase']}" for r in res12)
-    sections.append(("Fig. 12: critical g against the gap (A/B = 0.6)", "gap/gap.png",
-                     f"{phases12}. Crease g/g₀ (g₀ = 1 + δ/B, contact) = "
-                     + ", ".join(f"{v:.4f}" for v in sc)
-                     + f": spread {spread:.2%}. The quasi-static problem after contact is the "
-                     "zero-gap one magnified by g₀, so the model predicts the same morphology at "
-                     "every gap; the paper reports crease only → crease then detach → crease only "
-                     f"as δ/h grows: **disagrees** (the README's 'The gap question' says which "
-                     "effects, absent here, could produce the paper's trend)."))
-
-    total = time.perf_counter() - t_start
-    data = {"quick": bool(quick), "plan": plan, "jobs": jobs, "timings_s": timings,
-            "wall_time_s": total,
-            "sections": [{"title": t, "figure": f, "text": s} for t, f, s in sections],
-            "provenance": provenance()}
-    write_json(os.path.join(out_dir, "paper.json"), data)
-    _write_reports(out_dir, sections, quick, total)
-    return data
+    return [("Fig. 12: critical g against the gap (A/B = 0.6)", "gap/gap.png",
+             f"{phases12}. Crease g/g₀ (g₀ = 1 + δ/B, contact) = "
+             + ", ".join(f"{v:.4f}" for v in sc)
+             + f": spread {spread:.2%}. The quasi-static problem after contact is the "
+             "zero-gap one magnified by g₀, so the model predicts the same morphology at "
+             "every gap; the paper reports crease only → crease then detach → crease only "
+             f"as δ/h grows: **disagrees** (the README's 'The gap question' says which "
+             "effects, absent here, could produce the paper's trend).")]
 
 
 def _row_from_evolution(r):
