@@ -225,7 +225,8 @@ class ConfinedTube(TubePhysics):
                y_weight: float | None = None, options: ContinuationOptions | None = None,
                stop: Callable | None = None, progress: Callable[[str], None] | None = None,
                keep_states: bool = True, locate_folds: bool = True,
-               stability: int = 0, branch: tuple | None = None, start=None) -> GrowthPath:
+               stability: int = 0, branch: tuple | None = None, start=None,
+               throw: bool = False) -> GrowthPath:
         """Pseudo-arc-length continuation of the equilibrium path in (u, g) (uniform g):
         :func:`jaxgrow.drivers.follow.follow` with this tube's load-step strategy."""
         return _follow.follow(self, self.steps(), g_max, ds=ds, ds_min=ds_min, ds_max=ds_max,
@@ -233,7 +234,7 @@ class ConfinedTube(TubePhysics):
                               direction=direction, g_min=g_min, max_steps=max_steps,
                               y_weight=y_weight, options=options, stop=stop, progress=progress,
                               keep_states=keep_states, locate_folds=locate_folds,
-                              stability=stability, branch=branch, start=start)
+                              stability=stability, branch=branch, start=start, throw=throw)
 
     # ------------------------------------------------------------------ stability
     def _lowest_impl(self, y, params, g, args, k):

@@ -125,3 +125,14 @@ def test_path_status_members_carry_messages_and_compare_as_strings():
     for member in PathStatus:
         assert member == member.value and len(member.message) > 20
     assert GrowthPath(status=PathStatus.STOPPED).as_dict()["status"] == "stopped"
+
+
+def test_follow_reports_a_failed_start_or_raises_it():
+    from jaxgrow.drivers import follow as follow_driver
+
+    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 16, 2))
+    steps = _FailsAbove(tube, 0.5)  # even the first solve fails
+    path = follow_driver.follow(tube, steps, 1.1)
+    assert path.status == PathStatus.FAILED and path.message.startswith("initial solve at g=1.0")
+    with pytest.raises(SolveFailed, match="initial solve"):
+        follow_driver.follow(tube, steps, 1.1, throw=True)

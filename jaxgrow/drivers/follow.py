@@ -20,7 +20,7 @@ from ..solvers.continuation import ContinuationOptions, continue_path, initial_p
 from ..solvers.continuation import step as continuation_step
 from ..solvers.newton import NewtonStatus, status_message
 from .grow import record_state
-from .path import GrowthPath, PathStatus, StartRecord
+from .path import GrowthPath, PathStatus, SolveFailed, StartRecord
 from .strategy import StepMemory
 
 __all__ = ["follow", "bisect_bifurcation"]
@@ -104,7 +104,8 @@ def follow(tube, steps, g_max: float, ds: float = 0.01, ds_min: float = 1e-6,
            direction: float = 1.0, g_min: float | None = None, max_steps: int = 5000,
            y_weight: float | None = None, options: ContinuationOptions | None = None,
            stop=None, progress=None, keep_states: bool = True, locate_folds: bool = True,
-           stability: int = 0, branch: tuple | None = None, start=None) -> GrowthPath:
+           stability: int = 0, branch: tuple | None = None, start=None,
+           throw: bool = False) -> GrowthPath:
     """Pseudo-arc-length continuation of the equilibrium path in (u, g) (uniform g).
 
     Unlike :func:`~jaxgrow.drivers.grow.grow`, g may decrease along the path: a snap-through or snap-back is
@@ -130,7 +131,8 @@ def follow(tube, steps, g_max: float, ds: float = 0.01, ds_min: float = 1e-6,
     at g_b along ``mode``, at metric distance eps (the sign picks the half of a
     pitchfork); see :func:`jaxgrow.solvers.continuation.switch_branch`. ``start``: resume
     from a :class:`~jaxgrow.solvers.continuation.PathPoint` (e.g. ``path.last_point``);
-    the arc length restarts at 0.
+    the arc length restarts at 0. ``throw``: raise :class:`SolveFailed` (with the path so far)
+    when the path fails, instead of returning it with status FAILED.
     """
     params = tube.params if params is None else params
     if not (math.isfinite(g_max) and g_max > 0):
@@ -146,7 +148,7 @@ def follow(tube, steps, g_max: float, ds: float = 0.01, ds_min: float = 1e-6,
     began = _start(tube, steps, problem, step_fn, params, opts, g_start, y_start, direction,
                    branch, start)
     if isinstance(began, str):
-        return path.end(PathStatus.FAILED, began, time.perf_counter() - t0)
+        return _failed(path.end(PathStatus.FAILED, began, time.perf_counter() - t0), throw)
     start, state, args, g_b = began
     if g_b is not None:
         g_min = min(g_min, g_b - 0.5)
@@ -191,7 +193,14 @@ def follow(tube, steps, g_max: float, ds: float = 0.01, ds_min: float = 1e-6,
     path.last_point = cpath.last
     status = (PathStatus.FAILED if cpath.status == "failed" else PathStatus.STOPPED
               if cpath.message.startswith("max_steps") else PathStatus.CONVERGED)
-    return path.end(status, cpath.message, time.perf_counter() - t0)
+    return _failed(path.end(status, cpath.message, time.perf_counter() - t0), throw)
+
+
+def _failed(path: GrowthPath, throw: bool) -> GrowthPath:
+    """The path, or (``throw`` and a failed path) :class:`SolveFailed` carrying it."""
+    if throw and path.status == PathStatus.FAILED:
+        raise SolveFailed(path.message, path)
+    return path
 
 
 def bisect_bifurcation(tube, step_fn, pt, h, args, n0, n1, s0, params, k, halvings=14):
