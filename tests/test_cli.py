@@ -151,7 +151,7 @@ def test_grow_writes_summary_and_vtu(tmp_path, capsys):
     ring0 = m.cell_data["layer"][0] == 0
     r0 = np.linalg.norm(x[t[ring0]].mean(axis=1), axis=1).mean()
     inner = m.cell_data["sigma_tt"][0][ring0].mean()
-    assert abs(inner / theory.sigma_tt(r0, 1.05, 0.6) - 1) < 0.03
+    assert abs(inner / theory.sigma_tt(r0, 1.05, 0.6) - 1) < 1e-2  # measured 3.9e-3
     assert not any(n.startswith(".tmp-") for n in os.listdir(out))
 
 
@@ -296,7 +296,7 @@ def test_cached_programs_give_the_same_numbers(tmp_path):
             assert len(list(cache.iterdir())) > 10  # the first run filled the cache
     assert runs[0]["inner_radius"] == runs[1]["inner_radius"]
     assert runs[0]["newton_iterations"] == runs[1]["newton_iterations"]
-    assert abs(runs[1]["inner_radius"][-1] / runs[1]["inner_radius_theory"][-1] - 1) < 1e-2
+    assert abs(runs[1]["inner_radius"][-1] / runs[1]["inner_radius_theory"][-1] - 1) < 1e-3
 
 
 def test_figures_jobs_must_be_1_or_2(tmp_path):

@@ -174,7 +174,7 @@ def test_tube_follow_matches_newton_and_closed_form():
     jumps, s = np.asarray(path.extra["step_jump"]), np.asarray(path.extra["arclength"])
     assert np.all(jumps[1:] <= 3.0 * np.diff(s) + 1e-12)
     err = np.abs(np.asarray(path.inner_radius) / theory.inner_radius(g, 0.6) - 1.0)
-    assert err.max() < 1e-2
+    assert err.max() < 1e-3  # measured 2.6e-4 (compressibility and the barrier's gap)
     for k in (len(g) // 2, len(g) - 1):
         st = tube.solve(tube.initial_displacement(), g=g[k])
         assert int(st.status) == NewtonStatus.CONVERGED
@@ -219,4 +219,4 @@ def test_tube_follow_resumes_from_last_point():
     g = np.asarray(b.g)
     assert g[-1] >= 1.06 and np.all(np.diff(g) > 0)
     err = np.abs(np.asarray(b.inner_radius) / theory.inner_radius(g, 0.6) - 1)
-    assert err.max() < 2e-2
+    assert err.max() < 1e-3  # measured 1.5e-4

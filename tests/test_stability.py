@@ -78,7 +78,8 @@ def test_thin_tube_fold_two_detectors_agree():
 @pytest.mark.slow
 def test_thin_tube_snap_back_is_followed_without_a_jump():
     """Past its first folds the thin tube (A/B = 0.9, 48×6, 0.01 h imperfection, no
-    self-contact) snaps back: g falls from a fold at 1.97106 to one at 1.94519 (measured)
+    self-contact) snaps back: g falls from a fold at 1.97106 to one at 1.94519 (measured; the
+    first fold's g is asserted to 1e-4 as a pin of that earlier output)
     while the inner surface buckles further. Arc-length continuation follows that stretch
     point by point. The bound stated: no two consecutive accepted states differ by more than
     0.01 B at any node, while the states at the two ends of the snap-back differ by more than

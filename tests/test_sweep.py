@@ -93,11 +93,13 @@ def test_vmapped_smooth_stage_sharded_over_two_devices_equals_one(smooth_pair):
 
 def test_smooth_stage_follows_the_closed_form_and_scales_with_the_gap(smooth_pair):
     cases, vm, _ = smooth_pair
-    # every accepted state's lumen area against π a(g)² of the closed form (axisymmetric)
+    # every accepted state's lumen area against π a(g)² of the closed form (axisymmetric):
+    # the lumen is a 32-gon, whose area falls short of its circle's by (2π/32)²/6 = 6.4e-3
+    # (measured 6.2e-3)
     for c, s in zip(cases, vm):
         g = np.asarray(s["g"][: max(3, len(s["g"]) // 2)])
         a = theory.inner_radius(g, c.ab, c.gap)
-        np.testing.assert_allclose(s["lumen_area"][: len(g)], np.pi * a**2, rtol=2e-2)
+        np.testing.assert_allclose(s["lumen_area"][: len(g)], np.pi * a**2, rtol=1e-2)
     # after contact the gap case is the zero-gap case magnified by g₀ = 1 + δ/B: at equal
     # s = g/g₀ its lumen area is g₀² times larger, up to the barrier: d̂ and the start's d̂/2
     # shrink are fixed in reference units, and the equilibrium wall gap (~d̂) moves a(g) by

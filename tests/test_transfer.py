@@ -70,7 +70,7 @@ def test_a_closed_crease_carried_to_finer_meshes_stays_admissible():
     inner = x_s[src.inner_nodes]
     gaps = [np.min(np.linalg.norm(inner[i] - inner[np.abs(np.arange(32) - i) > 2], axis=1))
             for i in range(32)]
-    assert min(gaps) < 0.02
+    assert min(gaps) < 1e-4  # measured 7.7e-6: within the pair barrier's d̂ (1.2e-3 here)
     for mesh in (annulus_mesh(0.6, 64, 8), annulus_mesh(0.6, 128, 16),
                  banded_annulus_mesh(0.6, 64, 1, 4)):
         y = transfer_state(src, mesh.nodes, mesh.inner_nodes, mesh.outer_nodes)
