@@ -1,9 +1,10 @@
 """Each capability at small size, each against a reference that shares no code with what it
 checks: a self-contact tube through a crease (the plain-NumPy geometric checker on every state,
 the contact from a brute-force distance), the padded contact Hessian (a dense autodiff Hessian),
-a gradient through the equilibrium (central differences of the full solve) and a growth fit
-(the closed-form lumen of the axisymmetric state). These run in the default tier; the larger
-versions of the same checks are in the slow tier."""
+and a gradient through the equilibrium (central differences of the full solve). These run in
+the default tier; the larger versions of the same checks are in the slow tier. The default
+tier's growth fit (to the closed-form lumen) goes through ``jaxgrow infer``, in
+tests/test_cli_paths.py, where the same compiled fit serves its other inputs too."""
 
 import pathlib
 
@@ -150,23 +151,3 @@ def test_gradient_through_the_equilibrium_matches_central_differences():
     rev = jax.jit(jax.jacrev(f))(1.1)
     np.testing.assert_allclose(rev, fd, rtol=1e-8)  # measured 6e-10
     assert np.all(fd < -0.1)  # a real sensitivity: the lumen shrinks as the tube grows
-
-
-def test_uniform_growth_fit_recovers_the_closed_form_lumen():
-    """The observed contour is a circle of the closed-form inner radius a(g = 1.1) of the
-    incompressible axisymmetric state (32 points); the uniform-growth fit on a 32×4 mesh
-    recovers g to 1e-4 (measured 2.2e-5: the 32×4 tube's lumen misses the closed form by
-    7e-5 relative), within the σ it reports, and the loss falls to the mesh's floor."""
-    from jaxgrow import growth_fields as gf
-    from jaxgrow import inverse as inv
-
-    a = float(theory.inner_radius(1.1, 0.6))
-    t = np.linspace(0, 2 * np.pi, 32, endpoint=False)
-    obs = inv.Observation(contour=a * np.stack([np.cos(t), np.sin(t)], 1), noise=1e-3)
-    tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 32, 4))
-    res = inv.fit(inv.InverseProblem(tube, gf.uniform(), obs, contour_refine=4), max_steps=40,
-                  warn=False)
-    assert res.identifiable
-    assert res.loss_history[-1] < 0.2 * res.loss_history[0]
-    err = abs(res.value["g"] - 1.1)
-    assert err < 1e-4 and err < res.sigma["g"], (res.value, res.sigma)

@@ -1,7 +1,8 @@
 """The command line end to end at tiny size, where it writes results and where it refuses to:
 ``jaxgrow gap``; the exit-1 paths (a growth path that fails, a sweep with an unfinished case);
 ``infer`` from a VTU and from a summary.json; ``--out`` naming an existing file; resuming a
-sweep whose settings changed or whose case file was cut short; the atomic writer's error path.
+sweep whose settings changed or whose case file was cut short; the atomic writer's error path;
+and, through ``infer``, the default tier's growth fit to the closed-form lumen.
 Each asserts the exit code, the one-line message and what was (or was not) written. The CLI is
 driven through ``jaxgrow.cli.main`` only."""
 
@@ -124,27 +125,41 @@ def test_a_sweep_with_an_unfinished_case_exits_1_after_writing_the_others(tmp_pa
 
 
 @pytest.mark.timeout(600)
-def test_infer_from_a_vtu_and_from_a_summary_with_its_vtu(tmp_path, capsys):
-    """``jaxgrow grow`` to g = 1.1 on 32×4, then ``jaxgrow infer`` on the same mesh from its
-    final.vtu (the inner loop of the deformed mesh) and from its summary.json (which reads the
-    final.vtu beside it): both recover the g that made the state (the model reproduces its own
-    data, so only the optimiser's tolerance is left: measured 4e-14), and write estimate.json
-    and fit.png. The summary without its VTU (the last inner radius) is in the slow tier."""
+def test_infer_fits_g_from_a_csv_a_vtu_and_a_summary(tmp_path, capsys):
+    """``jaxgrow infer`` with uniform growth on a 32×4 mesh, from three inputs (one compiled
+    fit serves all three: each observation is 32 contour points):
+
+    - a CSV of 32 points on the closed-form lumen, radius a(g = 1.1) of the incompressible
+      axisymmetric state: g within 1e-4 (measured 2.2e-5: the 32×4 tube's lumen misses the
+      closed form by 7e-5 relative) and within the σ the fit reports;
+    - the final.vtu of ``jaxgrow grow`` to g = 1.1 on the same mesh (the inner loop of the
+      deformed mesh), and its summary.json (which reads the final.vtu beside it): the g that
+      made the state to 1e-9 (the model reproduces its own data; measured 4e-14).
+
+    Each writes estimate.json and fit.png and prints the estimate; A/B comes from --ab for the
+    CSV and from the file otherwise. The summary without its VTU is in the slow tier."""
+    a = float(theory.inner_radius(1.1, 0.6))
+    t = np.linspace(0, 2 * np.pi, 32, endpoint=False)
+    csv = tmp_path / "lumen.csv"
+    csv.write_text("x,y\n" + "\n".join(f"{float(a * np.cos(s))!r},{float(a * np.sin(s))!r}" for s in t) + "\n")
     run = tmp_path / "run"
     assert main(["grow", "--ab", "0.6", "--g-max", "1.1", "--n-theta", "32", "--n-r", "4",
                  "--quiet", "--out", str(run)]) == 0
     capsys.readouterr()
-    for name in ("final.vtu", "summary.json"):
-        out = tmp_path / f"fit_{name}"
-        code = main(["infer", "--observed", str(run / name), "--n-theta", "32", "--n-r", "4",
-                     "--out", str(out)])
+    for observed, extra, tol in ((csv, ["--ab", "0.6"], 1e-4), (run / "final.vtu", [], 1e-9),
+                                 (run / "summary.json", [], 1e-9)):
+        out = tmp_path / f"fit_{observed.name}"
+        code = main(["infer", "--observed", str(observed), *extra, "--n-theta", "32", "--n-r",
+                     "4", "--out", str(out)])
         stdout, err = capsys.readouterr()
         assert code == 0 and err == "", err
         assert _files(out) == ["estimate.json", "fit.png"]
         est = json.loads((out / "estimate.json").read_text())
-        assert est["ab"] == pytest.approx(0.6, abs=1e-12) and est["observed"] == str(run / name)
+        assert est["ab"] == pytest.approx(0.6, abs=1e-12) and est["observed"] == str(observed)
         assert est["identifiability"]["identifiable"], est["identifiability"]
-        assert abs(est["value"]["g"] - 1.1) < 1e-9, est["value"]
+        error = abs(est["value"]["g"] - 1.1)
+        assert error < tol and error < est["sigma"]["g"], (observed.name, est["value"])
+        assert est["loss_history"][-1] < est["loss_history"][0]
         assert json.loads(stdout.strip().splitlines()[-1])["value"] == est["value"]
 
 
