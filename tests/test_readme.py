@@ -40,12 +40,21 @@ def test_readme_python_examples_run():
 
 
 def test_readme_has_two_setup_commands_matching_ci():
+    """The README's test command is what .ci/run runs: its venv and install steps, each a
+    line of its own (so that a failed install stops CI), and pytest with the same arguments
+    as the default tier."""
     text = README.read_text()
     sh = re.findall(r"```sh\n(.*?)```", text, flags=re.S)
     setup = [b.strip() for b in sh[:2]]
     assert setup[0].startswith("python3 -m venv .venv") and "jaxgrow paper --quick" in setup[0]
     ci = (README.parent / ".ci" / "run").read_text()
-    assert setup[1] in ci
+    venv, install, test = setup[1].split(" && ")
+    lines = [ln.strip() for ln in ci.splitlines()]
+    assert venv in lines
+    assert any(ln.endswith(install) and "&&" not in ln for ln in lines)
+    assert test.startswith(".venv/bin/python -m pytest") and ".venv/bin/python -m pytest" in ci
+    args = test.removeprefix(".venv/bin/python -m pytest").strip()
+    assert re.search(rf"^run_tier default \d+ {re.escape(args)}$", ci, flags=re.M)
 
 
 @pytest.mark.slow
