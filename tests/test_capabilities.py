@@ -3,8 +3,9 @@ checks: a self-contact tube through a crease (the plain-NumPy geometric checker 
 the contact from a brute-force distance), the padded contact Hessian (a dense autodiff Hessian),
 and a gradient through the equilibrium (central differences of the full solve). These run in
 the default tier; the larger versions of the same checks are in the slow tier. The default
-tier's growth fit (to the closed-form lumen) goes through ``jaxgrow infer``, in
-tests/test_cli_paths.py, where the same compiled fit serves its other inputs too."""
+tier's growth fit is ``jaxgrow infer`` from a VTU (tests/test_cli_paths.py); the fit to the
+closed-form lumen is there too, in the slow tier (each distinct observation is a fit compiled
+anew, ~40 s)."""
 
 import pathlib
 

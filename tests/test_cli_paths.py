@@ -1,8 +1,7 @@
 """The command line end to end at tiny size, where it writes results and where it refuses to:
 ``jaxgrow gap``; the exit-1 paths (a growth path that fails, a sweep with an unfinished case);
 ``infer`` from a VTU and from a summary.json; ``--out`` naming an existing file; resuming a
-sweep whose settings changed or whose case file was cut short; the atomic writer's error path;
-and, through ``infer``, the default tier's growth fit to the closed-form lumen.
+sweep whose settings changed or whose case file was cut short; the atomic writer's error path.
 Each asserts the exit code, the one-line message and what was (or was not) written. The CLI is
 driven through ``jaxgrow.cli.main`` only."""
 
@@ -31,12 +30,14 @@ def _one_line(err):
     return lines[0]
 
 
+@pytest.mark.slow
 def test_gap_sweep_end_to_end(tmp_path, capsys):
     """``jaxgrow gap`` on 32×4 with δ/h = 0 and 0.8, up to 0.96 of the closure g: both cases
     crease (and only crease), and crease/g₀ is the same at both gaps (the problem after contact
     is the zero-gap one magnified by g₀ = 1 + δ/B: README, "The gap question"), above Hong's
     energetic threshold and below closure; the table, the figure, the CSV and one JSON per case
-    are written."""
+    are written. (Slow tier: ~45 s; the default tier's sweep through the CLI is
+    tests/test_sweep.py's phase sweep.)"""
     out = tmp_path / "gap"
     code = main(["gap", "--ab", "0.6", "--gap", "0,0.8", "--g-max-fraction", "0.96",
                  *TINY_SWEEP, "--out", str(out)])
@@ -124,61 +125,66 @@ def test_a_sweep_with_an_unfinished_case_exits_1_after_writing_the_others(tmp_pa
     assert rows[0.6]["status"] == "failed"
 
 
-@pytest.mark.timeout(600)
-def test_infer_fits_g_from_a_csv_a_vtu_and_a_summary(tmp_path, capsys):
-    """``jaxgrow infer`` with uniform growth on a 32×4 mesh, from three inputs (one compiled
-    fit serves all three: each observation is 32 contour points):
-
-    - a CSV of 32 points on the closed-form lumen, radius a(g = 1.1) of the incompressible
-      axisymmetric state: g within 1e-4 (measured 2.2e-5: the 32×4 tube's lumen misses the
-      closed form by 7e-5 relative) and within the σ the fit reports;
-    - the final.vtu of ``jaxgrow grow`` to g = 1.1 on the same mesh (the inner loop of the
-      deformed mesh), and its summary.json (which reads the final.vtu beside it): the g that
-      made the state to 1e-9 (the model reproduces its own data; measured 4e-14).
-
-    Each writes estimate.json and fit.png and prints the estimate; A/B comes from --ab for the
-    CSV and from the file otherwise. The summary without its VTU is in the slow tier."""
-    a = float(theory.inner_radius(1.1, 0.6))
-    t = np.linspace(0, 2 * np.pi, 32, endpoint=False)
-    csv = tmp_path / "lumen.csv"
-    csv.write_text("x,y\n" + "\n".join(f"{float(a * np.cos(s))!r},{float(a * np.sin(s))!r}" for s in t) + "\n")
+def _grow_32x4(tmp_path, capsys):
     run = tmp_path / "run"
     assert main(["grow", "--ab", "0.6", "--g-max", "1.1", "--n-theta", "32", "--n-r", "4",
                  "--quiet", "--out", str(run)]) == 0
     capsys.readouterr()
-    for observed, extra, tol in ((csv, ["--ab", "0.6"], 1e-4), (run / "final.vtu", [], 1e-9),
-                                 (run / "summary.json", [], 1e-9)):
-        out = tmp_path / f"fit_{observed.name}"
-        code = main(["infer", "--observed", str(observed), *extra, "--n-theta", "32", "--n-r",
-                     "4", "--out", str(out)])
-        stdout, err = capsys.readouterr()
-        assert code == 0 and err == "", err
-        assert _files(out) == ["estimate.json", "fit.png"]
-        est = json.loads((out / "estimate.json").read_text())
-        assert est["ab"] == pytest.approx(0.6, abs=1e-12) and est["observed"] == str(observed)
-        assert est["identifiability"]["identifiable"], est["identifiability"]
+    return run
+
+
+def _infer(tmp_path, capsys, observed, *extra):
+    """``jaxgrow infer`` (uniform growth, 32×4 fit mesh): exit 0, nothing on stderr,
+    estimate.json and fit.png written, the estimate printed; returns estimate.json."""
+    out = tmp_path / f"fit_{observed.parent.name}_{observed.name}"
+    code = main(["infer", "--observed", str(observed), *extra, "--n-theta", "32", "--n-r", "4",
+                 "--out", str(out)])
+    stdout, err = capsys.readouterr()
+    assert code == 0 and err == "", err
+    assert _files(out) == ["estimate.json", "fit.png"]
+    est = json.loads((out / "estimate.json").read_text())
+    assert est["ab"] == pytest.approx(0.6, abs=1e-12) and est["observed"] == str(observed)
+    assert est["identifiability"]["identifiable"], est["identifiability"]
+    assert est["loss_history"][-1] < est["loss_history"][0]
+    assert json.loads(stdout.strip().splitlines()[-1])["value"] == est["value"]
+    return est
+
+
+@pytest.mark.timeout(600)
+def test_infer_fits_g_from_a_vtu_and_from_its_summary(tmp_path, capsys):
+    """The default tier's growth fit: ``jaxgrow grow`` to g = 1.1 on 32×4, then ``jaxgrow
+    infer`` on the same mesh from its final.vtu (the inner loop of the deformed mesh) and from
+    its summary.json (which reads the final.vtu beside it; A/B comes from the file): both
+    recover the g that made the state to 1e-9, within the σ the fit reports (the model
+    reproduces its own data, so only the optimiser's tolerance is left: measured 4e-14)."""
+    run = _grow_32x4(tmp_path, capsys)
+    for observed in (run / "final.vtu", run / "summary.json"):
+        est = _infer(tmp_path, capsys, observed)
         error = abs(est["value"]["g"] - 1.1)
-        assert error < tol and error < est["sigma"]["g"], (observed.name, est["value"])
-        assert est["loss_history"][-1] < est["loss_history"][0]
-        assert json.loads(stdout.strip().splitlines()[-1])["value"] == est["value"]
+        assert error < 1e-9 and error < est["sigma"]["g"], (observed.name, est["value"])
 
 
 @pytest.mark.slow
-def test_infer_from_a_summary_without_its_vtu_fits_the_last_inner_radius(tmp_path, capsys):
-    """A summary.json alone (no final.vtu beside it): the observation is its last
-    inner_radius, and the fit on the same mesh recovers g."""
-    run = tmp_path / "run"
-    assert main(["grow", "--ab", "0.6", "--g-max", "1.1", "--n-theta", "32", "--n-r", "4",
-                 "--quiet", "--out", str(run)]) == 0
+def test_infer_fits_the_closed_form_lumen_and_a_summary_without_its_vtu(tmp_path, capsys):
+    """``jaxgrow infer`` on 32×4 from a CSV of 32 points on the closed-form lumen, radius
+    a(g = 1.1) of the incompressible axisymmetric state (--ab given): g within 1e-4 (measured
+    2.2e-5: the 32×4 tube's lumen misses the closed form by 7e-5 relative) and within the σ
+    the fit reports. From a summary.json alone (no final.vtu beside it) the observation is its
+    last inner radius, and the fit recovers the g of the run. (Slow tier: each is a fit of
+    its own, ~40 s of compilation.)"""
+    a = float(theory.inner_radius(1.1, 0.6))
+    t = np.linspace(0, 2 * np.pi, 32, endpoint=False)
+    csv = tmp_path / "lumen.csv"
+    csv.write_text("x,y\n" + "\n".join(f"{float(a * np.cos(s))!r},{float(a * np.sin(s))!r}"
+                                         for s in t) + "\n")
+    est = _infer(tmp_path, capsys, csv, "--ab", "0.6")
+    error = abs(est["value"]["g"] - 1.1)
+    assert error < 1e-4 and error < est["sigma"]["g"], est["value"]
+    run = _grow_32x4(tmp_path, capsys)
     alone = tmp_path / "alone"
     alone.mkdir()
     (alone / "summary.json").write_text((run / "summary.json").read_text())
-    out = tmp_path / "fit"
-    capsys.readouterr()
-    code = main(["infer", "--observed", str(alone / "summary.json"), "--n-theta", "32",
-                 "--n-r", "4", "--out", str(out)])
-    assert code == 0 and capsys.readouterr().err == ""
-    est = json.loads((out / "estimate.json").read_text())
+    est = _infer(tmp_path, capsys, alone / "summary.json")
     assert abs(est["value"]["g"] - 1.1) < 1e-5, est["value"]
 
 

@@ -9,8 +9,9 @@ import pytest
 from nbclient import NotebookClient
 
 NOTEBOOKS = sorted((pathlib.Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
-#: notebooks over ~45 s at small size run in the slow tier (the default suite's 10-minute budget)
-SLOW = {"inverse_growth.ipynb", "phase_diagram.ipynb"}
+#: notebooks over ~45 s at small size run in the slow tier (the default tier has 8 minutes in
+#: all; bifurcation.ipynb took 64 s)
+SLOW = {"bifurcation.ipynb", "inverse_growth.ipynb", "phase_diagram.ipynb"}
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW
