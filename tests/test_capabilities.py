@@ -12,7 +12,6 @@ import pathlib
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 import jaxgrow as jg
 from jaxgrow import theory
