@@ -25,6 +25,7 @@ from . import theory
 from .drivers import follow as _follow
 from .drivers import grow as _grow
 from .drivers.path import GrowthPath, PathStatus, SolveFailed
+from .drivers.predictor import clip_outer_step
 from .drivers.strategy import WallSteps
 from .mesh import AnnulusMesh
 from .solvers.continuation import ContinuationOptions, ContinuationProblem
@@ -104,8 +105,6 @@ class ConfinedTube(TubePhysics):
     def clip_step(self, y, dy, params: TubeParams | None = None):
         """dy (2N,) with its outer nodes pulled back so that none closes more than half its
         gap to the wall (:func:`jaxgrow.drivers.predictor.clip_outer_step`)."""
-        from .drivers.predictor import clip_outer_step
-
         params = self.params if params is None else params
         return clip_outer_step(self.outer_nodes, jnp.asarray(y), jnp.asarray(dy), params.X,
                                params.wall_radius)
