@@ -39,9 +39,10 @@ class PredictorOptions:
 PREDICTOR = PredictorOptions()
 
 
-def clip_outer_step(outer_nodes, y, dy, X, wall_radius, fraction: float = 0.5):
+def clip_outer_step(outer_nodes, y, dy, X, wall_radius,
+                    fraction: float = PREDICTOR.wall_fraction):
     """dy (2N,) with the steps of the outer nodes pulled back radially so that none closes
-    more than ``fraction`` of its gap to the wall (:func:`jaxgrow.contact.clip_to_wall`); the
+    more than ``fraction`` (default ``PredictorOptions.wall_fraction``) of its gap to the wall (:func:`jaxgrow.contact.clip_to_wall`); the
     interior keeps its step (scaling the whole predictor would undo its relaxation)."""
     x = X + y.reshape(-1, 2)
     d = dy.reshape(-1, 2)

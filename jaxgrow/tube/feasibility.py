@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 
 import jax.numpy as jnp
-import numpy as np
 
 from ..contact import (clip_to_wall, inversion_max_step, polar_step, wall_max_step,
                        wall_max_step_polar)
@@ -22,7 +21,7 @@ from .params import TubeParams, TubeTopology
 
 __all__ = ["FeasibilityOptions", "rotation_generator", "project_out", "project_rotation",
            "max_step", "retract", "retract_clipped", "newton_max_step",
-           "newton_max_step_clipped", "clip_predictor_at_wall", "initial_displacement"]
+           "newton_max_step_clipped", "initial_displacement"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,12 +30,9 @@ class FeasibilityOptions:
         wall_close_fraction: largest fraction of its gap to the wall an outer node may close
             in one Newton step along :func:`retract_clipped` (the quadratic model misses the
             barrier's singularity, so unclipped steps drive pressed nodes past the wall).
-        predictor_wall_fraction: the same for a predictor step (a tangent taken before
-            contact engages pushes outer nodes through the wall).
     """
 
     wall_close_fraction: float = 0.9
-    predictor_wall_fraction: float = 0.5
 
 
 FEASIBILITY = FeasibilityOptions()
@@ -110,20 +106,6 @@ def newton_max_step(topo: TubeTopology, y, p, params: TubeParams):
     dx = p.reshape(-1, 2)
     a_wall = wall_max_step_polar(x[topo.outer_nodes], dx[topo.outer_nodes], params.wall_radius)
     return jnp.minimum(a_wall, inversion_max_step(x, dx, topo.triangles))
-
-
-def clip_predictor_at_wall(outer_nodes, y, dy, params: TubeParams,
-                           options: FeasibilityOptions = FEASIBILITY):
-    """dy (2N,) with its outer nodes pulled back radially so that none closes more than the
-    fraction ``options.predictor_wall_fraction`` of its gap to the wall (NumPy in, NumPy out;
-    ``outer_nodes`` a NumPy index array). Scaling the whole predictor down instead would undo
-    the relaxation of the interior."""
-    on = np.asarray(outer_nodes)
-    x = (np.asarray(params.X) + np.asarray(y).reshape(-1, 2))[on]
-    dy = np.asarray(dy).reshape(-1, 2).copy()
-    dy[on] = np.asarray(clip_to_wall(jnp.asarray(x), jnp.asarray(dy[on]), params.wall_radius,
-                                     options.predictor_wall_fraction))
-    return dy.ravel()
 
 
 def initial_displacement(topo: TubeTopology, params: TubeParams):
