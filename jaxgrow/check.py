@@ -324,19 +324,22 @@ def boundary_edges_from_triangles(triangles) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- VTU files
-def check_vtu(path, wall_radius: float | None = None) -> tuple[CheckResult, str | None]:
+def check_vtu(path, wall_radius: float | None = None,
+              require_wall: bool = True) -> tuple[CheckResult, str | None]:
     """Check a VTU written by :func:`jaxgrow.io.write_vtu` (reference points, point field
-    "displacement", triangle cells; other cell types are ignored).
+    "displacement", triangle cells only).
 
     Boundary segments are derived from the triangles. The wall radius is ``wall_radius`` if
-    given, else the file's field data "wall_radius" if present, else the wall is not checked.
+    given, else the file's field data "wall_radius"; without either the file is refused, or,
+    with ``require_wall=False``, the wall is not checked.
 
     Returns:
         (result, source) with source "argument", "field data" or None (wall not checked).
 
     Raises:
-        ValueError: with a one-line message for a missing or unreadable file, a file without
-            triangle cells, non-finite coordinates, or an unusable wall radius.
+        ValueError: with a one-line message for a missing or unreadable file, cells other
+            than triangles, no point field "displacement", non-finite coordinates, or no
+            usable wall radius (unless ``require_wall=False``).
     """
     from .io import read_vtu, read_vtu_field_data
 
@@ -361,6 +364,8 @@ def check_vtu(path, wall_radius: float | None = None) -> tuple[CheckResult, str 
         if exc.args == ("triangle",):
             raise ValueError(f"{name} has no triangle cells (not a triangle mesh)") from None
         raise ValueError(f"{name} is not a readable VTU file ({first_line(exc)})") from None
+    except ValueError as exc:  # read_vtu: not a state of write_vtu
+        raise ValueError(f"{name}: {exc}") from None
     except SystemExit:
         said = [ln.strip() for ln in chatter.getvalue().splitlines() if ln.strip()]
         why = f" ({said[0]})" if said else ""
@@ -382,6 +387,9 @@ def check_vtu(path, wall_radius: float | None = None) -> tuple[CheckResult, str 
         if v.size != 1 or not np.isfinite(v.item()) or v.item() <= 0:
             raise ValueError(f"{name} has field data 'wall_radius' that is not a positive number")
         wall_radius, source = float(v.item()), "field data"
+    elif require_wall:
+        raise ValueError(f"{name} has no field data 'wall_radius': give the wall radius "
+                         "(--wall-radius), or check without the wall (--no-wall)")
     try:
         result = check_state(nodes, disp, tri, boundary_edges_from_triangles(tri), wall_radius)
     except ValueError as exc:

@@ -215,6 +215,13 @@ class InverseProblem:
             raise ValueError(f"reg must be finite and ≥ 0; got {reg}")
         self.prior = jnp.zeros(field.n_params) if prior is None else jnp.asarray(prior, jnp.float64)
         self.params = tube_params(tube)
+        rc = float(self.params.wall_radius)
+        if observation.contour is not None:
+            r = np.linalg.norm(observation.contour, axis=1)
+            if r.max() >= rc:
+                raise ValueError(f"observation: contour point {int(r.argmax())} lies at |x| = "
+                                 f"{r.max():.6g} B, on or outside the wall (Rc = {rc:.6g} B): "
+                                 "an inner contour lies inside the wall")
         self.equilibrium = make_equilibrium(tube)
         self.y_init = tube.initial_displacement(self.params)
         o = observation

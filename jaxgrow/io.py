@@ -21,10 +21,18 @@ import numpy as np
 __all__ = ["atomic_write", "write_json", "write_vtu", "read_vtu", "read_vtu_field_data", "provenance"]
 
 
+def _new_file_mode() -> int:
+    """0o666 less the process's umask: the permissions ``open`` gives a new file."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
 @contextlib.contextmanager
 def atomic_write(path, mode="w", suffix=""):
     """Yield a file handle (``mode`` "w"/"wb") or, with mode="path", a temporary path next to
-    ``path``; on success the temporary file is renamed over ``path``, on error removed."""
+    ``path``; on success the temporary file gets the permissions of a file made with ``open``
+    (the user's umask) and is renamed over ``path``; on error it is removed."""
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=suffix or os.path.splitext(path)[1])
@@ -35,6 +43,7 @@ def atomic_write(path, mode="w", suffix=""):
         else:
             with os.fdopen(fd, mode) as fh:
                 yield fh
+        os.chmod(tmp, _new_file_mode())
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -161,12 +170,29 @@ def _insert_field_data(vtu_path, block: bytes) -> None:
 
 
 def read_vtu(path):
-    """(reference points (N, 2), displacement (N, 2), triangles (E, 3), cell fields dict)."""
+    """(reference points (N, 2), displacement (N, 2), triangles (E, 3), cell fields dict) of
+    a VTU of :func:`write_vtu`.
+
+    Raises:
+        ValueError: the file has no triangle cells, cells of another type, or no point field
+            ``displacement`` with one row per point (a state cannot be read without it).
+    """
     import meshio
 
     m = meshio.read(path)
+    kinds = sorted({c.type for c in m.cells})
+    if kinds != ["triangle"]:
+        raise ValueError(f"cells must all be triangles (not a triangle mesh); the file has "
+                         f"{', '.join(kinds) or 'none'}")
     tri = m.cells_dict["triangle"]
-    disp = m.point_data.get("displacement", np.zeros_like(m.points))[:, :2]
+    disp = m.point_data.get("displacement")
+    if disp is None:
+        raise ValueError("no point field 'displacement' (the state's displacement from the "
+                         "reference points)")
+    disp = np.asarray(disp, dtype=float).reshape(len(m.points), -1)
+    if disp.shape[1] not in (2, 3):
+        raise ValueError(f"point field 'displacement' must have 2 or 3 components; got {disp.shape[1]}")
+    disp = disp[:, :2]
     cd = {k: v[0] for k, v in m.cell_data.items()}
     return m.points[:, :2], disp, tri, cd
 

@@ -42,6 +42,9 @@ PATTERNS = ("crossed", "alternating", "one-way")
 #: Coarsest resolution accepted: below it the mesh does not resolve the base state.
 MIN_N_THETA = 16
 MIN_N_R = 2
+#: the most nodes a mesh may have (its arrays alone would fill 1.6 GB; a solve on it would need
+#: hundreds of GB: :mod:`jaxgrow.resources`)
+MAX_NODES = 50_000_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -235,6 +238,9 @@ def annulus_mesh(
         raise ValueError(f"n_theta must be an integer ≥ {MIN_N_THETA}; got {n_theta}")
     if int(n_r) != n_r or n_r < MIN_N_R:
         raise ValueError(f"n_r must be an integer ≥ {MIN_N_R}; got {n_r}")
+    if n_theta * (n_r + 1) > MAX_NODES:
+        raise ValueError(f"n_theta·(n_r + 1) = {n_theta * (n_r + 1)} nodes exceeds MAX_NODES = "
+                         f"{MAX_NODES}")
     if pattern == "alternating" and n_theta % 2:
         raise ValueError(f"pattern 'alternating' needs an even n_theta; got {n_theta}")
     if not (np.isfinite(grading) and 1.0 <= grading <= 4.0):

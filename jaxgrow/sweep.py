@@ -34,10 +34,7 @@ can be farmed out to a ``dask.distributed`` cluster (``client=``).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io as _io
-import json
 import math
 import os
 import time
@@ -49,22 +46,19 @@ import numpy as np
 
 from . import theory
 from .drivers.strategy import StepMemory
-from .io import atomic_write, provenance, write_json
+from .io import provenance, write_json
 from .mesh import annulus_mesh
 from .model import DEFAULT_KAPPA
 from .smooth_stage import smooth_stage
+from .sweep_files import (RESULT_COLUMNS, load_finished, phase_boundaries, result_row,
+                          settings_conflicts, write_tables)
 from .solvers.newton import NewtonStatus
 
 __all__ = ["Case", "SweepSettings", "smooth_stage", "run_case", "run_batch", "run_sweep",
-           "scaled_events", "parse_range", "phase_boundaries", "RESULT_COLUMNS"]
+           "scaled_events", "parse_range", "phase_boundaries", "settings_conflicts",
+           "RESULT_COLUMNS", "MAX_RANGE_COUNT"]
 
 EVENT_NAMES = ("crease", "crease_contact", "detach", "lumen_closed")
-
-#: columns of ``results.csv`` (and keys of each row of ``results.json``)
-RESULT_COLUMNS = ("key", "ab", "gap", "phase", "complete", "g_crease", "g_detach",
-                  "g_crease_contact", "g_lumen_closed", "g_contact", "g_crease_scaled",
-                  "g_detach_scaled", "g_crease_theory", "g_end", "status", "message")
-
 
 @dataclasses.dataclass(frozen=True)
 class Case:
@@ -153,20 +147,25 @@ class SweepSettings:
         return self.g_max_fraction * float(theory.g_close(case.ab, case.gap))
 
 
+#: the most values a ``start:stop:count`` range may have
+MAX_RANGE_COUNT = 10000
+
+
 def parse_range(text: str, name: str = "range") -> list[float]:
-    """``"a:b:n"`` → n values from a to b inclusive; ``"x"`` or ``"x,y,z"`` → those values."""
+    """``"a:b:n"`` → n values from a to b inclusive (n ≤ :data:`MAX_RANGE_COUNT`); ``"x"`` or
+    ``"x,y,z"`` → those values."""
     text = text.strip()
     try:
         if ":" in text:
             a, b, n = text.split(":")
             a, b, n = float(a), float(b), int(n)
-            if n < 1 or (n == 1 and a != b):
+            if n < 1 or (n == 1 and a != b) or n > MAX_RANGE_COUNT:
                 raise ValueError
             return [a] if n == 1 else [float(v) for v in np.linspace(a, b, n)]
         return [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise ValueError(f"{name}: expected 'start:stop:count' or comma-separated numbers; "
-                         f"got {text!r}") from None
+        raise ValueError(f"{name}: expected 'start:stop:count' (count in [1, {MAX_RANGE_COUNT}])"
+                         f" or comma-separated numbers; got {text!r}") from None
 
 
 # ---------------------------------------------------------------------- stage 2 and one case
@@ -336,55 +335,6 @@ def _failed_case(case, settings, reason):
 
 
 # ---------------------------------------------------------------------- the sweep driver
-def _row(r: dict) -> dict:
-    ev, sc = r["events"], r["events_scaled"]
-    return {"key": r["key"], "ab": r["case"]["ab"], "gap": r["case"]["gap"],
-            "phase": r["phase"], "complete": r["complete"], "g_crease": ev["crease"],
-            "g_detach": ev["detach"], "g_crease_contact": ev["crease_contact"],
-            "g_lumen_closed": ev["lumen_closed"], "g_contact": r["g_contact"],
-            "g_crease_scaled": sc["crease"], "g_detach_scaled": sc["detach"],
-            "g_crease_theory": r["g_crease_theory"], "g_end": r["g_end"],
-            "status": r["status"], "message": r["message"]}
-
-
-def phase_boundaries(rows) -> list[dict]:
-    """Where the phase changes between neighbouring cases (sorted by A/B, then δ/h): each
-    boundary lies between two swept values, which is the resolution of the sweep.
-    Rows are :data:`RESULT_COLUMNS` dicts; incomplete cases are skipped."""
-    rows = [r for r in rows if r["complete"]]
-    out = []
-    for a, b in zip(rows[:-1], rows[1:]):
-        if a["phase"] != b["phase"]:
-            axis = "ab" if a["ab"] != b["ab"] else "gap"
-            out.append({"axis": axis, "between": [a[axis], b[axis]], "from": a["phase"],
-                        "to": b["phase"]})
-    return out
-
-
-def _write_tables(out_dir, settings, rows):
-    rows = sorted(rows, key=lambda r: (r["ab"], r["gap"]))
-    write_json(os.path.join(out_dir, "results.json"),
-               {"settings": settings.as_dict(), "columns": list(RESULT_COLUMNS), "cases": rows,
-                "phase_boundaries": phase_boundaries(rows)})
-    buf = _io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(RESULT_COLUMNS)
-    for r in rows:
-        w.writerow(["" if r[c] is None else (repr(r[c]) if isinstance(r[c], float) else r[c])
-                    for c in RESULT_COLUMNS])
-    with atomic_write(os.path.join(out_dir, "results.csv")) as fh:
-        fh.write(buf.getvalue())
-
-
-def _load_finished(path, settings):
-    try:
-        with open(path) as fh:
-            r = json.load(fh)
-    except (OSError, ValueError):
-        return None
-    return r if r.get("settings") == json.loads(json.dumps(settings.as_dict())) else None
-
-
 def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: str = "auto",
               batch_size: int = 0, client=None, progress: Callable[[str], None] | None = None,
               case_progress: Callable[[str], None] | None = None, argv=None) -> list[dict]:
@@ -400,26 +350,29 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
 
     ``method``: "vmap", "sequential" or "auto" (= sequential on this CPU, where vmap measured
     3× slower: see ``benchmarks/sweep.py``; the reason is recorded in ``sweep.json``). The
-    vmapped step gives bitwise the same states for a case whatever the batch it is in
-    (checked for batches of one and two on the CPU), so a vmapped sweep and a loop of
-    single vmapped runs agree exactly; "sequential" runs a differently compiled program
-    whose states differ from the vmapped ones at round-off (~1e-11), and a forward run
-    through a snap can amplify that into a different bisection outcome (seen: a crease at
-    1.2444 instead of 1.2478, A/B = 0.65 on 32×4).
+    vmapped step gives bitwise the same states for a case whatever its batch; "sequential"
+    compiles another program, whose states differ at round-off (~1e-11), which a snap can
+    amplify into another bisection outcome.
     ``batch_size``: cases per batch (0: all remaining cases in one batch, or one per worker
     with ``client``). ``client``: a ``dask.distributed.Client``; each batch is one task.
     ``progress`` gets one line per finished case; ``case_progress`` the contact stage's
-    per-step lines. Returns the results of all cases (finished earlier or now)."""
+    per-step lines. Returns the results of all cases (finished earlier or now). A case that
+    failed (an exception) is run again; ``out_dir`` holding a sweep with other settings is a
+    ValueError naming the fields that differ (:func:`settings_conflicts`)."""
     cases = list(dict.fromkeys(cases))  # unique, order kept
     if not cases:
         raise ValueError("no cases to run")
+    conflicts = settings_conflicts(out_dir, settings)
+    if conflicts:
+        raise ValueError(f"out_dir {os.fspath(out_dir)!r} holds a sweep with other settings "
+                         f"({'; '.join(conflicts)}): use another folder, or remove that one")
     if method not in ("auto", "vmap", "sequential"):
         raise ValueError(f"method must be 'auto', 'vmap' or 'sequential'; got {method!r}")
     os.makedirs(os.path.join(out_dir, "cases"), exist_ok=True)
     t0 = time.perf_counter()
     done, todo = {}, []
     for c in cases:
-        r = _load_finished(os.path.join(out_dir, "cases", c.key + ".json"), settings)
+        r = load_finished(os.path.join(out_dir, "cases", c.key + ".json"), settings)
         (done.__setitem__(c.key, r) if r is not None else todo.append(c))
     skipped = len(done)
     if batch_size <= 0:
@@ -449,7 +402,7 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
                          f"{'' if r['complete'] else ' (incomplete)'}  crease={_fmt(ev['crease'])}"
                          f"  detach={_fmt(ev['detach'])}  end g={_fmt(r['g_end'])}"
                          f"  {r['status']}: {r['message']}")
-        _write_tables(out_dir, settings, [_row(r) for r in done.values()])
+        write_tables(out_dir, settings, [result_row(r) for r in done.values()])
 
     if progress is not None and skipped:
         progress(f"{skipped} of {n_total} cases already finished in {out_dir}; skipping them")
@@ -463,7 +416,7 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
         for fut in as_completed(futures):
             finish(fut.result())
     if not batches:
-        _write_tables(out_dir, settings, [_row(r) for r in done.values()])
+        write_tables(out_dir, settings, [result_row(r) for r in done.values()])
     meta = {"provenance": provenance(argv), "settings": settings.as_dict(),
             "cases": [dataclasses.asdict(c) for c in cases], "method": used, "why": why,
             "batches": [[c.key for c in b] for b in batches], "skipped": skipped,

@@ -123,7 +123,8 @@ def sigma_rr(r, g, ab, gap=0.0):
     g = np.asarray(g, dtype=float)
     a = inner_radius(g, ab, gap)
     c = _c(g, ab, gap)
-    val = 0.5 * (np.log((r**2 + c) / (a**2 + c)) - np.log(r**2 / a**2) + c * (r**-2 - a**-2))
+    with np.errstate(invalid="ignore", divide="ignore"):  # the confined branch, unused before contact
+        val = 0.5 * (np.log((r**2 + c) / (a**2 + c)) - np.log(r**2 / a**2) + c * (r**-2 - a**-2))
     return np.where(g <= confinement_radius(ab, gap), 0.0, val)
 
 
@@ -131,7 +132,8 @@ def sigma_tt(r, g, ab, gap=0.0):
     """Hoop Cauchy stress σθθ/μ at deformed radius r/B (M5, paper Eq. 19); 0 before contact."""
     r = np.asarray(r, dtype=float)
     c = _c(g, ab, gap)
-    val = sigma_rr(r, g, ab, gap) + r**2 / (r**2 + c) - (r**2 + c) / r**2
+    with np.errstate(invalid="ignore", divide="ignore"):  # as in sigma_rr
+        val = sigma_rr(r, g, ab, gap) + r**2 / (r**2 + c) - (r**2 + c) / r**2
     return np.where(np.asarray(g) <= confinement_radius(ab, gap), 0.0, val)
 
 

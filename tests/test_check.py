@@ -329,13 +329,32 @@ def test_cli_valid_state(tmp_path, capfd, mesh):
     assert code == 1 and out.startswith("invalid") and "wall" in out
 
 
-def test_cli_without_wall_radius_gives_a_notice(tmp_path, capfd, mesh):
+def test_cli_without_wall_radius_refuses_unless_no_wall(tmp_path, capfd, mesh):
+    """No --wall-radius and no field data: the checker cannot check the wall, so it refuses
+    (exit 2, one line); with --no-wall it checks the rest and says, once, that the wall was
+    not checked."""
     f = tmp_path / "nowall.vtu"
-    write_state(f, mesh, 0.5 * mesh.nodes)  # outside any wall of radius < 1.5, but not checked
+    write_state(f, mesh, 0.5 * mesh.nodes)  # outside any wall of radius < 1.5
     code, out, err = run_cli(capfd, f, "--json")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "wall_radius" in err and "--no-wall" in err
+    code, out, err = run_cli(capfd, f, "--json", "--no-wall")
     d = json.loads(out)
     assert code == 0 and d["valid"] and d["wall_radius"] is None and d["max_radius_minus_wall"] is None
     assert len(err.strip().splitlines()) == 1 and "notice" in err and "wall" in err
+
+
+def test_cli_refuses_a_vtu_without_displacement(tmp_path, capfd, mesh):
+    """A VTU with no point field 'displacement' is refused (exit 2), never read as zero
+    displacement and called valid."""
+    import meshio
+
+    f = tmp_path / "nodisp.vtu"
+    pts = np.column_stack([mesh.nodes, np.zeros(mesh.n_nodes)])
+    meshio.write(f, meshio.Mesh(pts, [("triangle", np.asarray(mesh.triangles))]))
+    code, out, err = run_cli(capfd, f, "--wall-radius", "1.0")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert "displacement" in err
 
 
 def test_cli_invalid_states(tmp_path, capfd, mesh):

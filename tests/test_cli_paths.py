@@ -240,15 +240,22 @@ def test_a_resumed_sweep_reruns_a_case_whose_file_is_cut_short(tmp_path, capsys)
     assert not [f for f in _files(out) if os.path.basename(f).startswith(".tmp")]
 
 
-def test_a_resumed_sweep_with_other_settings_reruns_its_cases(tmp_path, capsys):
-    """Rerun into the same --out with another imperfection: the finished case does not count
-    (its settings differ), so it is run again under the new settings, and the table and the
-    case file carry them; rerun once more with those settings, the case is skipped."""
+def test_a_resumed_sweep_with_other_settings_is_refused(tmp_path, capsys):
+    """Rerun into the same --out with another imperfection: refused before any work (exit 2,
+    one line naming the field that differs, old → new), the folder as it was; --overwrite
+    replaces it, and the case file and table then carry the new settings; rerun once more
+    with those settings, the case is skipped (resumed)."""
     out = tmp_path / "phase"
     base = ["phase", "--ab", "0.5", "--g-max-fraction", "0.88", *TINY_SWEEP, "--out", str(out)]
     assert main(base) == 0
     assert json.loads(_case_file(out).read_text())["settings"]["imperfection"] == 0.01
-    assert main([*base, "--imperfection", "0.02"]) == 0
+    capsys.readouterr()
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    assert main([*base, "--imperfection", "0.02"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "imperfection: 0.01 → 0.02" in err
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
+    assert main([*base, "--imperfection", "0.02", "--overwrite"]) == 0
     assert json.loads((out / "sweep.json").read_text())["skipped"] == 0
     assert json.loads(_case_file(out).read_text())["settings"]["imperfection"] == 0.02
     assert json.loads((out / "results.json").read_text())["settings"]["imperfection"] == 0.02

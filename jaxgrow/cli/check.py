@@ -16,7 +16,9 @@ def add_parser(subparsers):
                               "the wall")
     c.add_argument("file", metavar="FILE.vtu", help="VTU with reference points and point field 'displacement'")
     c.add_argument("--wall-radius", type=number(), help="wall radius Rc/B > 0 (default: the VTU's "
-                   "field data 'wall_radius'; without either the wall is not checked)")
+                   "field data 'wall_radius'; without either the file is refused)")
+    c.add_argument("--no-wall", action="store_true", help="check inversion and crossings only "
+                   "(a state with no confining wall)")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=run)
     return c
@@ -25,13 +27,14 @@ def add_parser(subparsers):
 def run(args) -> int:
     if args.wall_radius is not None and not args.wall_radius > 0.0:
         raise UsageError(f"--wall-radius must be > 0; got {args.wall_radius}")
+    if args.no_wall and args.wall_radius is not None:
+        raise UsageError("--no-wall and --wall-radius contradict each other: give one")
     try:
-        result, source = check_vtu(args.file, args.wall_radius)
+        result, source = check_vtu(args.file, args.wall_radius, require_wall=not args.no_wall)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     if source is None:
-        print("jaxgrow check: notice: no --wall-radius and no field data 'wall_radius' in "
-              f"{args.file!r}; the wall is not checked", file=sys.stderr)
+        print("jaxgrow check: notice: --no-wall: the wall is not checked", file=sys.stderr)
     if args.json:
         print(json.dumps(_jsonable({"file": args.file, "wall_radius_source": source,
                                     **result.as_dict()}), allow_nan=False))

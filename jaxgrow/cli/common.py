@@ -12,8 +12,9 @@ import os
 import sys
 
 __all__ = ["CLI_MIN_N_THETA", "CLI_MAX_N_THETA", "CLI_MIN_N_R", "CLI_MAX_N_R", "KAPPA_RANGE",
-           "UsageError", "Parser", "number", "add_geometry", "add_run_options", "check_geometry",
-           "check_out", "check_run_options", "progress_printer", "xla_cache_dir", "enable_xla_cache"]
+           "UsageError", "Parser", "number", "add_geometry", "add_run_options", "add_overwrite",
+           "check_geometry", "check_mesh", "check_memory", "check_run_options",
+           "progress_printer", "xla_cache_dir", "enable_xla_cache"]
 
 #: Coarsest mesh the CLI accepts: below it the base-state error exceeds a few per cent.
 CLI_MIN_N_THETA, CLI_MAX_N_THETA = 32, 4096
@@ -52,11 +53,19 @@ def add_geometry(parser, ab_help="A/B in (0, 1)"):
 
 
 def add_run_options(parser, out_help, quick_help, jobs_help):
-    """``--out``, ``--quick``, ``--quiet`` and ``--jobs`` of ``figures`` and ``paper``."""
+    """``--out``, ``--overwrite``, ``--quick``, ``--quiet`` and ``--jobs`` of ``figures`` and
+    ``paper``."""
     parser.add_argument("--out", required=True, help=out_help)
+    add_overwrite(parser)
     parser.add_argument("--quick", action="store_true", help=quick_help)
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     parser.add_argument("--jobs", type=number(int), default=None, help=jobs_help)
+
+
+def add_overwrite(parser):
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the results of an earlier run in --out (without it, such "
+                        "a folder is refused)")
 
 
 def check_geometry(ab, gap):
@@ -66,18 +75,37 @@ def check_geometry(ab, gap):
         raise UsageError(f"--gap (δ/h) must be ≥ 0; got {gap}")
 
 
-def check_out(path):
-    if os.path.exists(path) and not os.path.isdir(path):
-        raise UsageError(f"--out must be a folder; {path!r} is a file")
+def check_mesh(n_theta, n_r, *, even=True, what="--n-theta/--n-r"):
+    """Check a structured annulus mesh's size against the CLI limits (``even``: n_theta must
+    be even, as the alternating pattern needs); returns its number of unknowns."""
+    if not CLI_MIN_N_THETA <= n_theta <= CLI_MAX_N_THETA:
+        raise UsageError(f"--n-theta must lie in [{CLI_MIN_N_THETA}, {CLI_MAX_N_THETA}] (a coarser "
+                         f"mesh does not resolve the tube); got {n_theta}")
+    if not CLI_MIN_N_R <= n_r <= CLI_MAX_N_R:
+        raise UsageError(f"--n-r must lie in [{CLI_MIN_N_R}, {CLI_MAX_N_R}] (a coarser mesh does "
+                         f"not resolve the wall); got {n_r}")
+    if even and n_theta % 2:
+        raise UsageError(f"--n-theta must be even (alternating triangulation); got {n_theta}")
+    return 2 * n_theta * (n_r + 1)
+
+
+def check_memory(n_dofs, self_contact=False, what="--n-theta/--n-r"):
+    """UsageError where the solve's memory estimate (:mod:`jaxgrow.resources`) exceeds what
+    the machine has available; returns the estimate in bytes."""
+    from ..resources import check_memory as check
+
+    try:
+        return check(n_dofs, self_contact, what)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def check_run_options(args) -> int:
-    """Check ``--jobs`` (1 or 2; unset, 2 where the machine has at least 2 cores) and
-    ``--out`` of :func:`add_run_options`; returns the number of jobs."""
+    """Check ``--jobs`` (1 or 2; unset, 2 where the machine has at least 2 cores) of
+    :func:`add_run_options`; returns the number of jobs. The caller prepares ``--out``."""
     jobs = args.jobs if args.jobs is not None else (2 if (os.cpu_count() or 1) >= 2 else 1)
     if jobs not in (1, 2):
         raise UsageError(f"--jobs must be 1 or 2; got {jobs}")
-    check_out(args.out)
     return jobs
 
 

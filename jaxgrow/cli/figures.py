@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
-from .common import add_run_options, check_run_options, progress_printer
+from .common import UsageError, add_run_options, check_run_options, progress_printer
+from .outputs import prepare_out
+
+#: the record each kind of figure run writes (an --out holding it needs --overwrite)
+RESULT_FILES = {"base": ("figures_base.json",), "evolution": ("figures_evolution.json",)}
 
 
 def add_parser(subparsers):
@@ -19,7 +23,12 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
+    if args.which == "base" and args.jobs is not None:
+        raise UsageError("--jobs splits the evolution runs over processes; figures base has "
+                         "one process")
     jobs = check_run_options(args)
+    args.out_prepared = prepare_out(args.out, overwrite=args.overwrite,
+                                    results=RESULT_FILES[args.which], stale=("*.png", "*.vtu"))
     from ..figures import base_figures, evolution_figures
 
     if args.which == "base":

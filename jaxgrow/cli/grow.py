@@ -5,14 +5,19 @@ from __future__ import annotations
 import math
 import os
 import sys
+import tempfile
 
 from .. import theory
 from ..io import atomic_write, provenance, write_json, write_vtu
 from ..mesh import annulus_mesh
 from ..model import ConfinedTube
-from .common import (CLI_MAX_N_R, CLI_MAX_N_THETA, CLI_MIN_N_R, CLI_MIN_N_THETA, KAPPA_RANGE,
-                     UsageError, add_geometry, check_geometry, check_out, number,
-                     progress_printer)
+from ..resources import format_bytes
+from .common import (KAPPA_RANGE, UsageError, add_geometry, add_overwrite, check_geometry,
+                     check_memory, check_mesh, number, progress_printer)
+from .outputs import prepare_out
+
+#: the files of a finished run (an --out holding one is refused without --overwrite)
+RESULT_FILES = ("summary.json", "final.vtu")
 
 
 #: the meaning of each entry of summary.json (written there as "definitions")
@@ -63,7 +68,7 @@ def add_parser(subparsers):
     g.add_argument("--imperfection", type=number(), default=0.0,
                    help="radial perturbation of the inner surface, amplitude relative to h, in [0, 0.2) (default 0)")
     g.add_argument("--mode", type=number(int), help="single Fourier mode of the imperfection (default: random per node)")
-    g.add_argument("--seed", type=number(int), default=0, help="seed of the random imperfection (default 0)")
+    g.add_argument("--seed", type=number(int), help="seed of the random imperfection (default 0)")
     g.add_argument("--self-contact", action="store_true",
                    help="IPC self-contact of the boundary (creases, folds); adds events and phase to the summary")
     g.add_argument("--snapshots", help="comma-separated g values at which to write a VTU and a PNG "
@@ -71,7 +76,7 @@ def add_parser(subparsers):
     g.add_argument("--arclength", action="store_true",
                    help="pseudo-arc-length continuation instead of steps in g: follows folds "
                    "(g may decrease) and records the arc length and the folds found")
-    g.add_argument("--ds", type=number(), default=0.01,
+    g.add_argument("--ds", type=number(),
                    help="initial arc-length step with --arclength (default 0.01; grows up to 5×)")
     g.add_argument("--stability", type=number(int), default=0,
                    help="with --arclength: record the K smallest-|λ| Hessian eigenvalues per point "
@@ -80,20 +85,14 @@ def add_parser(subparsers):
                    help="sparse direct solver: klu (default) or pardiso (Intel MKL's symmetric "
                    "LDLᵀ, faster on large meshes; needs the pardiso extra)")
     g.add_argument("--out", required=True, help="output folder (created)")
+    add_overwrite(g)
     g.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     g.set_defaults(func=run)
     return g
 
 
 def _validate_mesh(args):
-    if not CLI_MIN_N_THETA <= args.n_theta <= CLI_MAX_N_THETA:
-        raise UsageError(f"--n-theta must lie in [{CLI_MIN_N_THETA}, {CLI_MAX_N_THETA}] (a coarser "
-                         f"mesh does not resolve the tube); got {args.n_theta}")
-    if not CLI_MIN_N_R <= args.n_r <= CLI_MAX_N_R:
-        raise UsageError(f"--n-r must lie in [{CLI_MIN_N_R}, {CLI_MAX_N_R}] (a coarser mesh does "
-                         f"not resolve the wall); got {args.n_r}")
-    if args.pattern == "alternating" and args.n_theta % 2:
-        raise UsageError(f"--n-theta must be even with --pattern alternating; got {args.n_theta}")
+    args.n_dofs = check_mesh(args.n_theta, args.n_r, even=args.pattern == "alternating")
     if not 1.0 <= args.grading <= 4.0:
         raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
 
@@ -118,6 +117,7 @@ def _validate(args):
     if not 1.0 < args.g_max < g_close:
         raise UsageError(f"--g-max must lie in (1, g_close={g_close:.5f}) for --ab {args.ab} "
                          f"--gap {args.gap}; got {args.g_max}")
+    steps_given = args.steps is not None
     if args.steps is None:
         args.steps = max(1, math.ceil(round((args.g_max - 1.0) / 0.01, 9)))
     if not 1 <= args.steps <= 100000:
@@ -130,13 +130,24 @@ def _validate(args):
         raise UsageError(f"--imperfection must lie in [0, 0.2) (relative to h); got {args.imperfection}")
     if args.mode is not None and not 0 <= args.mode <= args.n_theta // 2:
         raise UsageError(f"--mode must lie in [0, n_theta/2 = {args.n_theta // 2}]; got {args.mode}")
+    if args.imperfection == 0 and (args.mode is not None or args.seed is not None):
+        raise UsageError("--mode and --seed shape the imperfection: give --imperfection > 0 too")
+    if args.mode is not None and args.seed is not None:
+        raise UsageError("--seed draws a random imperfection, --mode sets a single mode: give one")
+    args.seed = 0 if args.seed is None else args.seed
     args.snapshot_g = _snapshot_values(args)
     if args.arclength:
         if args.snapshot_g:
             raise UsageError("--snapshots does not work with --arclength yet (continuation does "
                              "not land on given g values)")
+        args.ds = 0.01 if args.ds is None else args.ds
         if not (0.0 < args.ds <= 0.1):
             raise UsageError(f"--ds must lie in (0, 0.1]; got {args.ds}")
+        if steps_given:
+            raise UsageError("--steps sets the steps in g, which --arclength does not take (it "
+                             "steps in arc length: see --ds)")
+    elif args.ds is not None:
+        raise UsageError("--ds is the arc-length step: it needs --arclength")
     if not 0 <= args.stability <= 32:
         raise UsageError(f"--stability must lie in [0, 32]; got {args.stability}")
     if args.stability and not args.arclength:
@@ -147,7 +158,9 @@ def _validate(args):
         if not pardiso_available():
             raise UsageError("--linear-solver pardiso needs Intel MKL: pip install "
                              "'jaxgrow[pardiso]' (x86-64), or use --linear-solver klu")
-    check_out(args.out)
+    args.memory_estimate = check_memory(args.n_dofs, args.self_contact)
+    args.out_prepared = prepare_out(args.out, overwrite=args.overwrite, results=RESULT_FILES,
+                                    stale=("snapshot_g*.vtu", "snapshot_g*.png", "snapshots.pvd"))
 
 
 def _solve(args, mesh, progress):
@@ -161,7 +174,8 @@ def _solve(args, mesh, progress):
         tube = ConfinedTube(mesh, **kw)
     if progress:
         progress(f"jaxgrow grow: A/B={args.ab} δ/h={args.gap} g 1 → {args.g_max} in {args.steps} "
-                 f"steps, {mesh.n_dofs} dofs (first step includes compilation)")
+                 f"steps, {mesh.n_dofs} dofs, about {format_bytes(args.memory_estimate)} of "
+                 "memory (first step includes compilation)")
     if args.arclength:
         return tube, tube.follow(args.g_max, ds=args.ds, ds_min=1e-7, ds_max=5 * args.ds,
                                  stability=args.stability, progress=progress)
@@ -219,10 +233,8 @@ def run(args) -> int:
         mesh = mesh.with_imperfection(args.imperfection, mode=args.mode, seed=args.seed)
     progress = progress_printer(args.quiet)
     tube, path = _solve(args, mesh, progress)
-    os.makedirs(args.out, exist_ok=True)
-    snapshot_files = _write_snapshots(args, tube, path) if args.snapshot_g else []
-    _write_final(args, tube, path)
-    write_json(os.path.join(args.out, "summary.json"), _summary(args, tube, path, snapshot_files))
+    if not _write_results(args, tube, path):
+        return 1
     if path.status != "converged":
         print(f"jaxgrow grow: failed: {path.message} (summary written to {args.out})", file=sys.stderr)
         return 1
@@ -231,21 +243,47 @@ def run(args) -> int:
     return 0
 
 
-def _write_snapshots(args, tube, path) -> list:
-    """VTU + PNG per requested g, and snapshots.pvd listing the VTUs (ParaView time series)."""
+def _write_results(args, tube, path) -> bool:
+    """summary.json first (the path itself), then final.vtu and the snapshots. Where the
+    folder cannot take them (a full disk, a folder removed during the run), the summary goes
+    to the temporary folder and the message says where; returns whether all were written."""
+    snapshots = _snapshots_reached(args, path)
+    files = [f"{name}{ext}" for name, _, _ in snapshots for ext in (".vtu", ".png")]
+    summary = _summary(args, tube, path, files + (["snapshots.pvd"] if files else []))
+    try:
+        write_json(os.path.join(args.out, "summary.json"), summary)
+        _write_final(args, tube, path)
+        _write_snapshots(args, tube, path, snapshots)
+        return True
+    except OSError as exc:
+        fd, spare = tempfile.mkstemp(prefix="jaxgrow-grow-", suffix="-summary.json")
+        os.close(fd)
+        write_json(spare, summary)
+        print(f"jaxgrow grow: failed: cannot write to {args.out} ({exc.strerror or exc}); "
+              f"the path's summary is in {spare}", file=sys.stderr)
+        return False
+
+
+def _snapshots_reached(args, path) -> list:
+    """(file stem, g, index into the path) of each requested g the path reached."""
     import numpy as np
 
+    g_all, out = np.asarray(path.g), []
+    for gs in args.snapshot_g:
+        if len(g_all) and np.min(np.abs(g_all - gs)) <= 1e-9:  # else the path stopped before gs
+            out.append((f"snapshot_g{gs:.4f}", gs, int(np.argmin(np.abs(g_all - gs)))))
+    return out
+
+
+def _write_snapshots(args, tube, path, snapshots):
+    """VTU + PNG per reached snapshot, and snapshots.pvd listing the VTUs (ParaView time
+    series)."""
     from ..plotting import new_figure, plot_mesh, save
 
-    files, rows = [], []
-    g_all = np.asarray(path.g)
-    for gs in args.snapshot_g:
-        if not len(g_all) or np.min(np.abs(g_all - gs)) > 1e-9:
-            continue  # the path stopped before gs (it failed): nothing to write
-        k = int(np.argmin(np.abs(g_all - gs)))
+    rows = []
+    for name, gs, k in snapshots:
         u, growth = path.u[k], tube.growth(gs)
         f = tube.element_fields(u, growth=growth)
-        name = f"snapshot_g{gs:.4f}"
         write_vtu(os.path.join(args.out, name + ".vtu"), tube.mesh, u,
                   {k2: f[k2] for k2 in ("J", "Je", "von_mises", "sigma_tt", "sigma_rr")},
                   field_data={"wall_radius": float(tube.params.wall_radius), "g": float(gs)})
@@ -254,11 +292,8 @@ def _write_snapshots(args, tube, path) -> list:
                   wall_radius=float(tube.params.wall_radius), cmap="viridis", label="von Mises / μ")
         ax.set_title(f"A/B = {args.ab}, δ/h = {args.gap}, g = {gs:.4f}")
         save(fig, os.path.join(args.out, name + ".png"))
-        files += [name + ".vtu", name + ".png"]
         rows.append(f'    <DataSet timestep="{gs:.6f}" group="" part="0" file="{name}.vtu"/>')
     if rows:
         with atomic_write(os.path.join(args.out, "snapshots.pvd"), "w") as fh:
             fh.write('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
                      + "\n".join(rows) + "\n  </Collection>\n</VTKFile>\n")
-        files.append("snapshots.pvd")
-    return files

@@ -1,8 +1,11 @@
 """``jaxgrow infer``: estimate growth from an observed inner contour.
 
-FILE is a CSV of contour points (two columns x, y in units of B; one header line allowed), a
-``summary.json`` of ``jaxgrow grow`` (its ``final.vtu`` beside it gives the contour; otherwise the
-last ``inner_radius``), or a VTU from ``jaxgrow grow`` (inner boundary loop of the deformed mesh).
+FILE is a CSV of contour points (two columns x, y in units of B; an optional header line
+``x,y``; lines starting with # are comments), a ``summary.json`` of a finished ``jaxgrow grow``
+run (its ``final.vtu`` beside it gives the contour; otherwise the last ``inner_radius``), or a
+VTU from ``jaxgrow grow`` (inner boundary loop of the deformed mesh). Refused: other column
+names, a run that did not finish, points on or outside the wall, an --ab/--gap that disagrees
+with the file.
 Writes ``DIR/estimate.json`` (value, σ, identifiability, loss history) and ``DIR/fit.png``.
 Bad input: one-line error naming the problem, exit code 2, nothing written.
 """
@@ -11,10 +14,17 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 
 import numpy as np
 
-from .common import UsageError, check_out, number
+from .. import theory
+from .common import (UsageError, add_overwrite, check_geometry, check_memory, check_mesh,
+                     number)
+from .outputs import prepare_out
+
+#: the files of a finished fit (an --out holding one is refused without --overwrite)
+RESULT_FILES = ("estimate.json", "fit.png")
 
 __all__ = ["add_parser", "run", "read_observation"]
 
@@ -25,13 +35,17 @@ def add_parser(subparsers):
     p.add_argument("--params", default="uniform",
                    help="uniform | anisotropic | radial:K | fourier:K (default uniform)")
     p.add_argument("--out", required=True, help="output folder (created)")
-    p.add_argument("--ab", type=number(), help="A/B of the tube (required for a CSV)")
-    p.add_argument("--gap", type=number(), default=0.0, help="initial gap δ/h (default 0)")
+    add_overwrite(p)
+    p.add_argument("--ab", type=number(), help="A/B of the tube (required for a CSV; a summary "
+                   "or VTU carries its own)")
+    p.add_argument("--gap", type=number(), help="initial gap δ/h (default 0; a summary or a VTU "
+                   "with field data wall_radius carries its own)")
     p.add_argument("--noise", type=number(), default=1e-3, help="σ of the contour points, units of B (default 1e-3)")
     p.add_argument("--n-theta", type=number(int), default=64, help="fit mesh cells around (default 64)")
     p.add_argument("--n-r", type=number(int), default=8, help="fit mesh cells through the wall (default 8)")
     p.add_argument("--method", choices=("lbfgs", "adam"), default="lbfgs")
-    p.add_argument("--max-steps", type=number(int), default=40)
+    p.add_argument("--max-steps", type=number(int), default=40,
+                   help="optimiser iterations, in [1, 10000] (default 40)")
     p.add_argument("--contour-refine", type=number(int), default=4,
                    help="model contour: trigonometric interpolant of the inner nodes, this many "
                         "times finer (default 4; 1 = their polygon, for creased contours)")
@@ -40,66 +54,109 @@ def add_parser(subparsers):
 
 
 def _inner_loop_from_vtu(path):
-    from ..io import read_vtu
+    """(deformed inner-boundary points (M, 2), A/B, wall radius or None) of a jaxgrow VTU;
+    UsageError where the file is not one."""
+    import contextlib
+    import io as _io
 
-    X, u, tri, _ = read_vtu(path)
+    from ..io import read_vtu, read_vtu_field_data
+
+    chatter = _io.StringIO()  # meshio prints its reader errors and may exit: keep them
+    try:
+        with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
+            X, u, tri, _ = read_vtu(path)
+            field_data = read_vtu_field_data(path)
+    except (Exception, SystemExit) as exc:  # noqa: BLE001 (meshio raises many kinds)
+        said = [ln.strip() for ln in chatter.getvalue().splitlines() if ln.strip()]
+        why = said[0] if isinstance(exc, SystemExit) and said else \
+            f"{type(exc).__name__}: {' '.join(str(exc).split()) or 'unreadable'}"
+        raise UsageError(f"--observed: cannot read VTU {path!r} ({why})") from None
     edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
     uniq, cnt = np.unique(edges, axis=0, return_counts=True)
-    bnd = uniq[cnt == 1]
-    nodes = np.unique(bnd)
+    nodes = np.unique(uniq[cnt == 1])
     R = np.linalg.norm(X[nodes], axis=1)
     inner = nodes[R < 0.5 * (R.min() + R.max())]
-    ab = float(R.min())
-    return (X + u)[inner], ab
+    rc = field_data.get("wall_radius")
+    return (X + u)[inner], float(R.min()), (None if rc is None else float(rc))
 
 
 def _read_summary(path):
+    """(contour or None, inner radius or None, A/B, δ/h) of a summary.json of a finished
+    ``jaxgrow grow`` run (its final.vtu beside it gives the contour)."""
     try:
         with open(path) as fh:
             s = json.load(fh)
-        ab_file = float(s["parameters"]["ab"])
-        vtu = os.path.join(os.path.dirname(path), "final.vtu")
-        if os.path.isfile(vtu):
-            return _inner_loop_from_vtu(vtu)[0], None, ab_file
-        r = [v for v in s["inner_radius"] if v is not None]
-        if not r:
-            raise ValueError("no inner_radius values")
-        return None, float(r[-1]), ab_file
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise UsageError(f"--observed: not a jaxgrow summary.json: {exc}") from None
+        ab_file, gap_file = float(s["parameters"]["ab"]), float(s["parameters"]["gap"])
+        status = s.get("status")
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise UsageError(f"--observed: not a jaxgrow summary.json ({type(exc).__name__}: "
+                         f"{exc})") from None
+    if status != "converged":
+        raise UsageError(f"--observed: the run of {path!r} did not finish (status {status!r}: "
+                         f"{s.get('message')}); its last state is not an equilibrium to fit")
+    vtu = os.path.join(os.path.dirname(path), "final.vtu")
+    if os.path.isfile(vtu):
+        return _inner_loop_from_vtu(vtu)[0], None, ab_file, gap_file
+    r = [v for v in s.get("inner_radius", []) if v is not None]
+    if not r:
+        raise UsageError(f"--observed: {path!r} has no final.vtu beside it and no inner_radius")
+    return None, float(r[-1]), ab_file, gap_file
 
 
-def _read_csv(path, ab):
+def _read_csv(path):
+    """(M, 2) contour points of a CSV: two columns, x and y, with an optional header naming
+    them ``x,y``."""
     try:
         with open(path) as fh:
-            lines = [ln.strip() for ln in fh if ln.strip()]
-        if lines and not lines[0].replace(",", "").replace(".", "").replace("-", "").replace("e", "").replace("+", "").replace(" ", "").isdigit():
-            lines = lines[1:]  # header
-        rows = [ln.split(",") for ln in lines]
-        if rows and any(len(r) != 2 for r in rows):
-            raise UsageError(f"--observed: contour: need 2 columns (x, y); got {max(len(r) for r in rows)}")
-        pts = np.array([[float(a), float(b)] for a, b in rows]) if rows else np.zeros((0, 2))
+            lines = [ln.strip() for ln in fh if ln.strip() and not ln.lstrip().startswith("#")]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"--observed: cannot read {path!r} ({exc})") from None
+    rows = [[c.strip() for c in ln.split(",")] for ln in lines]
+    if rows:
+        try:
+            [float(c) for c in rows[0]]
+        except ValueError:  # a header: it must name the columns x and y
+            header = [c.lower() for c in rows.pop(0)]
+            if header != ["x", "y"]:
+                raise UsageError(f"--observed: contour columns must be x,y (positions in "
+                                 f"units of B); the header names {','.join(header)}") from None
+    if rows and any(len(r) != 2 for r in rows):
+        raise UsageError(f"--observed: contour: need 2 columns (x, y); got "
+                         f"{max(len(r) for r in rows)}")
+    try:
+        return np.array([[float(a), float(b)] for a, b in rows]) if rows else np.zeros((0, 2))
     except ValueError as exc:
         raise UsageError(f"--observed: contour: values are not numbers ({exc})") from None
-    if ab is None:
-        raise UsageError("--ab is required with a CSV contour")
-    return pts, None, ab
 
 
-def read_observation(path, ab=None):
-    """(contour (M, 2) or None, inner_radius or None, ab) from FILE; UsageError naming the problem."""
+def _agree(name, given, from_file, path):
+    """The file's value, refusing a different one given on the command line."""
+    if given is not None and abs(given - from_file) > 1e-9:
+        raise UsageError(f"{name} {given} disagrees with {path!r}, which is for {name} "
+                         f"{from_file:.10g}: leave {name} out, or give that value")
+    return from_file
+
+
+def read_observation(path, ab=None, gap=None):
+    """(contour (M, 2) or None, inner_radius or None, A/B, δ/h) from FILE; UsageError naming
+    the problem. A summary or VTU carries its own A/B (and δ/h); ``ab``/``gap`` given for
+    one must agree with it."""
     if not os.path.isfile(path):
         raise UsageError(f"--observed: no such file: {path!r}")
     low = path.lower()
     if low.endswith(".vtu"):
-        try:
-            pts, ab_file = _inner_loop_from_vtu(path)
-        except Exception as exc:  # noqa: BLE001
-            raise UsageError(f"--observed: cannot read VTU {path!r}: {exc}") from None
-        return pts, None, ab_file
+        pts, ab_file, rc = _inner_loop_from_vtu(path)
+        ab = _agree("--ab", ab, ab_file, path)
+        if rc is not None:
+            gap = _agree("--gap", gap, (rc - 1.0) / (1.0 - ab), path)
+        return pts, None, ab, 0.0 if gap is None else gap
     if low.endswith(".json"):
-        return _read_summary(path)
-    return _read_csv(path, ab)
+        contour, radius, ab_file, gap_file = _read_summary(path)
+        return contour, radius, _agree("--ab", ab, ab_file, path), _agree("--gap", gap, gap_file, path)
+    pts = _read_csv(path)
+    if ab is None:
+        raise UsageError("--ab is required with a CSV contour")
+    return pts, None, ab, 0.0 if gap is None else gap
 
 
 def _fit_figure(prob, res, obs, contour, out_png):
@@ -125,42 +182,60 @@ def _fit_figure(prob, res, obs, contour, out_png):
     plt.close(fig)
 
 
-def run(args) -> int:
+def _validate(args):
+    """(growth field, observation, A/B, δ/h) of the arguments, every one checked; then the
+    output folder is created."""
     from ..growth_fields import parse_field
-    from ..inverse import InverseProblem, Observation, fit
-    from ..io import provenance, write_json
-    from ..mesh import annulus_mesh
-    from ..model import ConfinedTube
+    from ..inverse import Observation
 
-    check_out(args.out)
     try:
         field = parse_field(args.params)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    contour, radius, ab = read_observation(args.observed, args.ab)
-    if not 0.0 < ab < 1.0:
-        raise UsageError(f"--ab must lie in (0, 1); got {ab}")
-    if args.noise <= 0:
+    contour, radius, ab, gap = read_observation(args.observed, args.ab, args.gap)
+    check_geometry(ab, gap)
+    if not args.noise > 0:
         raise UsageError(f"--noise must be > 0; got {args.noise}")
+    if not 1 <= args.max_steps <= 10000:
+        raise UsageError(f"--max-steps must lie in [1, 10000]; got {args.max_steps}")
+    if not 1 <= args.contour_refine <= 16:
+        raise UsageError(f"--contour-refine must lie in [1, 16]; got {args.contour_refine}")
+    check_memory(check_mesh(args.n_theta, args.n_r))
     try:
         obs = Observation(contour=contour, inner_radius=radius, noise=args.noise)
     except ValueError as exc:
         raise UsageError(f"--observed: {exc}") from None
+    if contour is not None:
+        rc = float(theory.confinement_radius(ab, gap))
+        r = np.linalg.norm(contour, axis=1)
+        if r.max() >= rc:
+            raise UsageError(f"--observed: contour point {int(r.argmax())} lies at |x| = "
+                             f"{r.max():.6g} B, on or outside the wall (Rc = {rc:.6g} B for A/B "
+                             f"{ab}, δ/h {gap}): an inner contour lies inside the wall")
+    args.out_prepared = prepare_out(args.out, overwrite=args.overwrite, results=RESULT_FILES)
+    return field, obs, ab, gap
 
-    tube = ConfinedTube(annulus_mesh(ab, args.n_theta, args.n_r), gap=args.gap)
-    if not 1 <= args.contour_refine <= 16:
-        raise UsageError(f"--contour-refine must be in [1, 16]; got {args.contour_refine}")
+
+def run(args) -> int:
+    from ..inverse import InverseProblem, fit
+    from ..io import provenance, write_json
+    from ..mesh import annulus_mesh
+    from ..model import ConfinedTube
+
+    field, obs, ab, gap = _validate(args)
+    tube = ConfinedTube(annulus_mesh(ab, args.n_theta, args.n_r), gap=gap)
     prob = InverseProblem(tube, field, obs, contour_refine=args.contour_refine)
     res = fit(prob, method=args.method, max_steps=args.max_steps, warn=False)
-    os.makedirs(args.out, exist_ok=True)
     out = res.as_dict()
-    out.update(params=field.spec, observed=args.observed, ab=ab, gap=args.gap,
+    out.update(params=field.spec, observed=args.observed, ab=ab, gap=gap,
                mesh={"n_theta": args.n_theta, "n_r": args.n_r},
                contour_refine=args.contour_refine, provenance=provenance())
     out.pop("cov_theta", None)
     write_json(os.path.join(args.out, "estimate.json"), out)
-    _fit_figure(prob, res, obs, contour, os.path.join(args.out, "fit.png"))
+    _fit_figure(prob, res, obs, obs.contour, os.path.join(args.out, "fit.png"))
     for d in res.non_identifiable:
-        print(f"jaxgrow infer: warning: not identifiable: {d['combination']}")
-    print(json.dumps({"value": res.value, "sigma": res.sigma, "identifiable": res.identifiable}))
+        print(f"jaxgrow infer: warning: not identifiable from this observation: "
+              f"{d['combination']} (σ = ∞; see estimate.json)", file=sys.stderr)
+    print(json.dumps({"value": res.value, "sigma": res.sigma, "identifiable": res.identifiable},
+                     allow_nan=False))
     return 0

@@ -6,8 +6,12 @@ import json
 import os
 
 from .. import theory
-from .common import (CLI_MAX_N_R, CLI_MAX_N_THETA, CLI_MIN_N_R, CLI_MIN_N_THETA, UsageError,
-                     add_geometry, check_geometry, check_out, number, progress_printer)
+from .common import (UsageError, add_geometry, add_overwrite, check_geometry, check_memory,
+                     check_mesh, number, progress_printer)
+from .outputs import prepare_out
+
+#: the files of a finished onset run (an --out holding one is refused without --overwrite)
+RESULT_FILES = ("onset.json", "onset.png", "branch_start.npz")
 
 
 def add_parser(subparsers):
@@ -21,13 +25,14 @@ def add_parser(subparsers):
                    help="the forward run's last g; the event must happen below it (default: "
                    "0.97 × the closure g)")
     o.add_argument("--n-theta", type=number(int), default=128, help="cells around (default 128)")
-    o.add_argument("--n-r", type=number(int), default=16, help="cells through the wall (default 16)")
+    o.add_argument("--n-r", type=number(int), help="cells through the wall (default 16; not "
+                   "with --levels)")
     o.add_argument("--levels", type=number(int), default=0,
                    help="refine toward the inner surface: 0 (default) is the n-theta × n-r mesh; "
                    "L in [1, 4] is a banded mesh (jaxgrow.mesh.banded_annulus_mesh) with n-theta "
                    "cells at the outer surface and n-theta·2^L at the inner, its layers set by "
                    "--band-layers (--n-r is then not used)")
-    o.add_argument("--band-layers", type=number(int), default=4,
+    o.add_argument("--band-layers", type=number(int),
                    help="with --levels: quad layers per refined band (default 4)")
     o.add_argument("--aspect", type=number(), default=None,
                    help="with --levels: radial / angular size of the refined bands' cells, in "
@@ -48,6 +53,7 @@ def add_parser(subparsers):
     o.add_argument("--out", default=None, help="also write onset.json (with the branch's energies), "
                    "onset.png (ΔE against g) and branch_start.npz (the new branch's first "
                    "state, for --from) to this folder")
+    add_overwrite(o)
     o.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     o.set_defaults(func=run)
     return o
@@ -55,10 +61,16 @@ def add_parser(subparsers):
 
 def _banded_mesh(args):
     """The mesh of ``--levels`` (None for 0), its options checked."""
-    if not args.levels and (args.aspect is not None or args.outer_aspect is not None):
-        raise UsageError("--aspect and --outer-aspect shape a banded mesh: give --levels too")
+    if not args.levels and (args.aspect is not None or args.outer_aspect is not None
+                            or args.band_layers is not None):
+        raise UsageError("--aspect, --outer-aspect and --band-layers shape a banded mesh: give "
+                         "--levels too")
     if not args.levels:
         return None
+    if args.n_r is not None:
+        raise UsageError("--n-r sets the cells of a structured mesh; with --levels the bands "
+                         "set them (--band-layers)")
+    args.band_layers = 4 if args.band_layers is None else args.band_layers
     from ..mesh import MAX_LEVELS, banded_annulus_mesh
 
     if not 1 <= args.levels <= MAX_LEVELS:
@@ -95,14 +107,19 @@ def _start_state(args):
 def _validate(args):
     """(banded mesh or None, the forward run's g_max, start state or None)."""
     check_geometry(args.ab, args.gap)
-    if not (CLI_MIN_N_THETA <= args.n_theta <= CLI_MAX_N_THETA and CLI_MIN_N_R <= args.n_r <= CLI_MAX_N_R):
-        raise UsageError(f"--n-theta must lie in [{CLI_MIN_N_THETA}, {CLI_MAX_N_THETA}] and --n-r in "
-                         f"[{CLI_MIN_N_R}, {CLI_MAX_N_R}]; got {args.n_theta}, {args.n_r}")
+    if args.levels:
+        check_mesh(args.n_theta, 16)  # --n-theta's bounds; the bands are checked below
+    else:
+        args.n_r = 16 if args.n_r is None else args.n_r
+        check_mesh(args.n_theta, args.n_r)
     if not 0.0 <= args.imperfection <= 0.2:
         raise UsageError(f"--imperfection must lie in [0, 0.2]; got {args.imperfection}")
     if not 1 <= args.past_event <= 50:
         raise UsageError(f"--past-event must lie in [1, 50]; got {args.past_event}")
     base_mesh = _banded_mesh(args)
+    args.n_r = 16 if args.n_r is None else args.n_r  # not used with --levels
+    check_memory(base_mesh.n_dofs if base_mesh is not None else 2 * args.n_theta * (args.n_r + 1),
+                 self_contact=True)
     g_close = float(theory.g_close(args.ab, args.gap))
     g_max = 0.97 * g_close if args.g_max is None else args.g_max
     if not float(theory.g_contact(args.ab, args.gap)) < g_max < g_close:
@@ -110,7 +127,9 @@ def _validate(args):
                          f"{args.ab} --gap {args.gap}; got {g_max}")
     start = _start_state(args)
     if args.out is not None:
-        check_out(args.out)
+        args.out_prepared = prepare_out(args.out, overwrite=args.overwrite, results=RESULT_FILES)
+    elif args.overwrite:
+        raise UsageError("--overwrite replaces the files of --out: give --out too")
     return base_mesh, g_max, start
 
 
@@ -128,7 +147,6 @@ def run(args) -> int:
     out["started_from"] = None if start is None else {
         "file": os.path.abspath(args.start), "g": start.g, "n_nodes": int(start.nodes.shape[0])}
     if args.out is not None:
-        os.makedirs(args.out, exist_ok=True)
         full = dict(out, branch=res.branch, provenance=provenance())
         write_json(os.path.join(args.out, "onset.json"), full)
         if res.start_state is not None:

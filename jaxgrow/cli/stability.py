@@ -6,7 +6,12 @@ import json
 import sys
 
 from ..io import _jsonable
-from .common import UsageError, add_geometry, check_geometry, number, progress_printer
+from .common import (UsageError, add_geometry, check_geometry, check_memory, check_mesh, number,
+                     progress_printer)
+
+#: the largest ODE mode number a scan may reach (each mode is a boundary-value solve of a few
+#: seconds; the lowest onset lies far below this for every A/B the closed forms cover)
+MAX_N_MAX = 200
 
 
 def add_parser(subparsers):
@@ -14,9 +19,10 @@ def add_parser(subparsers):
                               "branch with the outer surface held on the wall: FE eigenvalues "
                               "and the 1D ODE side by side")
     add_geometry(s)
-    s.add_argument("--n-theta", type=number(int), default=128, help="FE cells around (default 128)")
-    s.add_argument("--n-r", type=number(int), default=16, help="FE cells through the wall (default 16)")
-    s.add_argument("--n-max", type=number(int), default=60, help="largest ODE mode number scanned (default 60)")
+    s.add_argument("--n-theta", type=number(int), help="FE cells around (default 128)")
+    s.add_argument("--n-r", type=number(int), help="FE cells through the wall (default 16)")
+    s.add_argument("--n-max", type=number(int), default=60,
+                   help=f"largest ODE mode number scanned, in [1, {MAX_N_MAX}] (default 60)")
     s.add_argument("--ode-only", action="store_true", help="skip the FE part (seconds instead of minutes)")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     s.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -26,10 +32,14 @@ def add_parser(subparsers):
 
 def run(args) -> int:
     check_geometry(args.ab, args.gap)
-    if args.n_theta < 16 or args.n_r < 2:
-        raise UsageError(f"--n-theta must be ≥ 16 and --n-r ≥ 2; got {args.n_theta}, {args.n_r}")
-    if args.n_max < 1:
-        raise UsageError(f"--n-max must be ≥ 1; got {args.n_max}")
+    if not 1 <= args.n_max <= MAX_N_MAX:
+        raise UsageError(f"--n-max must lie in [1, {MAX_N_MAX}]; got {args.n_max}")
+    if args.ode_only and (args.n_theta is not None or args.n_r is not None):
+        raise UsageError("--n-theta/--n-r set the FE mesh, which --ode-only skips")
+    if not args.ode_only:
+        args.n_theta = 128 if args.n_theta is None else args.n_theta
+        args.n_r = 16 if args.n_r is None else args.n_r
+        check_memory(check_mesh(args.n_theta, args.n_r))
     from ..model import SolveFailed
     from ..stability import stability_report
     from ..wrinkling import wrinkling_onset

@@ -8,10 +8,16 @@ import math
 import os
 import sys
 
-from .common import (CLI_MAX_N_R, CLI_MAX_N_THETA, CLI_MIN_N_R, CLI_MIN_N_THETA, KAPPA_RANGE,
-                     UsageError, check_out, number, progress_printer)
+from .common import (KAPPA_RANGE, UsageError, add_overwrite, check_memory, check_mesh, number,
+                     progress_printer)
+from .outputs import prepare_out
 
-__all__ = ["add_sweep_options", "sweep_values", "run_sweep_command"]
+__all__ = ["add_sweep_options", "sweep_values", "run_sweep_command", "MAX_CASES"]
+
+#: the most cases one sweep command runs (split a larger study into several folders)
+MAX_CASES = 256
+#: the files of a sweep's results folder
+RESULT_FILES = ("results.json", "results.csv", "sweep.json")
 
 
 def add_sweep_options(p):
@@ -25,33 +31,32 @@ def add_sweep_options(p):
                    help="inner-surface imperfection relative to h, in [0, 0.2) (default 0.01)")
     p.add_argument("--mode", type=number(int), help="single Fourier mode of the imperfection "
                    "(default: random per node)")
-    p.add_argument("--seed", type=number(int), default=0, help="seed of the random imperfection")
+    p.add_argument("--seed", type=number(int), help="seed of the random imperfection (default 0)")
     p.add_argument("--dg", type=number(), default=0.01,
                    help="growth step in g/g₀, g₀ = 1 + δ/B the growth ratio at contact (default 0.01)")
     p.add_argument("--g-max-fraction", type=number(), default=0.98,
                    help="each case runs to this fraction of its lumen-closure g (default 0.98)")
     p.add_argument("--method", choices=("auto", "vmap", "sequential"), default="auto",
                    help="how the smooth stage of a batch runs (default auto: vmap)")
-    p.add_argument("--batch-size", type=number(int), default=0,
-                   help="cases per batch (default: all, or an equal share per dask worker)")
-    p.add_argument("--workers", type=number(int), default=0,
+    p.add_argument("--batch-size", type=number(int),
+                   help="cases per batch, ≥ 1 (default: all, or an equal share per dask worker)")
+    p.add_argument("--workers", type=number(int),
                    help="run the batches on an embedded dask LocalCluster with N worker "
                    "processes (needs the 'cluster' extra)")
     p.add_argument("--scheduler", help="address of a running dask scheduler (e.g. "
                    "tcp://host:8786) to run the batches on")
-    p.add_argument("--out", required=True, help="output folder (created; rerun to resume)")
+    p.add_argument("--out", required=True, help="output folder (created; rerun with the same "
+                   "settings to resume)")
+    add_overwrite(p)
     p.add_argument("--verbose", action="store_true", help="also print every contact-stage step")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
 def _settings(args):
+    """The SweepSettings of the options, every option checked."""
     from ..sweep import SweepSettings
 
-    if not CLI_MIN_N_THETA <= args.n_theta <= CLI_MAX_N_THETA or args.n_theta % 2:
-        raise UsageError(f"--n-theta must be even and lie in [{CLI_MIN_N_THETA}, "
-                         f"{CLI_MAX_N_THETA}]; got {args.n_theta}")
-    if not CLI_MIN_N_R <= args.n_r <= CLI_MAX_N_R:
-        raise UsageError(f"--n-r must lie in [{CLI_MIN_N_R}, {CLI_MAX_N_R}]; got {args.n_r}")
+    n_dofs = check_mesh(args.n_theta, args.n_r)
     if not 1.0 <= args.grading <= 4.0:
         raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
     if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
@@ -60,18 +65,47 @@ def _settings(args):
         raise UsageError(f"--imperfection must lie in [0, 0.2); got {args.imperfection}")
     if args.mode is not None and not 0 <= args.mode <= args.n_theta // 2:
         raise UsageError(f"--mode must lie in [0, {args.n_theta // 2}]; got {args.mode}")
+    if args.imperfection == 0 and (args.mode is not None or args.seed is not None):
+        raise UsageError("--mode and --seed shape the imperfection: give --imperfection > 0 too")
+    if args.mode is not None and args.seed is not None:
+        raise UsageError("--seed draws a random imperfection, --mode sets a single mode: give one")
     if not 0.0 < args.dg <= 0.1:
         raise UsageError(f"--dg must lie in (0, 0.1]; got {args.dg}")
     if not 0.5 < args.g_max_fraction < 1.0:
         raise UsageError(f"--g-max-fraction must lie in (0.5, 1); got {args.g_max_fraction}")
-    if args.batch_size < 0 or args.workers < 0:
-        raise UsageError("--batch-size and --workers must be ≥ 0")
+    if args.batch_size is not None and not 1 <= args.batch_size <= MAX_CASES:
+        raise UsageError(f"--batch-size must lie in [1, {MAX_CASES}]; got {args.batch_size}")
+    if args.workers is not None and not 1 <= args.workers <= 64:
+        raise UsageError(f"--workers must lie in [1, 64]; got {args.workers}")
     if args.workers and args.scheduler:
         raise UsageError("give --workers or --scheduler, not both")
-    check_out(args.out)
+    if args.workers or args.scheduler:
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            raise UsageError("--workers/--scheduler need dask: pip install 'jaxgrow[cluster]'") from None
+    if args.verbose and args.quiet:
+        raise UsageError("--verbose adds progress lines that --quiet turns off: give one")
+    check_memory(n_dofs, self_contact=True)
     return SweepSettings(n_theta=args.n_theta, n_r=args.n_r, grading=args.grading,
                          kappa=args.kappa, imperfection=args.imperfection, mode=args.mode,
-                         seed=args.seed, dg=args.dg, g_max_fraction=args.g_max_fraction)
+                         seed=0 if args.seed is None else args.seed, dg=args.dg,
+                         g_max_fraction=args.g_max_fraction)
+
+
+def _prepare_folder(args, settings):
+    """Create ``--out``; refuse a folder of a sweep with other settings (naming the fields
+    that differ) unless ``--overwrite``, which removes that sweep's files first."""
+    from ..sweep import settings_conflicts
+
+    if os.path.isdir(args.out) and not args.overwrite:
+        conflicts = settings_conflicts(args.out, settings)
+        if conflicts:
+            raise UsageError(f"--out {args.out!r} holds a sweep with other settings "
+                             f"({'; '.join(conflicts)}); rerun with those settings to resume "
+                             "it, give --overwrite to replace it, or use another folder")
+    args.out_prepared = prepare_out(args.out, overwrite=args.overwrite, results=RESULT_FILES,
+                                    resumable=True, stale=("cases/*.json", "*.png"))
 
 
 def sweep_values(text, name, lo, hi, lo_open, hi_open):
@@ -88,16 +122,21 @@ def sweep_values(text, name, lo, hi, lo_open, hi_open):
     if not vals or bad:
         raise UsageError(f"{name} values must lie in {'(' if lo_open else '['}{lo}, {hi}"
                          f"{')' if hi_open else ']'}; got {bad or text!r}")
-    return vals
+    if len(vals) > MAX_CASES:
+        raise UsageError(f"{name} gives {len(vals)} cases; one sweep runs at most {MAX_CASES} "
+                         "(split the range over several --out folders)")
+    rounded = [round(v, 10) for v in vals]
+    repeated = sorted({v for v in rounded if rounded.count(v) > 1})
+    if repeated:
+        raise UsageError(f"{name} repeats {', '.join(f'{v:g}' for v in repeated)}: each case "
+                         "runs once, give each value once")
+    return rounded
 
 
 def _client(args):
     if not (args.workers or args.scheduler):
         return None, None
-    try:
-        from dask.distributed import Client, LocalCluster
-    except ImportError:
-        raise UsageError("--workers/--scheduler need dask: pip install 'jaxgrow[cluster]'") from None
+    from dask.distributed import Client, LocalCluster
     if args.scheduler:
         return Client(args.scheduler), None
     cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
@@ -112,6 +151,7 @@ def run_sweep_command(args, cases, kind) -> int:
     from ..sweep import run_sweep
 
     settings = _settings(args)
+    _prepare_folder(args, settings)
     progress = progress_printer(args.quiet)
     client, cluster = _client(args)
     if progress:
@@ -121,7 +161,7 @@ def run_sweep_command(args, cases, kind) -> int:
                  f"({where}); results in {args.out}")
     try:
         results = run_sweep(cases, settings, args.out, method=args.method,
-                            batch_size=args.batch_size, client=client, progress=progress,
+                            batch_size=args.batch_size or 0, client=client, progress=progress,
                             case_progress=progress if args.verbose else None, argv=sys.argv)
     finally:
         if client is not None:

@@ -284,20 +284,11 @@ def switch_branch(problem: ContinuationProblem, y_b, lam_b, mode, eps, args,
 def save_point(file, point: PathPoint) -> None:
     """Write a path point (y, λ and the unit tangent) to an ``.npz`` file, written to a temporary
     name first and renamed, so that a killed run never leaves a half-written file."""
-    import os
-    import tempfile
+    from ..io import atomic_write
 
-    file = os.fspath(file)
-    folder = os.path.dirname(os.path.abspath(file))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=".npz")
-    os.close(fd)
-    try:
+    with atomic_write(file, "path", suffix=".npz") as tmp:
         np.savez(tmp, y=np.asarray(point.y), lam=np.asarray(point.lam),
                  ty=np.asarray(point.ty), tlam=np.asarray(point.tlam))
-        os.replace(tmp, file)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 def load_point(file) -> PathPoint:

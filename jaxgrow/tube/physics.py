@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from ..mesh import AnnulusMesh
+from ..resources import check_memory
 from ..solvers.linear import SparseMatrix
 from . import energy as te
 from . import feasibility as tf
@@ -24,6 +25,7 @@ class TubePhysics:
     units of B; energies μB² per unit depth)."""
 
     def __init__(self, mesh: AnnulusMesh):
+        check_memory(mesh.n_dofs, what="mesh")  # ValueError before anything is compiled
         self.mesh = mesh
         self.topo = TubeTopology.of(mesh)
         self.triangles, self.pattern = self.topo.triangles, self.topo.pattern
