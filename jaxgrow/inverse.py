@@ -21,13 +21,12 @@ Loss L(θ) = ½ Σ r̃² / n_r  +  ½ λ |θ − θ_prior|² (optional regularis
 Optimisers: optax L-BFGS (zoom line search; default) or Adam. A failed equilibrium solve makes
 L = +inf (the line search backs off); an accepted failed state raises ``SolveFailed``.
 
-Uncertainty. With J̃ = ∂r̃/∂θ at the optimum θ̂ (forward mode: one sparse solve per parameter),
-the Gauss–Newton matrix is F = J̃ᵀJ̃ (+ λI) and Cov(θ̂) = F⁻¹ for correctly whitened residuals.
-Its eigenpairs are the identifiability report: a direction v with λ_v/λ_max < ``rcond`` or with
-σ_v = λ_v^(−1/2) > ``max_sigma`` (in ln g units) is not identifiable from the data; it is named in
-natural parameters and a ``NonIdentifiableWarning`` is issued; parameters loading on it get σ = inf.
-Example: for an axisymmetric confined tube only g_r·g_θ shapes the lumen (incompressibility:
-r² = Rc² − g_r g_θ (B² − R²)), so ln g_r − ln g_θ is reported as non-identifiable.
+Uncertainty and identifiability (:mod:`jaxgrow.identifiability`): the Gauss–Newton matrix
+F = J̃ᵀJ̃ (+ λI) at the estimate gives Cov(θ̂) = F⁻¹ and names the directions the data do not
+determine (σ = ∞ for the parameters loading on them, a ``NonIdentifiableWarning``). The same
+report at the start θ₀ fixes those directions for the whole fit (``freeze_non_identifiable``):
+for a confined axisymmetric tube only g_r·g_θ shapes the lumen, so an anisotropic fit holds
+ln g_r − ln g_θ at its start instead of letting model error push the tube off its wall.
 """
 
 from __future__ import annotations
@@ -43,6 +42,8 @@ import numpy as np
 
 from .equilibrium import check_converged, make_equilibrium, tube_params
 from .growth_fields import GrowthField
+from .identifiability import (NonIdentifiableWarning, gauss_newton_report, held_directions,
+                              wall_contact)
 from .model import ConfinedTube, SolveFailed
 from .solvers.newton import NewtonStatus
 
@@ -54,10 +55,6 @@ __all__ = ["Observation", "validate_contour", "InverseProblem", "FitResult",
 #: still counts as a closed contour.
 MIN_CONTOUR_POINTS = 8
 MAX_ANGULAR_GAP_DEG = 45.0
-
-
-class NonIdentifiableWarning(UserWarning):
-    """A parameter combination is not determined by the observation."""
 
 
 def validate_contour(points) -> np.ndarray:
@@ -340,7 +337,9 @@ class FitResult:
     sigma: natural std (dict; inf where not identifiable); cov_theta: (K, K) Cov(θ̂);
     loss_history: L per accepted iteration; eigenvalues/eigenvectors of F (ascending);
     identifiable: bool; non_identifiable: list of {combination, eigenvalue, sigma} dicts;
-    y: converged state at θ̂; iterations; wall_time_s; message."""
+    y: converged state at θ̂; iterations; wall_time_s; message; frozen: the directions not
+    identifiable at the start, along which θ was held (``freeze_non_identifiable``);
+    wall_contact: :func:`wall_contact` of the estimate."""
 
     theta: np.ndarray
     value: dict
@@ -357,6 +356,8 @@ class FitResult:
     noise: float
     message: str = ""
     residual_rms: float = float("nan")
+    frozen: list = dataclasses.field(default_factory=list)
+    wall_contact: dict = dataclasses.field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return {
@@ -365,23 +366,19 @@ class FitResult:
             "identifiability": {"identifiable": self.identifiable,
                                 "gauss_newton_eigenvalues": self.eigenvalues.tolist(),
                                 "eigenvectors_theta": self.eigenvectors.T.tolist(),
-                                "non_identifiable": self.non_identifiable},
+                                "non_identifiable": self.non_identifiable,
+                                "frozen_at_start": self.frozen},
+            "wall_contact": self.wall_contact,
             "loss_history": self.loss_history, "iterations": self.iterations,
             "noise": self.noise, "residual_rms": self.residual_rms,
             "wall_time_s": self.wall_time_s, "message": self.message,
         }
 
 
-def _describe(vec, field: GrowthField):
-    v = np.asarray(vec) / np.max(np.abs(vec))
-    terms = [f"{c:+.3f}·{('ln ' + n) if m else n}" for c, n, m in
-             zip(v, field.names, field.log_mask) if abs(c) > 1e-3]
-    return " ".join(terms)
-
-
 def fit(problem: InverseProblem, theta0=None, method: str = "lbfgs", max_steps: int = 60,
         learning_rate: float = 0.01, gtol: float = 1e-7, ftol: float = 1e-12, noise=None,
-        rcond: float = 1e-6, max_sigma: float = 0.05, warn: bool = True) -> FitResult:
+        rcond: float = 1e-6, max_sigma: float = 0.05, warn: bool = True,
+        freeze_non_identifiable: bool = True) -> FitResult:
     """Minimise L(θ) with optax and report estimate, σ and identifiability.
 
     Args:
@@ -390,6 +387,11 @@ def fit(problem: InverseProblem, theta0=None, method: str = "lbfgs", max_steps: 
         noise: σ used for the covariance (contour residual units, B). None: the observation's
             ``noise``. Cov scales as (σ/σ_obs)²: the fit itself does not depend on it.
         rcond, max_sigma: identifiability thresholds (see the module doc).
+        freeze_non_identifiable: judge identifiability at the start θ₀ too, and move θ only
+            in θ₀ + span(identifiable directions of F(θ₀)) (gradient and iterate projected):
+            along a direction the data cannot see, the estimate stays at the start rather
+            than drifting with model error (e.g. a fit mesh coarser than the data's) into
+            another regime, such as a tube pulled off its wall.
     """
     t0 = time.perf_counter()
     theta = problem.initial_guess() if theta0 is None else jnp.asarray(theta0, jnp.float64)
@@ -406,6 +408,10 @@ def fit(problem: InverseProblem, theta0=None, method: str = "lbfgs", max_steps: 
         (value, res), grad = vg(theta, problem.y_init)
     check_converged(res, "equilibrium at the initial guess")
     history.append(float(value))
+    theta_start, contact0 = theta, wall_contact(problem, res.y)
+    P, frozen = held_directions(problem, theta, res.y, noise, rcond, max_sigma,
+                                freeze_non_identifiable)
+    grad = jnp.asarray(P @ np.asarray(grad))
     message = f"reached max_steps={max_steps}"
     it = 0
     for it in range(1, max_steps + 1):
@@ -414,9 +420,12 @@ def fit(problem: InverseProblem, theta0=None, method: str = "lbfgs", max_steps: 
             break
         y0 = res.y
         theta_new, state = opt_step(theta, state, y0, value, grad)
+        if frozen:  # stay on θ₀ + span(identifiable directions)
+            theta_new = theta_start + jnp.asarray(P @ np.asarray(theta_new - theta_start))
         (v_new, res_new), g_new = vg(theta_new, y0)
         if int(res_new.status) != NewtonStatus.CONVERGED:  # retry from the reference start
             (v_new, res_new), g_new = vg(theta_new, problem.y_init)
+        g_new = jnp.asarray(P @ np.asarray(g_new))
         if not bool(jnp.isfinite(v_new)):
             raise SolveFailed(f"fit step {it}: the equilibrium solve failed at θ = "
                               f"{np.asarray(theta_new).tolist()}")
@@ -430,43 +439,35 @@ def fit(problem: InverseProblem, theta0=None, method: str = "lbfgs", max_steps: 
 
     # Gauss–Newton uncertainty and identifiability ---------------------------------------
     field = problem.field
-    J = np.asarray(problem._jac(theta, res.y))  # whitened residuals (n_r, K)
     r = np.asarray(problem._res_jit(theta, res.y))
     sigma_obs = problem.obs.noise
     s = 1.0 if noise is None else float(noise) / sigma_obs
-    F = (J.T @ J) / s**2 + problem.reg * np.eye(field.n_params)
-    lam, V = np.linalg.eigh(F)
-    lam_max = max(lam.max(), np.finfo(float).tiny)
-    bad = (lam <= rcond * lam_max) | (1.0 / np.sqrt(np.maximum(lam, 1e-300)) > max_sigma)
-    inv = np.where(bad, 0.0, 1.0 / np.where(bad, 1.0, lam))
-    cov = (V * inv) @ V.T
-    sig_theta = np.sqrt(np.diag(cov))
-    loads = (np.abs(V[:, bad]) > 1e-2).any(axis=1) if bad.any() else np.zeros(field.n_params, bool)
-    sig_theta = np.where(loads, np.inf, sig_theta)
+    rep = gauss_newton_report(problem, theta, res.y, noise, rcond, max_sigma)
+    contact = wall_contact(problem, res.y)
+    if warn and contact["n_in_contact"] < contact["n_outer"] == contact0["n_in_contact"]:
+        warnings.warn(f"the fit started on the wall but its estimate is not on it everywhere "
+                      f"({contact['n_in_contact']} of {contact['n_outer']} outer nodes within "
+                      "the barrier distance): the confined tube's identifiability (only "
+                      "g_r·g_θ seen) does not apply to it", NonIdentifiableWarning, stacklevel=2)
+    for d in rep["non_identifiable"] if warn else ():
+        warnings.warn(f"not identifiable from this observation: {d['combination']} "
+                      f"(Gauss–Newton eigenvalue {d['relative_eigenvalue']:.1e} of the largest); "
+                      f"the value along it is set by the start point/regulariser, not the data",
+                      NonIdentifiableWarning, stacklevel=2)
     nat = np.asarray(field.natural(theta))
-    dn = np.asarray(field.natural_jacobian(theta))
-    sig_nat = dn * sig_theta
-    non_id = []
-    for k in np.flatnonzero(bad):
-        non_id.append({"combination": _describe(V[:, k], field),
-                       "eigenvalue": float(lam[k]), "relative_eigenvalue": float(lam[k] / lam_max),
-                       "sigma_along": float(1.0 / math.sqrt(lam[k])) if lam[k] > 0 else float("inf"),
-                       "vector_theta": V[:, k].tolist()})
-    if non_id and warn:
-        for d in non_id:
-            warnings.warn(f"not identifiable from this observation: {d['combination']} "
-                          f"(Gauss–Newton eigenvalue {d['relative_eigenvalue']:.1e} of the largest); "
-                          f"the value along it is set by the start point/regulariser, not the data",
-                          NonIdentifiableWarning, stacklevel=2)
+    sig_nat = np.asarray(field.natural_jacobian(theta)) * rep["sigma_theta"]
     n_obs = r.size
     return FitResult(
         theta=np.asarray(theta), value=dict(zip(field.names, nat.tolist())),
-        sigma=dict(zip(field.names, sig_nat.tolist())), cov_theta=cov, loss_history=history,
-        eigenvalues=lam, eigenvectors=V, identifiable=not non_id, non_identifiable=non_id,
+        sigma=dict(zip(field.names, sig_nat.tolist())), cov_theta=rep["cov"],
+        loss_history=history, eigenvalues=rep["eigenvalues"], eigenvectors=rep["eigenvectors"],
+        identifiable=not rep["non_identifiable"], non_identifiable=rep["non_identifiable"],
         y=np.asarray(res.y), iterations=it, wall_time_s=time.perf_counter() - t0,
         noise=sigma_obs * s, message=message,
         residual_rms=float(np.sqrt(np.mean(r**2))) * sigma_obs if n_obs else float("nan"),
+        frozen=frozen, wall_contact=contact,
     )
+
 
 
 def synthesize(tube: ConfinedTube, field: GrowthField, theta, n_points: int | None = None,

@@ -151,3 +151,32 @@ def test_trig_refine_is_exact_for_a_curve_of_few_modes_and_interpolates(n):
     err_ref = abs(float(inv.polygon_area(jnp.asarray(ref))) - exact)
     assert err_poly > 1e-3
     assert abs(err_ref * 16 / err_poly - 1) < 0.02
+
+
+@pytest.mark.slow
+def test_anisotropic_fit_on_a_coarser_mesh_stays_on_the_wall():
+    """The case of benchmarks/identifiability/anisotropic.py: data of a 96×12 solve at
+    A/B = 0.7, g = 1.08, fitted on 48×6. The coarser mesh's model error pushes a free fit
+    along ln g_r − ln g_θ until the tube leaves the wall (then another direction is flat and
+    the product is lost); the default fit holds that direction, not identifiable at its start,
+    fixed: it stays on the wall, recovers g_r = g_θ = 1.08 (closed form of the data) and
+    reports ln g_r − ln g_θ (to < 1°) as the one direction the data do not see."""
+    data = inv.synthesize(jg.ConfinedTube(jg.annulus_mesh(0.7, 96, 12)), gf.uniform(),
+                          gf.uniform().from_natural([1.08]))
+    prob = inv.InverseProblem(jg.ConfinedTube(jg.annulus_mesh(0.7, 48, 6)), gf.anisotropic(),
+                              inv.Observation(contour=data, noise=1e-3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", inv.NonIdentifiableWarning)
+        res = inv.fit(prob, max_steps=40)
+        free = inv.fit(prob, max_steps=40, freeze_non_identifiable=False)
+    c = res.wall_contact
+    assert c["n_in_contact"] == c["n_outer"] == 48
+    assert res.frozen == ["-0.707·ln g_r +0.707·ln g_theta"]
+    assert res.value["g_r"] == pytest.approx(1.08, abs=1e-4)
+    assert res.value["g_theta"] == pytest.approx(1.08, abs=1e-4)
+    (d,) = res.non_identifiable
+    v = np.asarray(d["vector_theta"])
+    assert np.degrees(np.arccos(abs(v @ np.array([1, -1])) / np.sqrt(2))) < 1.0
+    # the free fit: off the wall, the ratio drifted
+    assert free.wall_contact["n_in_contact"] < 48
+    assert free.value["g_r"] / free.value["g_theta"] > 1.2

@@ -63,3 +63,39 @@ def test_infer_uniform_from_csv(tmp_path, capsys):
     est = json.loads((out / "estimate.json").read_text())
     assert abs(est["value"]["g"] - 1.1) < 2e-3
     assert (out / "fit.png").stat().st_size > 1000
+
+
+def test_infer_anisotropic_stdout_is_json_and_warnings_go_to_stderr(tmp_path, capsys):
+    """An anisotropic fit of an axisymmetric contour: stdout is one JSON object (σ = ∞ as
+    null), the non-identifiable direction is one warning line on stderr, and the estimate
+    keeps g_r = g_θ (the direction it cannot see held at its start) with the product of the
+    closed form a(g)² = 1 − g_r g_θ (1 − A²)."""
+    a = np.sqrt(1 - 1.1025 * 0.64)  # g_r g_θ = 1.05²
+    f = _csv(tmp_path, _circle(64, a).tolist())
+    out = tmp_path / "out"
+    rc = main(["infer", "--observed", f, "--ab", "0.6", "--params", "anisotropic",
+               "--n-theta", "32", "--n-r", "4", "--out", str(out)])
+    stdout, err = capsys.readouterr()
+    assert rc == 0
+    d = json.loads(stdout)
+    assert d["identifiable"] is False and d["sigma"]["g_r"] is None
+    assert d["value"]["g_r"] == pytest.approx(d["value"]["g_theta"], rel=1e-5)
+    assert d["value"]["g_r"] * d["value"]["g_theta"] == pytest.approx(1.1025, rel=3e-3)
+    lines = err.strip().splitlines()
+    assert lines == ["jaxgrow infer: warning: not identifiable from this observation: "
+                     "-0.707·ln g_r +0.707·ln g_theta (σ = ∞; see estimate.json)"]
+    est = json.loads((out / "estimate.json").read_text())
+    assert est["identifiability"]["frozen_at_start"] == ["-0.707·ln g_r +0.707·ln g_theta"]
+    assert est["wall_contact"]["n_in_contact"] == est["wall_contact"]["n_outer"] == 32
+
+
+def test_infer_refuses_a_summary_of_an_unfinished_run(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "summary.json").write_text(json.dumps({
+        "status": "max_steps", "message": "reached max_steps", "inner_radius": [0.6, 0.5],
+        "parameters": {"ab": 0.6, "gap": 0.0}}))
+    out = tmp_path / "out"
+    assert main(["infer", "--observed", str(run / "summary.json"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "did not finish" in err and "max_steps" in err and not out.exists()

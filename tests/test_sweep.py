@@ -221,3 +221,49 @@ def test_local_cluster_gives_the_same_results(tmp_path):
         assert (tmp_path / "local" / name).read_text() == (tmp_path / "dask" / name).read_text()
     meta = json.loads((tmp_path / "dask" / "sweep.json").read_text())
     assert meta["dask"]["workers"] == 2
+
+
+def test_a_failed_case_is_run_again_on_resume(tmp_path, monkeypatch):
+    """A case that failed (an exception) is recorded, and the next run_sweep into the same
+    folder runs it again (a finished case is skipped); the rerun's result replaces the
+    failure in the case file and the table."""
+    s = SweepSettings(n_theta=32, n_r=4, g_max_fraction=0.88)
+    real = sweep.run_case
+
+    def boom(case, settings, smooth=None, progress=None):
+        if case.ab == 0.6:
+            raise RuntimeError("injected failure")
+        return real(case, settings, smooth, progress)
+
+    monkeypatch.setattr(sweep, "run_case", boom)
+    first = sweep.run_sweep([Case(0.6), Case(0.5)], s, tmp_path)
+    assert [r["status"] for r in first] == ["failed", "converged"]
+    monkeypatch.setattr(sweep, "run_case", real)
+    again = sweep.run_sweep([Case(0.6), Case(0.5)], s, tmp_path)
+    meta = json.loads((tmp_path / "sweep.json").read_text())
+    assert meta["skipped"] == 1 and meta["batches"] == [["ab0.6000_gap0.0000"]]
+    assert again[0]["complete"] and again[0]["g_end"] == pytest.approx(
+        0.88 * theory.g_close(0.6), rel=1e-12)
+    assert again[1] == first[1]
+    rows = json.loads((tmp_path / "results.json").read_text())["cases"]
+    assert [r["status"] for r in rows] == ["converged", "converged"]
+
+
+def test_a_folder_of_other_settings_is_refused_naming_the_fields(tmp_path):
+    """run_sweep into a folder whose sweep used other settings: ValueError naming each
+    field that differs, old → new, before any case runs."""
+    from jaxgrow.sweep_files import settings_conflicts
+
+    (tmp_path / "sweep.json").write_text(json.dumps({"settings": TINY.as_dict()}))
+    other = SweepSettings(n_theta=32, n_r=4, imperfection=0.02, seed=3)
+    assert settings_conflicts(tmp_path, other) == ["imperfection: 0.01 → 0.02", "seed: 0 → 3"]
+    assert settings_conflicts(tmp_path, TINY) == []
+    with pytest.raises(ValueError, match=r"imperfection: 0.01 → 0.02; seed: 0 → 3"):
+        sweep.run_sweep([Case(0.6)], other, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.json"]
+
+
+def test_a_range_count_beyond_the_limit_is_refused_before_it_is_made():
+    with pytest.raises(ValueError, match="count in"):
+        sweep.parse_range("0.5:0.9:1000000000000", "--ab")
+    assert len(sweep.parse_range(f"0.5:0.9:{sweep.MAX_RANGE_COUNT}")) == sweep.MAX_RANGE_COUNT

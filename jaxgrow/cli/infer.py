@@ -218,7 +218,7 @@ def _validate(args):
 
 def run(args) -> int:
     from ..inverse import InverseProblem, fit
-    from ..io import provenance, write_json
+    from ..io import _jsonable, provenance, write_json
     from ..mesh import annulus_mesh
     from ..model import ConfinedTube
 
@@ -236,6 +236,6 @@ def run(args) -> int:
     for d in res.non_identifiable:
         print(f"jaxgrow infer: warning: not identifiable from this observation: "
               f"{d['combination']} (σ = ∞; see estimate.json)", file=sys.stderr)
-    print(json.dumps({"value": res.value, "sigma": res.sigma, "identifiable": res.identifiable},
-                     allow_nan=False))
+    print(json.dumps(_jsonable({"value": res.value, "sigma": res.sigma,  # σ = ∞ → null
+                                "identifiable": res.identifiable}), allow_nan=False))
     return 0

@@ -68,7 +68,8 @@ def prepare_out(path, *, overwrite: bool = False, results=(), stale=(), resumabl
     if existing == full and not os.path.isdir(full):
         raise UsageError(f"{option} must be a folder; {path!r} is a file")
     if existing != full and not os.path.isdir(existing):
-        raise UsageError(f"{option} {path!r} cannot be created: {existing!r} is a file")
+        shown = existing if os.path.isabs(path) else os.path.relpath(existing)
+        raise UsageError(f"{option} {path!r} cannot be created: {shown!r} is a file")
     if existing == full:
         found = [f for f in results if os.path.exists(os.path.join(full, f))]
         if found and not (overwrite or resumable):
