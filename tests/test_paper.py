@@ -1,19 +1,18 @@
-"""``jaxgrow paper`` and ``jaxgrow figures evolution``: whole-pipeline runs (slow tier)."""
+"""``jaxgrow figures evolution``: whole-pipeline runs (slow and longrun tiers; the files and
+verdicts of ``jaxgrow paper --quick`` are in tests/test_paper_verdicts.py)."""
 
 import json
 import os
 
-import numpy as np
 import pytest
 
 from jaxgrow import theory
 
 @pytest.mark.longrun
 def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
-    """The Contact issue's three runs at the default resolution (128×16, 0.01 h), as
-    ``jaxgrow figures evolution`` runs them (two processes): 452 s on a 2-core VM at
-    2a6524e with an empty compile cache (159 s + 203 s in one process, 445 s in the other;
-    11.2 min at a0479d9, ~23 min in one process at a4ad9f7)."""
+    """The three evolution runs at the default resolution (128×16, 0.01 h), as ``jaxgrow
+    figures evolution`` runs them (two processes; ~8 min on 2 cores with an empty compile
+    cache)."""
     from jaxgrow.figures import evolution_figures
 
     files = evolution_figures(tmp_path, jobs=2)
@@ -43,26 +42,6 @@ def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
     assert mid["events"]["detach"] is None or mid["events"]["detach"] > mid["events"]["crease"]
     assert max(mid["path"]["max_wall_gap"]) < 0.05 * (1 - mid["ab"]), mid["events"]
     assert max(thin["path"]["max_wall_gap"]) > 0.5 * (1 - thin["ab"])  # the thin tube's snap
-
-
-@pytest.mark.slow
-def test_paper_quick_writes_every_figure_and_the_report(tmp_path):
-    from jaxgrow.cli import main
-
-    assert main(["paper", "--quick", "--quiet", "--out", str(tmp_path)]) == 0
-    data = json.loads((tmp_path / "paper.json").read_text())
-    titles = [s["title"] for s in data["sections"]]
-    for n in (2, 3, 4, 6, 7, 8, 9, 10, 12, 13):
-        assert any(t.startswith(f"Fig. {n}:") for t in titles), n
-    for s in data["sections"]:
-        assert (tmp_path / s["figure"]).stat().st_size > 1000, s["figure"]
-    md = (tmp_path / "report.md").read_text()
-    assert md.count("![") == len(data["sections"])
-    assert "<img" in (tmp_path / "report.html").read_text()
-    # the Fig. 6 sentence quotes the error in figures_base.json
-    base = json.loads((tmp_path / "base" / "figures_base.json").read_text())
-    err = np.asarray(base["fig6"]["rel_error"])[np.asarray(base["fig6"]["g"]) <= 1.15 + 1e-9]
-    assert f"{err.max():.1e}" in md
 
 
 @pytest.mark.slow

@@ -1,11 +1,12 @@
 """``jaxgrow paper --quick``: each figure's verdict is the one the README gives, and no run
-behind it failed or left an invalid state. Slow tier: the command takes ~4 min on an idle
-2-core machine (the default tier's budget is 8 min in all); tests/test_paper.py checks the
-files and titles of the same command."""
+behind it failed or left an invalid state, and every figure and the report are written.
+Slow tier: the command takes ~4 min on an idle 2-core machine, run once for all the tests
+here."""
 
 import json
 import re
 
+import numpy as np
 import pytest
 
 from jaxgrow.cli import main
@@ -69,3 +70,20 @@ def test_no_run_behind_the_report_failed_or_left_an_invalid_state(quick_paper):
         (0.0, True, "converged"), (0.8, True, "converged")]
     scaled = [r["g_crease_scaled"] for r in gap]
     assert abs(scaled[1] / scaled[0] - 1) < 0.01
+
+
+def test_paper_quick_writes_every_figure_and_the_report(quick_paper):
+    tmp_path = quick_paper
+    data = json.loads((tmp_path / "paper.json").read_text())
+    titles = [s["title"] for s in data["sections"]]
+    for n in (2, 3, 4, 6, 7, 8, 9, 10, 12, 13):
+        assert any(t.startswith(f"Fig. {n}:") for t in titles), n
+    for s in data["sections"]:
+        assert (tmp_path / s["figure"]).stat().st_size > 1000, s["figure"]
+    md = (tmp_path / "report.md").read_text()
+    assert md.count("![") == len(data["sections"])
+    assert "<img" in (tmp_path / "report.html").read_text()
+    # the Fig. 6 sentence quotes the error in figures_base.json
+    base = json.loads((tmp_path / "base" / "figures_base.json").read_text())
+    err = np.asarray(base["fig6"]["rel_error"])[np.asarray(base["fig6"]["g"]) <= 1.15 + 1e-9]
+    assert f"{err.max():.1e}" in md
