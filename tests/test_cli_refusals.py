@@ -163,3 +163,23 @@ def test_overwrite_removes_the_earlier_runs_files(tmp_path, capsys):
     assert "--overwrite" in capsys.readouterr().err
     assert main([*GROW_TINY, "--out", str(out), "--overwrite"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["final.vtu", "summary.json"]
+
+
+def test_a_failure_without_an_output_folder_leaves_its_reason_in_the_temporary_folder(
+        monkeypatch, capsys):
+    """stability has no --out: an exception in its FE part gives one line naming the record
+    in the temporary folder (with the traceback), exit 1, never a bare traceback."""
+    from jaxgrow import stability
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("inside the eigen-solve")
+
+    monkeypatch.setattr(stability, "stability_report", broken)
+    assert main(["stability", "--ab", "0.6", "--n-theta", "32", "--n-r", "4", "--quiet"]) == 1
+    out, err = capsys.readouterr()
+    (line,) = err.strip().splitlines()
+    assert out == "" and "ZeroDivisionError: inside the eigen-solve" in line
+    path = re.search(r"are in (\S+failure\.json)", line).group(1)
+    rec = json.loads(open(path).read())
+    os.remove(path)
+    assert rec["subcommand"] == "stability" and "ZeroDivisionError" in "".join(rec["traceback"])

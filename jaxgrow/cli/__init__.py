@@ -6,7 +6,8 @@ one-line error on stderr naming the subcommand, the argument and its allowed ran
 code 2, and nothing is written: every check, the output folder's last
 (:func:`jaxgrow.cli.outputs.prepare_out`), comes before any work. A failure once the work
 has started gives one line saying where its reason went (``failure.json`` in the output
-folder, beside whatever finished) and exit code 1. Warnings are one line each on stderr,
+folder, beside whatever finished; in the temporary folder for a subcommand without one) and
+exit code 1 (130 when interrupted). Warnings are one line each on stderr,
 each shown once; stdout carries only results (with ``--json``, only JSON).
 
 One module per subcommand, each with ``add_parser(subparsers)`` and ``run(args) -> int``;
@@ -70,11 +71,10 @@ def main(argv=None) -> int:
             return 2
         except (Exception, KeyboardInterrupt) as exc:
             out = getattr(args, "out_prepared", None)
-            if out is None:
-                raise
             where = record_failure(out, args.command, exc, argv)
             what = "interrupted" if isinstance(exc, KeyboardInterrupt) else \
                 f"failed: {type(exc).__name__}: {' '.join(str(exc).split())}"
-            print(f"jaxgrow {args.command}: {what}; the reason is in {where} (files written "
-                  f"before it in {out} are complete)", file=sys.stderr)
+            kept = f" (files written before it in {out} are complete)" if out else ""
+            print(f"jaxgrow {args.command}: {what}; the reason and its traceback are in "
+                  f"{where}{kept}", file=sys.stderr)
             return 130 if isinstance(exc, KeyboardInterrupt) else 1
