@@ -7,7 +7,7 @@ resident memory (``getrusage``: compile, assembly, factorization and solve inclu
 time. Writes ``benchmarks/results/memory.json`` with the estimate beside each measurement.
 
     .venv/bin/python benchmarks/memory.py            # about 10 minutes on 2 cores
-    .venv/bin/python benchmarks/memory.py --large    # adds 2048×128 (528k unknowns; ~15 min more)
+    .venv/bin/python benchmarks/memory.py --large    # adds 2048×128 (526k unknowns; ~20 min more)
 """
 
 from __future__ import annotations
@@ -48,9 +48,7 @@ def measure(n_theta, n_r, self_contact, folder):
     subprocess.run([sys.executable, "-c", CHILD, report, *argv], check=True, env=env)
     with open(report) as fh:
         r = json.load(fh)
-    if r["code"] != 0:
-        raise RuntimeError(f"jaxgrow {' '.join(argv)} exited {r['code']}")
-    return r
+    return r  # a run that exits 1 (its solve failed) still measured the memory it used
 
 
 def main(argv=None):
@@ -72,6 +70,7 @@ def main(argv=None):
             est = resources.estimate_bytes(n_dofs, contact)
             rows.append({"n_theta": n_theta, "n_r": n_r, "n_dofs": n_dofs, "self_contact": contact,
                          "peak_rss_bytes": r["peak_rss_bytes"], "wall_s": r["wall_s"],
+                         "exit_code": r["code"],
                          "estimate_bytes": est, "estimate_over_peak": est / r["peak_rss_bytes"]})
             print(f"{n_theta:5d}×{n_r:<4d} {'contact' if contact else 'wall   '} {n_dofs:8d} dofs: "
                   f"peak {r['peak_rss_bytes'] / 2**20:8.0f} MiB, estimate "
