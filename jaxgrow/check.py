@@ -324,26 +324,14 @@ def boundary_edges_from_triangles(triangles) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- VTU files
-def check_vtu(path, wall_radius: float | None = None,
-              require_wall: bool = True) -> tuple[CheckResult, str | None]:
-    """Check a VTU written by :func:`jaxgrow.io.write_vtu` (reference points, point field
-    "displacement", triangle cells only).
-
-    Boundary segments are derived from the triangles. The wall radius is ``wall_radius`` if
-    given, else the file's field data "wall_radius"; without either the file is refused, or,
-    with ``require_wall=False``, the wall is not checked.
-
-    Returns:
-        (result, source) with source "argument", "field data" or None (wall not checked).
-
-    Raises:
-        ValueError: with a one-line message for a missing or unreadable file, cells other
-            than triangles, no point field "displacement", non-finite coordinates, or no
-            usable wall radius (unless ``require_wall=False``).
-    """
+def read_state_vtu(path, name: str | None = None):
+    """(reference points (N, 2), displacement (N, 2), triangles (E, 3), field data) of a VTU
+    of :func:`jaxgrow.io.write_vtu`; a one-line ValueError, starting with ``name``, for a
+    missing or unreadable file, cells other than triangles, no displacement field or
+    non-finite values (meshio's own output and exits are kept from the terminal)."""
     from .io import read_vtu, read_vtu_field_data
 
-    name = f"FILE.vtu {os.fspath(path)!r}"
+    name = f"FILE.vtu {os.fspath(path)!r}" if name is None else name
     if not os.path.exists(path):
         raise ValueError(f"{name} does not exist")
     if os.path.isdir(path):
@@ -378,6 +366,29 @@ def check_vtu(path, wall_radius: float | None = None,
         raise ValueError(f"{name} has non-finite (NaN or inf) point coordinates")
     if not np.all(np.isfinite(disp)):
         raise ValueError(f"{name} has non-finite (NaN or inf) displacements")
+
+    return nodes, disp, tri, field_data
+
+
+def check_vtu(path, wall_radius: float | None = None,
+              require_wall: bool = True) -> tuple[CheckResult, str | None]:
+    """Check a VTU written by :func:`jaxgrow.io.write_vtu` (reference points, point field
+    "displacement", triangle cells only).
+
+    Boundary segments are derived from the triangles. The wall radius is ``wall_radius`` if
+    given, else the file's field data "wall_radius"; without either the file is refused, or,
+    with ``require_wall=False``, the wall is not checked.
+
+    Returns:
+        (result, source) with source "argument", "field data" or None (wall not checked).
+
+    Raises:
+        ValueError: with a one-line message for a missing or unreadable file, cells other
+            than triangles, no point field "displacement", non-finite coordinates, or no
+            usable wall radius (unless ``require_wall=False``).
+    """
+    name = f"FILE.vtu {os.fspath(path)!r}"
+    nodes, disp, tri, field_data = read_state_vtu(path, name)
 
     source = None
     if wall_radius is not None:

@@ -56,21 +56,12 @@ def add_parser(subparsers):
 def _inner_loop_from_vtu(path):
     """(deformed inner-boundary points (M, 2), A/B, wall radius or None) of a jaxgrow VTU;
     UsageError where the file is not one."""
-    import contextlib
-    import io as _io
+    from ..check import read_state_vtu
 
-    from ..io import read_vtu, read_vtu_field_data
-
-    chatter = _io.StringIO()  # meshio prints its reader errors and may exit: keep them
     try:
-        with contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
-            X, u, tri, _ = read_vtu(path)
-            field_data = read_vtu_field_data(path)
-    except (Exception, SystemExit) as exc:  # noqa: BLE001 (meshio raises many kinds)
-        said = [ln.strip() for ln in chatter.getvalue().splitlines() if ln.strip()]
-        why = said[0] if isinstance(exc, SystemExit) and said else \
-            f"{type(exc).__name__}: {' '.join(str(exc).split()) or 'unreadable'}"
-        raise UsageError(f"--observed: cannot read VTU {path!r} ({why})") from None
+        X, u, tri, field_data = read_state_vtu(path, f"--observed: VTU {path!r}")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
     uniq, cnt = np.unique(edges, axis=0, return_counts=True)
     nodes = np.unique(uniq[cnt == 1])
