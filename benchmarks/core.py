@@ -66,7 +66,8 @@ import scipy.sparse as sp  # noqa: E402
 import scipy.sparse.linalg as spla  # noqa: E402
 
 import jaxgrow  # noqa: E402
-from jaxgrow.solvers.linear import SparseMatrix, sparse_solve  # noqa: E402
+from jaxgrow.solvers.backends import sparse_solve  # noqa: E402
+from jaxgrow.solvers.linear import SparseMatrix  # noqa: E402
 from jaxgrow.solvers.newton import newton_init, newton_step  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -241,9 +242,9 @@ def bench_iteration(tube, path, reps, mmd_reps, tube_pardiso=None):
     peer_asm = []
     extra = []
     if tube_pardiso is not None:
-        from jaxgrow.solvers.pardiso import pardiso_solve  # noqa: PLC0415
+        from jaxgrow.solvers.backends import linear_solver  # noqa: PLC0415
 
-        psolve = jax.jit(pardiso_solve)
+        psolve = jax.jit(linear_solver("pardiso").solve)
         pstep = jax.jit(lambda s, a: newton_step(tube_pardiso.problem, s, a, tube_pardiso.options))
         ps_pred = jax.block_until_ready(
             newton_init(tube_pardiso.problem, y_pred, args, tube_pardiso.options))
@@ -498,17 +499,17 @@ def main(argv=None):
 
     info = machine_info()
     mesh = jaxgrow.annulus_mesh(AB, n_theta=n_theta, n_r=n_r)
-    tube = jaxgrow.ConfinedTube(mesh)
+    tube = jaxgrow.ConfinedTube(mesh, linear_solver="klu")
     print(f"mesh n_theta={n_theta} n_r={n_r}: {mesh.n_dofs} DOFs, {mesh.n_elements} triangles",
           file=sys.stderr)
 
-    from jaxgrow.solvers.pardiso import pardiso_available  # noqa: PLC0415
+    from jaxgrow.solvers.pardiso import mkl_problem  # noqa: PLC0415
 
     tube_pardiso = None
-    if not opts.no_pardiso and pardiso_available():
+    if not opts.no_pardiso and not mkl_problem():
         tube_pardiso = jaxgrow.ConfinedTube(mesh, linear_solver="pardiso")
     elif not opts.no_pardiso:
-        print("PARDISO (the mkl wheel) is not installed: its rows are skipped", file=sys.stderr)
+        print("PARDISO (pardiso-mkl-jax) does not load here: its rows are skipped", file=sys.stderr)
 
     print("[1/3] compile time and growth path ...", file=sys.stderr)
     path, comp = bench_compile_and_path(tube, path_reps)

@@ -6,12 +6,13 @@ for parameters p = (TubeParams, Growth). Differentiating that identity gives the
     H dy = −∂_p r · dp,        H = ∇²_y E(y*, p)   (the converged sparse Hessian),
 
 so derivatives never pass through the Newton iterations: :func:`make_equilibrium` returns a
-``jax.custom_jvp`` function whose tangent rule is one sparse KLU solve with H, written as
+``jax.custom_jvp`` function whose tangent rule is one sparse solve with H (the tube's linear
+solver), written as
 ``lax.custom_linear_solve(..., symmetric=True)`` (the same mechanism as ``lax.custom_root``).
 JAX transposes that linear rule for reverse mode, so a gradient (``jax.grad``/``jax.vjp``) costs
 one *adjoint* solve H λ = ∂L/∂y (Hᵀ = H) plus one VJP of ∇_y E with respect to p; forward mode
 (``jax.jvp``/``jax.jacfwd``, used for Gauss–Newton Jacobians with few parameters) costs one solve
-per direction. Both work under ``jax.jit`` and ``jax.vmap``. (KLU's factorisation from the last
+per direction. Both work under ``jax.jit`` and ``jax.vmap``. (The factorization from the last
 Newton iteration is not exposed by ``NewtonState``, so the adjoint solve refactorises H once.)
 
 Rotation gauge. Rotation about the origin is an exact symmetry of E (frictionless circular
@@ -48,7 +49,7 @@ from .mesh import angular_positions
 from .model import DIAGONAL_SHIFT, ConfinedTube, Growth, SolveFailed, TubeParams
 from .tube.feasibility import project_out as _project_out
 from .tube.feasibility import rotation_generator
-from .solvers.linear import sparse_matvec, sparse_solve
+from .solvers.linear import sparse_matvec
 from .solvers.newton import NewtonStatus, status_message
 
 __all__ = ["EquilibriumResult", "make_equilibrium", "gauge_fix", "nodal_weights", "tube_params",
@@ -151,7 +152,8 @@ EQUILIBRIUM_PSD_RTOL = 1e-2
 #: 1e-10 κ biases the tangent by ~ε/λ_soft: measured on 48×6, fourier:2 at amplitudes ~0.01,
 #: a contour-misfit gradient 4e-5 off its central FD. With the rotation pinned, H is
 #: non-singular while the tube touches the wall, but a tube that has come off it (an
-#: optimiser's trial step) also has its two translations free, and KLU refuses the exact H;
+#: optimiser's trial step) also has its two translations free, and a direct solver refuses the
+#: exact H;
 #: 1e-14 κ keeps that solve defined and the bias at ~1e-9.
 TANGENT_SHIFT = 1e-14
 
@@ -202,7 +204,7 @@ def pinned_problem(tube: ConfinedTube, node: int | None = None, k: float = PIN_S
         value_and_grad=lambda y, a: jax.value_and_grad(energy)(y, *a),
         hessian=lambda y, a: hessian(y, *a),
         hessian_psd=lambda y, a: hessian_psd(y, *a),
-        linear_solve=sparse_solve,
+        linear_solve=tube.solver.solve,
         residual_scale=lambda a: a[0].force_scale,
         # the tube's projected line search: outer nodes slide on polar paths along the wall
         # (a straight step cuts the wall's chord and pins a node pressed onto it) and close at
@@ -251,7 +253,7 @@ def make_equilibrium(tube: ConfinedTube, gauge: bool = True) -> Callable:
         t = rotation_generator(y, params.X)
 
         def psolve(_matvec, b):  # P H⁻¹ P b (P removes the rotation generator, see module doc)
-            return _project_out(sparse_solve(H, _project_out(b, t)), t)
+            return _project_out(tube.solver.solve(H, _project_out(b, t)), t)
 
         dy = jax.lax.custom_linear_solve(lambda v: sparse_matvec(H, v), -db, solve=psolve,
                                          symmetric=True)

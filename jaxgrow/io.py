@@ -100,10 +100,14 @@ def provenance(argv=None) -> dict:
     for mod in ("jaxlib", "klujax", "meshio"):
         with contextlib.suppress(Exception):
             versions[mod] = __import__(mod).__version__
-    with contextlib.suppress(Exception):  # the optional PARDISO backend's library
-        import importlib.metadata  # noqa: PLC0415
+    import importlib.metadata  # noqa: PLC0415
 
-        versions["mkl"] = importlib.metadata.version("mkl")
+    for dist in ("mkl", "pardiso-mkl-jax"):  # the PARDISO backend's libraries
+        with contextlib.suppress(Exception):
+            versions[dist] = importlib.metadata.version(dist)
+    from .solvers.backends import default_linear_solver  # noqa: PLC0415
+
+    solver, reason = default_linear_solver()
     return {
         "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "command": " ".join(sys.argv if argv is None else argv),
@@ -112,6 +116,8 @@ def provenance(argv=None) -> dict:
         "machine": {"platform": platform.platform(), "processor": platform.machine(),
                     "cpus": os.cpu_count(), "jax_backend": jax.default_backend()},
         "float64": bool(jax.config.jax_enable_x64),
+        # the backend of every model built without an explicit linear_solver, and why
+        "linear_solver": {"default": solver, "reason": reason},
     }
 
 

@@ -30,8 +30,9 @@ from .drivers.strategy import WallSteps
 from .mesh import AnnulusMesh
 from .solvers.continuation import ContinuationOptions, ContinuationProblem
 from .solvers.eigen import EigenResult
-from .solvers.linear import require_float64
-from .solvers.linear import linear_solver as get_linear_solver
+from .solvers.backends import default_linear_solver
+from .solvers.backends import linear_solver as get_linear_solver
+from .solvers.linear import LinearResult, require_float64
 from .solvers.newton import NewtonOptions, NewtonProblem, NewtonState, newton_solve
 from .tube import energy as te
 from .tube import feasibility as tf
@@ -54,19 +55,26 @@ class ConfinedTube(TubePhysics):
         mu: shear modulus (default 1: stresses are then in units of μ).
         dhat_rel, stiffness_rel: wall barrier scaling, see :mod:`jaxgrow.contact`.
         options: Newton options (tolerance, iteration caps).
-        linear_solver: the sparse direct solver of every Newton and tangent solve: ``"klu"``
-            (default; KLU through klujax) or ``"pardiso"`` (Intel MKL PARDISO's symmetric
-            LDLᵀ, the optional ``pardiso`` extra; faster on large meshes, see
-            ``benchmarks/README.md``). Paths agree to round-off, not bit for bit; past a crease or a
-            snap, where round-off steers the path, the two can part.
+        linear_solver: the sparse direct solver of every Newton, tangent, eigenvalue and
+            adjoint solve: a name of :data:`jaxgrow.solvers.linear.LINEAR_SOLVERS` or a
+            :class:`~jaxgrow.solvers.linear.LinearSolver`; None (default) takes
+            :func:`~jaxgrow.solvers.linear.default_linear_solver`'s choice (PARDISO on x86-64,
+            else KLU), and ``linear_solver_reason`` says why. Paths agree to round-off between
+            backends, not bit for bit; past a crease or a snap, where round-off steers the
+            path, two backends can part.
     """
 
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
                  mu: float = 1.0, dhat_rel: float = 1e-3, stiffness_rel: float = 0.1,
-                 options: NewtonOptions = NewtonOptions(), linear_solver: str = "klu"):
+                 options: NewtonOptions = NewtonOptions(), linear_solver=None):
         require_float64()
-        self.linear_solver = linear_solver
-        self._sparse_solve = get_linear_solver(linear_solver)
+        if linear_solver is None:
+            linear_solver, self.linear_solver_reason = default_linear_solver()
+        else:
+            self.linear_solver_reason = "chosen by the caller"
+        self.solver = get_linear_solver(linear_solver)
+        self.linear_solver = self.solver.name
+        self._sparse_solve = self.solver.solve
         theory.validate_geometry(mesh.ab, gap)
         if not (math.isfinite(kappa) and kappa > 0):
             raise ValueError(f"kappa (κ/μ) must be finite and > 0; got {kappa}")
@@ -82,6 +90,7 @@ class ConfinedTube(TubePhysics):
                                                              self.options))
         self._tangent = jax.jit(self.path_tangent)
         self._lowest_jit = jax.jit(self._lowest_impl, static_argnums=4)
+        self._inertia_jit = jax.jit(self._inertia_impl)
         self._bilateral_jit = jax.jit(self._bilateral_impl, static_argnums=(3,))
         # host-side helpers, jitted: run eagerly, each jnp operation would compile on its own
         self._observables_jit = jax.jit(lambda y, p, gr: tobs.observables(self.topo, y, p, gr))
@@ -238,7 +247,26 @@ class ConfinedTube(TubePhysics):
     # ------------------------------------------------------------------ stability
     def _lowest_impl(self, y, params, g, args, k):
         H, n_total = self.steps().stability_operators(y, params, g, args)
-        return lowest_eigenpairs(H, n_total, y, params, k)
+        return lowest_eigenpairs(H, n_total, y, params, k, solver=self.solver)
+
+    def _inertia_impl(self, y, params, g, args):
+        H, n_total = self.steps().stability_operators(y, params, g, args)
+        return self.solver.inertia(H, n_total)
+
+    def hessian_inertia(self, y, g: float, params: TubeParams | None = None, args=None) -> int:
+        """Number of negative eigenvalues of the exact Hessian at state y, growth g, from one
+        factorization (no eigen-solve); −1 when the linear solver's factorization does not
+        reveal it (``self.solver.provides_inertia``). Raises RuntimeError when the
+        factorization fails. The diagonal shift ε = 1e-10 κ is kept, so the rigid rotation
+        of a tube off the wall (an exact zero mode) counts as positive."""
+        params = self.params if params is None else params
+        y = jnp.asarray(y, jnp.float64)
+        args = self.steps().continuation_args(y, params) if args is None else args
+        n_neg, result = self._inertia_jit(y, params, jnp.asarray(g, jnp.float64), args)
+        if int(result) != LinearResult.SUCCESSFUL:
+            raise RuntimeError(f"Hessian inertia at g={float(g):.6g}: "
+                               f"{LinearResult(int(result)).message}")
+        return int(n_neg)
 
     def lowest_modes(self, y, g: float, params: TubeParams | None = None, k: int = 4,
                      args=None) -> EigenResult:
@@ -253,7 +281,8 @@ class ConfinedTube(TubePhysics):
 
     def _bilateral_impl(self, y, params, g, k, stiffness_rel):
         H = self.bilateral_hessian(y, params, self.growth(g), stiffness_rel)
-        return lowest_eigenpairs(H, y.shape[0], y, params, k, oversample=12, max_iterations=300)
+        return lowest_eigenpairs(H, y.shape[0], y, params, k, oversample=12, max_iterations=300,
+                                 solver=self.solver)
 
     def bilateral_lowest_modes(self, y, g: float, params: TubeParams | None = None, k: int = 4,
                                stiffness_rel: float = 1e8) -> EigenResult:

@@ -20,7 +20,7 @@ __all__ = ["BASE_BYTES", "PER_DOF_BYTES", "CONTACT_BASE_BYTES", "MARGIN", "LIMIT
 
 #: the interpreter, JAX and the compiled programs (measured: 0.45–0.52 GB on the smallest meshes)
 BASE_BYTES = 0.55e9
-#: per degree of freedom: mesh arrays, sparse Hessian, KLU factors, Newton work arrays
+#: per degree of freedom: mesh arrays, sparse Hessian, its factors, Newton work arrays
 #: (measured: 3.8–6.3 kB between 17k and 526k unknowns)
 PER_DOF_BYTES = 5.5e3
 #: the self-contact programs and their candidate arrays

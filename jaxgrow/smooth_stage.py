@@ -28,8 +28,8 @@ class SmoothStepper:
     for single cases and once vmapped over a batch.
 
     With several local CPU devices (``jax.local_devices(backend="cpu")``, made with
-    ``XLA_FLAGS=--xla_force_host_platform_device_count=N``; CPU because the KLU solve is a
-    CPU-only custom call) the vmapped step runs under ``jax.shard_map``: the batch axis is
+    ``XLA_FLAGS=--xla_force_host_platform_device_count=N``; CPU because the KLU and PARDISO
+    solves are CPU-only custom calls) the vmapped step runs under ``jax.shard_map``: the batch axis is
     split over a one-axis device mesh, each device runs the vmapped step on its share, and a batch
     whose size is not a multiple of the device count is padded with copies of its last case,
     whose results are dropped. ``n_devices`` says how many devices a batch is sharded over."""

@@ -384,7 +384,7 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
             "auto: sequential. Measured (benchmarks/results/sweep.json, 8 cases on 64x8, 2-core "
             "CPU): the vmapped smooth stage took 3.0x as long as the sequential one, because a "
             "vmapped batch advances in lock-step (every step runs as many Newton iterations as "
-            "its slowest member, and the batch as many steps as its longest path) and the KLU "
+            "its slowest member, and the batch as many steps as its longest path) and the sparse "
             "solve runs on the CPU either way")
     else:
         used, why = method, "requested"

@@ -18,6 +18,8 @@ tests that need it into skips.
 """
 
 import os
+import platform
+import sys
 import shutil
 import tempfile
 
@@ -83,11 +85,6 @@ def _missing_test_extra() -> list[str]:
                         metadata.version(sub.name)
                     except metadata.PackageNotFoundError:
                         missing.append(f"{sub.name} (not installed; {req.name}[{extra}] needs it)")
-        if req.name == "mkl":
-            from jaxgrow.solvers.pardiso import pardiso_available
-
-            if not pardiso_available():
-                missing.append("mkl (installed, but libmkl_rt does not load)")
     return missing if present else []
 
 
@@ -97,3 +94,11 @@ def pytest_configure(config):
         raise pytest.UsageError(
             "the test extra is installed only in part; missing: " + "; ".join(missing)
             + ". Reinstall it: .venv/bin/pip install -e '.[test]'")
+    if platform.machine() == "x86_64" and sys.platform == "linux":
+        # the default install brings PARDISO here: a test run without it would skip its tests
+        from jaxgrow.solvers.pardiso import mkl_problem
+
+        if mkl_problem():
+            raise pytest.UsageError(
+                "the default install includes pardiso-mkl-jax on x86-64 Linux, but PARDISO "
+                f"does not load ({mkl_problem()}). Reinstall: .venv/bin/pip install -e '.[test]'")

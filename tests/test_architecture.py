@@ -97,3 +97,16 @@ def test_sizes_of_modules_classes_and_driver_functions():
                 body = node.body[1:] if ast.get_docstring(node) else node.body
                 code = node.end_lineno - body[0].lineno + 1  # the docstring not counted
                 assert code <= 80, f"{name}.{node.name}: {code} lines of code"
+
+
+def test_import_loads_no_backend_library():
+    """``import jaxgrow`` (and building the CLI's parser) loads no solver library: klujax sets
+    JAX to float64 and the CPU platform on import, and PARDISO is CPU-only, so a GPU backend
+    must be free to run without them. Checked in a fresh process."""
+    import subprocess
+    import sys
+
+    code = ("import sys, jaxgrow, jaxgrow.cli, jaxgrow.solvers.backends; "
+            "print(sorted(m for m in ('klujax', 'pardiso_mkl_jax', 'scipy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

@@ -5,7 +5,10 @@ so that a change of the code's layout that should leave the arithmetic alone is 
 - a path through a crease with self-contact: 32×4 mesh, A/B = 0.6, imperfection 0.01 h
   (seed 0), until the crease's flanks touch (the first active inner-surface contact).
 
-Every displacement must agree to 1e-12 (units of B). Rewrite the pins (only after a change that
+Both were recorded with the KLU backend, which they name: past the crease the path follows
+round-off, and another backend's (PARDISO's) factorization parts from it there (the test
+``test_backends_agree_through_the_crease`` says how far). Every displacement must agree to
+1e-12 (units of B). Rewrite the pins (only after a change that
 is meant to alter the arithmetic, and say why in the commit) with
 
     python tests/test_behaviour_pins.py --write
@@ -23,15 +26,15 @@ DATA = pathlib.Path(__file__).parent / "data"
 def smooth_path():
     import jaxgrow as jg
 
-    return jg.ConfinedTube(jg.annulus_mesh(0.6)).grow(1.15, dg=0.01)
+    return jg.ConfinedTube(jg.annulus_mesh(0.6), linear_solver="klu").grow(1.15, dg=0.01)
 
 
-def crease_path():
+def crease_path(linear_solver="klu"):
     import jaxgrow as jg
     from jaxgrow.contact_tube import ContactTube
 
     mesh = jg.annulus_mesh(0.6, 32, 4).with_imperfection(0.01, seed=0)
-    tube = ContactTube(mesh)
+    tube = ContactTube(mesh, linear_solver=linear_solver)
 
     def stop(path):
         return "lumen contact" if path.extra["active_inner_contacts"][-1] > 0 else None
@@ -62,6 +65,22 @@ def test_path_through_a_crease_is_unchanged():
     # the pin does go through the crease: the fold comes before the flanks touch
     assert events["crease"] is not None and events["crease"] < events["crease_contact"]
     assert phase == "crease"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (sys.platform == "linux" and __import__("platform").machine() == "x86_64"),
+                    reason="PARDISO runs on x86-64 Linux")
+def test_backends_agree_through_the_crease():
+    """The same crease path with PARDISO's LDLᵀ (a second factorization): the same states to
+    round-off up to the crease (g ≤ 1.17, measured ≤ 2e-15), the same crease event (1.19) and
+    phase; past it the paths part (measured 4e-8 at 1.18, then 0.003-0.1 B), and the flanks
+    touch one step later (1.25 instead of 1.24)."""
+    klu, (ev_k, ph_k) = crease_path("klu")
+    par, (ev_p, ph_p) = crease_path("pardiso")
+    smooth = [i for i, g in enumerate(klu.g) if g < 1.175]
+    assert max(float(np.abs(klu.u[i] - par.u[i]).max()) for i in smooth) < 1e-12
+    assert ev_p["crease"] == ev_k["crease"] and ph_p == ph_k == "crease"
+    assert abs(ev_p["crease_contact"] - ev_k["crease_contact"]) <= 0.0100001
 
 
 if __name__ == "__main__" and "--write" in sys.argv:

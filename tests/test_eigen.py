@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from jaxgrow.solvers.eigen import smallest_eigenpairs
-from jaxgrow.solvers.linear import SparseMatrix, sparse_matvec, sparse_solve
+from jaxgrow.solvers.backends import sparse_solve
+from jaxgrow.solvers.linear import SparseMatrix, sparse_matvec
 
 
 def shifted_laplacian(n, shift):

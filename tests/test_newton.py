@@ -8,7 +8,8 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from jaxgrow.solvers.linear import SparseMatrix, require_float64, sparse_matvec, sparse_solve
+from jaxgrow.solvers.backends import sparse_solve
+from jaxgrow.solvers.linear import SparseMatrix, require_float64, sparse_matvec
 from jaxgrow.solvers.newton import (
     NewtonOptions,
     NewtonProblem,

@@ -56,7 +56,7 @@ def test_thin_tube_fold_two_detectors_agree():
     must vanish (relative to its value on the stable path) and the count of negative
     eigenvalues goes 0 → 1 over the fold step."""
     mesh = jg.annulus_mesh(0.9, n_theta=48, n_r=6).with_imperfection(0.01, seed=0)
-    tube = jg.ConfinedTube(mesh)
+    tube = jg.ConfinedTube(mesh, linear_solver="pardiso")
     path = tube.follow(2.2, ds=0.05, ds_max=0.1, stability=2,
                        stop=lambda pt: "past the fold" if float(pt.tlam) < 0 else None)
     assert path.message == "past the fold", path.message
@@ -73,6 +73,29 @@ def test_thin_tube_fold_two_detectors_agree():
     shift = 1e-10 * tube.params.kappa
     assert abs(lam_fold + shift) <= 1e-5 * abs(lam_stable)
     assert abs(lam_fold) <= 1e-3 * abs(lam_stable)
+    # a third detector, from the factorizations alone (no eigen-solve): the LDLᵀ inertia of
+    # every point equals the eigen-solver's count, and its one change is over the fold's step
+    assert path.extra["hessian_negative"] == neg
+    (change,) = path.inertia_changes
+    assert change["kind"] == "fold"
+    assert (change["negative_before"], change["negative_after"]) == (0, 1)
+    assert change["g_before"] < g_fold and change["g_after"] < g_fold
+    assert change["arclength_before"] < path.folds[0]["arclength"] < change["arclength_after"]
+
+
+def test_thin_tube_fold_from_the_inertia_alone():
+    """The same run with no fold bisection and no eigenvalues: the fold is reported from the
+    change of the factorization's negative count, between the same two points."""
+    mesh = jg.annulus_mesh(0.9, n_theta=48, n_r=6).with_imperfection(0.01, seed=0)
+    tube = jg.ConfinedTube(mesh, linear_solver="pardiso")
+    path = tube.follow(2.2, ds=0.05, ds_max=0.1, locate_folds=False,
+                       stop=lambda pt: "past the fold" if float(pt.tlam) < 0 else None)
+    assert path.message == "past the fold" and path.folds == []
+    (change,) = path.inertia_changes
+    assert change["kind"] == "fold" and change["negative_after"] == change["negative_before"] + 1
+    tg = path.extra["tangent_g"]
+    assert tg[-2] > 0 > tg[-1]  # the step over which dg/ds changed sign
+    assert (change["g_before"], change["g_after"]) == (path.g[-2], path.g[-1])
 
 
 @pytest.mark.slow

@@ -12,6 +12,8 @@ from ..io import atomic_write, provenance, write_json, write_vtu
 from ..mesh import annulus_mesh
 from ..model import ConfinedTube
 from ..resources import format_bytes
+from ..solvers.backends import LINEAR_SOLVERS
+from ..solvers.linear import DENSE_MAX_UNKNOWNS
 from .common import (KAPPA_RANGE, UsageError, add_geometry, add_overwrite, check_geometry,
                      check_memory, check_mesh, number, progress_printer)
 from .outputs import prepare_out
@@ -81,9 +83,10 @@ def add_parser(subparsers):
     g.add_argument("--stability", type=number(int), default=0,
                    help="with --arclength: record the K smallest-|λ| Hessian eigenvalues per point "
                    "and classify folds/bifurcations (default 0: off)")
-    g.add_argument("--linear-solver", choices=("klu", "pardiso"), default="klu",
-                   help="sparse direct solver: klu (default) or pardiso (Intel MKL's symmetric "
-                   "LDLᵀ, faster on large meshes; needs the pardiso extra)")
+    g.add_argument("--linear-solver", choices=LINEAR_SOLVERS, default=None,
+                   help="sparse direct solver (default: pardiso, oneMKL's symmetric LDLᵀ with "
+                   "inertia, on x86-64 where it is installed, else klu; dense for tiny meshes; "
+                   "spsolve for a GPU). summary.json records the choice and why")
     g.add_argument("--out", required=True, help="output folder (created)")
     add_overwrite(g)
     g.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
@@ -153,11 +156,14 @@ def _validate(args):
     if args.stability and not args.arclength:
         raise UsageError("--stability needs --arclength")
     if args.linear_solver == "pardiso":
-        from ..solvers.pardiso import pardiso_available
+        from ..solvers.pardiso import mkl_problem
 
-        if not pardiso_available():
-            raise UsageError("--linear-solver pardiso needs Intel MKL: pip install "
-                             "'jaxgrow[pardiso]' (x86-64), or use --linear-solver klu")
+        if mkl_problem():
+            raise UsageError("--linear-solver pardiso needs pardiso-mkl-jax and Intel oneMKL "
+                             "(x86-64: pip install pardiso-mkl-jax), or use --linear-solver klu")
+    if args.linear_solver == "dense" and args.n_dofs > DENSE_MAX_UNKNOWNS:
+        raise UsageError(f"--linear-solver dense takes at most {DENSE_MAX_UNKNOWNS} unknowns; "
+                         f"this mesh has {args.n_dofs}")
     args.memory_estimate = check_memory(args.n_dofs, args.self_contact)
     args.out_prepared = prepare_out(args.out, overwrite=args.overwrite, results=RESULT_FILES,
                                     stale=("snapshot_g*.vtu", "snapshot_g*.png", "snapshots.pvd"))
@@ -219,6 +225,7 @@ def _summary(args, tube, path, snapshot_files) -> dict:
             "kappa_over_mu": args.kappa, "mu": 1.0, "wall_radius": float(p.wall_radius),
             "barrier_dhat": float(p.dhat), "barrier_stiffness": float(p.wall_stiffness),
             "newton_rtol": tube.options.rtol, "linear_solver": tube.linear_solver,
+            "linear_solver_reason": tube.linear_solver_reason,
         },
         definitions=DEFINITIONS,
         provenance=provenance(),

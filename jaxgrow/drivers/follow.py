@@ -166,6 +166,11 @@ def follow(tube, steps, g_max: float, ds: float = 0.01, ds_min: float = 1e-6,
         path.extra.setdefault("arclength", []).append(cp.s[-1])
         path.extra.setdefault("tangent_g", []).append(tg)
         path.extra.setdefault("step_jump", []).append(cp.jump[-1])
+        change = path.inertia_changes[-1] if path.inertia_changes else None
+        if change is not None and "arclength_after" not in change and not first:
+            change["arclength_after"], change["tangent_g_after"] = cp.s[-1], tg
+            flipped = np.sign(change.get("tangent_g_before", tg)) != np.sign(tg)
+            change["kind"] = "fold" if flipped else "bifurcation"
         if stab is not None:
             stab.at_point(path, pt, a, cp, g, tg)
 

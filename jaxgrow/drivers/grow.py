@@ -39,7 +39,16 @@ class GrowOptions:
 def record_state(tube, steps, memory, path: GrowthPath, g, y, params, extra, progress,
                  keep_states, *, iterations, residual, backtracks=0, projected=0, suffix=""):
     """Append the accepted state y at growth g (observables, closed form, the strategy's
-    records) to ``path``; prints one progress line. Returns the updated memory."""
+    records) to ``path``; prints one progress line. Returns the updated memory.
+
+    Where the tube's linear solver reveals the inertia, the number of negative eigenvalues of
+    the exact Hessian at y goes to ``extra["hessian_negative"]`` (one factorization, no
+    eigen-solve), and a change from the previous state is listed in ``path.inertia_changes``
+    (g and arc length, where known, on both sides, and the counts): an equilibrium with a
+    negative eigenvalue is unstable, and a change between two states brackets a fold or a
+    bifurcation (``kind`` "count change"; an arc-length run refines it to "fold" where dg/ds
+    changed sign over the same step, else "bifurcation")."""
+    y_dev = y
     y = np.asarray(y)
     obs = tube.observables(y, params, tube.growth(g))
     path.g.append(float(g))
@@ -59,6 +68,14 @@ def record_state(tube, steps, memory, path: GrowthPath, g, y, params, extra, pro
     records, memory = steps.record(memory, y, params, g, extra)
     for k, v in records.items():
         path.extra.setdefault(k, []).append(v)
+    n_neg = None
+    if tube.solver.provides_inertia:
+        n_neg = tube.hessian_inertia(y_dev, g, params, steps.inertia_args(y_dev, params, extra))
+        counts = path.extra.setdefault("hessian_negative", [])
+        counts.append(n_neg)
+        if len(counts) > 1 and counts[-2] != n_neg:
+            _inertia_change(path, counts)
+        suffix = (f"  unstable ({n_neg} negative)" if n_neg else "") + suffix
     if progress is not None:
         progress(
             f"g={g:.5f}  newton={int(iterations):2d}  residual={float(residual):.1e}"
@@ -66,6 +83,19 @@ def record_state(tube, steps, memory, path: GrowthPath, g, y, params, extra, pro
             + suffix + steps.progress_suffix(path)
         )
     return memory
+
+
+def _inertia_change(path: GrowthPath, counts) -> None:
+    """Record the change of the negative count between the last two accepted states."""
+    rec = {"g_before": path.g[-2], "g_after": path.g[-1], "negative_before": int(counts[-2]),
+           "negative_after": int(counts[-1]), "kind": "count change"}
+    s = path.extra.get("arclength")
+    tg = path.extra.get("tangent_g")
+    if s is not None and len(s) >= 1:  # arc-length runs append these after the record
+        rec["arclength_before"] = float(s[-1])
+    if tg is not None and len(tg) >= 1:
+        rec["tangent_g_before"] = float(tg[-1])
+    path.inertia_changes.append(rec)
 
 
 def predict_step(tube, steps, y_cur, g, g_try, params, extra, y_prev=None, g_prev=None):

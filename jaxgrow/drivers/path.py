@@ -62,6 +62,9 @@ class GrowthPath:
     folds: list = dataclasses.field(default_factory=list)
     critical_modes: list = dataclasses.field(default_factory=list)  # (N, 2) per fold/bifurcation
     fold_states: list = dataclasses.field(default_factory=list)  # (N, 2) displacement per fold
+    # changes of the Hessian's negative-eigenvalue count between consecutive accepted states
+    # (where the linear solver reveals it: extra["hessian_negative"]), see record_state
+    inertia_changes: list = dataclasses.field(default_factory=list)
     last_point: object = None  # the last accepted PathPoint of an arc-length run (to resume)
     cutbacks: int = 0
     status: PathStatus = PathStatus.RUNNING

@@ -95,6 +95,10 @@ class WallSteps:
         """(H, n_total): the exact Hessian and its size."""
         return self.tube.hessian(y, params, self.tube.growth(g)), y.shape[0]
 
+    def inertia_args(self, y, params, extra):
+        """The args of :meth:`stability_operators` at an accepted state with ``extra``."""
+        return (params,)
+
 
 class ContactSteps(WallSteps):
     """Load steps with self-contact: Newton with candidate rebuilds, and the snap rule — a
@@ -154,6 +158,12 @@ class ContactSteps(WallSteps):
 
     def continuation_extra(self, args):
         return {"contact": args[1], "rebuilds": 0}
+
+    def inertia_args(self, y, params, extra):
+        contact = None if extra is None else extra.get("contact")
+        if contact is None:
+            return self.continuation_args(y, params)
+        return (params, contact)
 
     def stability_operators(self, y, params, g, args):
         """The contact Hessian: its dummy unknowns form a decoupled identity block, which the

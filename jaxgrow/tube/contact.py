@@ -11,11 +11,13 @@ solver visits; when a node has used most of its budget the solve stops with NEED
 and the driver rebuilds the list.
 
 Sparse matrix with a changing pattern but static shapes: pair blocks couple nodes far apart
-in the mesh, so the pattern changes with the list. KLU needs unique, sorted coordinates, so
-each build computes the union pattern (outside jit) and pads it to a fixed length with the
-coordinates of m dummy unknowns appended to the system (right-hand side 0, solution 0). The
-padding's explicit zeros lie inside disjoint ``dummy_block`` × ``dummy_block`` diagonal blocks
-of the dummy part, so KLU's block triangular form splits them off as small independent blocks.
+in the mesh, so the pattern changes with the list. The linear solvers need unique, row-major
+sorted coordinates, so each build computes the union pattern (outside jit) and pads it to a
+fixed length with the coordinates of m dummy unknowns appended to the system (right-hand side
+0, solution 0). The padding's explicit zeros lie inside disjoint ``dummy_block`` ×
+``dummy_block`` diagonal blocks of the dummy part, in transposed pairs (i, j), (j, i), so the
+padded pattern stays structurally symmetric (a symmetric solver reads its upper triangle) and
+a sparse LU's block triangular form splits the blocks off as small independent ones.
 """
 
 from __future__ import annotations
@@ -97,10 +99,13 @@ class ContactLayout:
         s = dummy_block
         n_dummy = s * max(1, math.ceil(36 * capacity / (s * (s - 1))))
         m = n_dummy
-        bi, bj = np.meshgrid(np.arange(s), np.arange(s), indexing="ij")
-        off = (bi != bj).ravel()
+        bi, bj = np.triu_indices(s, 1)
+        # each block's off-diagonal slots as transposed pairs (i, j), (j, i): every padding
+        # length is even (nnz_cap − n − m and the symmetric union's nnz − n both are), so a
+        # prefix of this list keeps the pattern structurally symmetric
+        local = np.stack([bi * m + bj, bj * m + bi], axis=1).ravel()
         base = (np.arange(0, m, s)[:, None] * (m + 1)).astype(np.int64)  # block corners
-        dummy_off = (base + (bi.ravel() * m + bj.ravel())[off][None, :]).ravel()
+        dummy_off = (base + local[None, :]).ravel()
         return cls(capacity=int(capacity), n_dummy=n_dummy,
                    nnz_cap=pattern_nnz + 36 * int(capacity) + n_dummy, dummy_off=dummy_off)
 
