@@ -137,7 +137,8 @@ def machine_info():
         "load_average_at_start": list(os.getloadavg()),
         "python": platform.python_version(),
         "versions": {p: version(p) for p in
-                     ("jax", "jaxlib", "klujax", "scipy", "scikit-fem", "numpy", "mkl", "jaxgrow")},
+                     ("jax", "jaxlib", "klujax", "scipy", "scikit-fem", "numpy", "mkl",
+                      "pardiso-mkl-jax", "jaxgrow")},
         "mkl_num_threads_env": os.environ.get("MKL_NUM_THREADS"),
         "jax_backend": jax.default_backend(),
         "git_commit": commit,

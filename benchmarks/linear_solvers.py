@@ -137,7 +137,10 @@ def run_size(label, rounds, skfem_default_every):
 
     solves, steps, st_pred = {}, {}, {}
     for b, t in tubes.items():
-        solves[b] = jax.jit(t.solver.solve)
+        # the pattern a closure constant, as in the package's own solves (its upper-triangle
+        # structure is then computed once, at trace time)
+        solves[b] = jax.jit(lambda v, r, t=t: t.solver.solve(
+            SparseMatrix(pattern.rows, pattern.cols, v), r))
         st_pred[b] = jax.block_until_ready(newton_init(t.problem, y_pred, args, t.options))
         steps[b] = jax.jit(lambda s, a, t=t: newton_step(t.problem, s, a, t.options))
     peer = SkfemPeer(ref, G_STATE)
@@ -154,7 +157,7 @@ def run_size(label, rounds, skfem_default_every):
     pieces = [("assembly", lambda: jax.block_until_ready(vg(y, *args)[1]
                                                       + hv(y, args).sum()), 1)]
     for b in BACKENDS:
-        pieces += [(f"solve_{b}", lambda b=b: jax.block_until_ready(solves[b](H, rhs)), 1),
+        pieces += [(f"solve_{b}", lambda b=b: jax.block_until_ready(solves[b](H.values, rhs)), 1),
                    (f"newton_{b}", lambda b=b: jax.block_until_ready(steps[b](st_pred[b], args)),
                     1)]
     pieces += [("splu", lambda: spla.splu(A_csc).solve(b_np), 1),
@@ -209,7 +212,7 @@ def run_size(label, rounds, skfem_default_every):
     # the backends agree on the solution (same matrix, same right-hand side)
     x_ref = spla.splu(A_csc).solve(b_np)
     out["solution_rel_diff_to_splu"] = {
-        b: float(np.linalg.norm(np.asarray(solves[b](H, rhs)) - x_ref) / np.linalg.norm(x_ref))
+        b: float(np.linalg.norm(np.asarray(solves[b](H.values, rhs)) - x_ref) / np.linalg.norm(x_ref))
         for b in BACKENDS}
     return out
 

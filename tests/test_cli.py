@@ -13,6 +13,7 @@ import pytest
 import jaxgrow
 from jaxgrow import theory
 from jaxgrow.cli import main
+from jaxgrow.solvers.backends import default_linear_solver
 
 
 def run(capsys, *argv):
@@ -93,9 +94,9 @@ def test_grow_bad_input(tmp_path, change, word):
     assert not out.exists()
 
 
-@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"),
-                    reason=f"no MKL wheel for {platform.machine()} (the test extra installs it on "
-                    "x86-64, and conftest stops the session where it is missing)")
+@pytest.mark.skipif(not (platform.machine() == "x86_64" and sys.platform == "linux"),
+                    reason=f"no oneMKL for {platform.machine()} (the default install brings it "
+                    "on x86-64 Linux, and conftest stops the session where it does not load)")
 def test_grow_with_pardiso_matches_klu(tmp_path, capsys):
     runs = {}
     for ls in ("klu", "pardiso"):
@@ -105,6 +106,11 @@ def test_grow_with_pardiso_matches_klu(tmp_path, capsys):
         runs[ls] = json.loads((out / "summary.json").read_text())
     assert runs["pardiso"]["parameters"]["linear_solver"] == "pardiso"
     assert runs["klu"]["parameters"]["linear_solver"] == "klu"
+    assert runs["klu"]["parameters"]["linear_solver_reason"] == "chosen by the caller"
+    assert runs["klu"]["provenance"]["linear_solver"]["default"] == "pardiso"
+    # PARDISO's factorization reports the inertia at every state: a stable smooth path
+    assert runs["pardiso"]["hessian_negative"] == [0] * len(runs["pardiso"]["g"])
+    assert "hessian_negative" not in runs["klu"]
     np.testing.assert_allclose(runs["pardiso"]["inner_radius"], runs["klu"]["inner_radius"],
                                rtol=1e-12)
     assert runs["pardiso"]["newton_iterations"] == runs["klu"]["newton_iterations"]
@@ -280,7 +286,9 @@ def test_xla_cache_leaves_jax_own_settings_alone(tmp_path):
 
 
 def test_cached_programs_give_the_same_numbers(tmp_path):
-    """A run compiled afresh and the same run from the on-disk cache agree bit for bit."""
+    """A run compiled afresh and the same run from the on-disk cache agree bit for bit; with the
+    default linear solver the second run compiles nothing new (every program of the first,
+    the solver's included, was cached: the entries do not change)."""
     cache = tmp_path / "cache"
     env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
     env["JAXGROW_XLA_CACHE"] = str(cache)
@@ -292,8 +300,12 @@ def test_cached_programs_give_the_same_numbers(tmp_path):
                                str(out)], capture_output=True, text=True, timeout=300, env=env)
         assert proc.returncode == 0, proc.stderr
         runs.append(json.loads((out / "summary.json").read_text()))
+        entries = sorted(p.name for p in cache.iterdir())
         if i == 0:
-            assert len(list(cache.iterdir())) > 10  # the first run filled the cache
+            assert len(entries) > 10  # the first run filled the cache
+            first = entries
+    assert entries == first
+    assert runs[0]["parameters"]["linear_solver"] == default_linear_solver()[0]
     assert runs[0]["inner_radius"] == runs[1]["inner_radius"]
     assert runs[0]["newton_iterations"] == runs[1]["newton_iterations"]
     assert abs(runs[1]["inner_radius"][-1] / runs[1]["inner_radius_theory"][-1] - 1) < 1e-3

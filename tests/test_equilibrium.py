@@ -221,3 +221,28 @@ def test_non_uniform_growth_solve_projected_phase_reaches_the_exact_newton_equil
     assert int(exact.status) == 0 and int(exact.iteration) > 3 * int(hybrid.iterations)
     np.testing.assert_allclose(np.asarray(hybrid.y), np.asarray(exact.y), atol=1e-8)
     assert EQUILIBRIUM_PSD_RTOL > tube.options.rtol
+
+
+def test_gradients_are_the_same_with_every_linear_solver():
+    """The implicit-function gradient (reverse and forward mode) of the observables with
+    respect to g, through equilibria solved and differentiated with KLU, PARDISO and the dense
+    backend: the same to round-off (the backends are independent factorizations)."""
+    import platform
+    import sys
+
+    names = ["klu", "dense"] + (["pardiso"] if platform.machine() == "x86_64"
+                                and sys.platform == "linux" else [])
+    pts = make_points()
+    grads = {}
+    for name in names:
+        t = jg.ConfinedTube(jg.annulus_mesh(0.6, 48, 6), linear_solver=name)
+        eq = make_equilibrium(t)
+        p = t.params
+        y0 = t.initial_displacement(p)
+        f = lambda s, t=t, eq=eq, p=p, y0=y0: observables(t, p, eq(p, t.growth(s), y0).y, pts)  # noqa: E731
+        grads[name] = (np.asarray(jax.jacrev(f)(1.1)), np.asarray(jax.jacfwd(f)(1.1)))
+    ref = grads["klu"][0]
+    assert np.all(np.abs(ref) > 1e-4)
+    for name, (rev, fwd) in grads.items():
+        np.testing.assert_allclose(rev, ref, rtol=1e-8, err_msg=name)
+        np.testing.assert_allclose(fwd, ref, rtol=1e-8, err_msg=name)

@@ -186,7 +186,13 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path):
 
 
 @pytest.mark.slow
-def test_vmapped_sweep_and_single_runs_give_the_same_events():
+def test_vmapped_sweep_and_single_runs_give_the_same_events(monkeypatch):
+    """With KLU (named: JAXGROW_LINEAR_SOLVER). The smooth stage ends just before the crease,
+    where the Hessian is nearly singular and the last state carries round-off amplified by
+    1/λ_min; the contact stage starts there. With PARDISO the vmapped and the single smooth
+    stage of A/B = 0.65 end 2e-6 B apart and the crease event then differs by a step (1.25
+    against 1.2428, measured); with KLU they agree to 1e-8."""
+    monkeypatch.setenv("JAXGROW_LINEAR_SOLVER", "klu")
     cases = [Case(0.6), Case(0.65)]
     batch = sweep.run_batch(cases, TINY, "vmap")
     for c, b in zip(cases, batch):
@@ -267,3 +273,19 @@ def test_a_range_count_beyond_the_limit_is_refused_before_it_is_made():
     with pytest.raises(ValueError, match="count in"):
         sweep.parse_range("0.5:0.9:1000000000000", "--ab")
     assert len(sweep.parse_range(f"0.5:0.9:{sweep.MAX_RANGE_COUNT}")) == sweep.MAX_RANGE_COUNT
+
+
+@pytest.mark.slow
+def test_smooth_stage_is_the_same_with_klu_and_pardiso(monkeypatch, smooth_pair):
+    """The sweep's smooth stage with the linear solver chosen by JAXGROW_LINEAR_SOLVER (as for
+    every model a sweep builds): KLU against the default run of the fixture."""
+    from jaxgrow.solvers.backends import default_linear_solver
+
+    # where KLU is the default, the dense backend is the second factorization
+    other = "klu" if default_linear_solver()[0] != "klu" else "dense"
+    cases, _, sq = smooth_pair
+    monkeypatch.setenv("JAXGROW_LINEAR_SOLVER", other)
+    again = sweep.smooth_stage(cases, TINY, "sequential")
+    for c, a, b in zip(cases, sq, again):
+        assert a["g"] == b["g"], c
+        np.testing.assert_allclose(a["y"], b["y"], rtol=0, atol=1e-6)  # see the vmap test

@@ -52,6 +52,14 @@ DEFINITIONS = {
     "lowest_eigenvalues": "with --stability K: the K smallest-|λ| eigenvalues of the "
                           "Hessian (units μ), rigid rotation excluded",
     "n_negative": "with --stability: how many of those are negative",
+    "hessian_negative": "where the linear solver's factorization reveals it (pardiso, dense): "
+                        "the number of negative eigenvalues of the exact Hessian at each "
+                        "accepted state (its inertia; > 0: an unstable equilibrium)",
+    "inertia_changes": "each change of hessian_negative between consecutive states: g (and "
+                       "with --arclength s, dg/ds) before and after, the counts, and kind: "
+                       "fold (dg/ds changed sign over the step), bifurcation (it did not), or "
+                       "count change (a run without --arclength)",
+    "linear_solver": "the sparse direct solver used; linear_solver_reason: why it was chosen",
     "phase": "crease, crease-then-detach, detach, detach-then-crease or none (order of events)",
 }
 

@@ -32,6 +32,8 @@ CASES = [
     ("upper bound", "grow --ab 0.6 --g-max 1.1 --n-theta 100000 --out {new}"),
     ("upper bound", "grow --ab 0.6 --g-max 1.1 --n-r 10000 --out {new}"),
     ("upper bound", "grow --ab 0.6 --g-max 1.1 --steps 1000000 --out {new}"),
+    ("upper bound", "grow --ab 0.6 --g-max 1.1 --linear-solver dense --n-theta 512 --n-r 32 "
+                    "--out {new}"),
     ("upper bound", "stability --ab 0.6 --n-theta 100000 --n-r 10000"),
     ("upper bound", "stability --ab 0.6 --n-max 100000"),
     ("upper bound", "infer --observed {contour} --ab 0.6 --n-theta 100000 --out {new}"),

@@ -65,9 +65,12 @@ class _Stability:
     def at_point(self, path, pt, a, cp, g, tg):
         r = self.tube.lowest_modes(pt.y, g, self.params, self.k, args=a)
         lam = np.asarray(r.values)
-        n_neg = int(np.sum(lam < 0))
         path.extra.setdefault("lowest_eigenvalues", []).append(lam.tolist())
-        path.extra.setdefault("n_negative", []).append(n_neg)
+        path.extra.setdefault("n_negative", []).append(int(np.sum(lam < 0)))
+        # the count that triggers a bisection: the factorization's inertia where the solver
+        # reveals it (exact, however many negatives), else the negatives among the k computed
+        counts = path.extra.get("hessian_negative")
+        n_neg = counts[-1] if counts and counts[-1] >= 0 else int(np.sum(lam < 0))
         # a fold found in this step is listed before its first point past it (this one): its
         # critical mode is this point's eigenvector of smallest |λ|
         for _ in cp.folds[len(self.fold_modes):]:
@@ -120,12 +123,13 @@ def follow(tube, steps, g_max: float, ds: float = 0.01, ds_min: float = 1e-6,
 
     ``stability`` = k > 0: at every accepted point the k eigenvalues of smallest |λ|
     (the tube's ``lowest_modes``) go to ``extra["lowest_eigenvalues"]`` and the number of
-    negative ones to ``extra["n_negative"]``. Where that number changes over a step with
-    no fold, a bifurcation is listed in ``path.folds`` (kind "bifurcation", g located by
+    negative ones to ``extra["n_negative"]``. Where the negative count changes over a step
+    with no fold (the factorization's inertia, ``extra["hessian_negative"]``, where the linear
+    solver reveals it; else ``n_negative``), a bifurcation is listed in ``path.folds`` (kind "bifurcation", g located by
     bisection, ``mode``: the crossing eigenvector's wavenumber); a change whose bisected
     eigenvalue is not ≈ 0 (|λ| > 10⁻³ × the largest of the k) is only counted in
     ``extra["ignored_count_changes"]``. ``n_negative`` is the inertia only while it is
-    small. The eigenvector of every fold and bifurcation is in ``path.critical_modes``.
+    small; ``hessian_negative`` always is. The eigenvector of every fold and bifurcation is in ``path.critical_modes``.
 
     ``branch = (y_b, g_b, mode, eps)`` starts instead on the branch bifurcating from y_b
     at g_b along ``mode``, at metric distance eps (the sign picks the half of a
@@ -210,7 +214,9 @@ def _failed(path: GrowthPath, throw: bool) -> GrowthPath:
 
 def bisect_bifurcation(tube, step_fn, pt, h, args, n0, n1, s0, params, k, halvings=14):
     """Bisect the step (pt, length h) for the first change of the number of negative
-    eigenvalues from n0. Returns (record, state (N, 2), eigenvector (N, 2)) at the first point
+    eigenvalues from n0 (counted by the factorization where the linear solver reveals the
+    inertia, so each bisection point costs one factorization; else by the k eigenvalues).
+    Returns (record, state (N, 2), eigenvector (N, 2)) at the first point
     found past the change (within h·2⁻ʰᵃˡᵛⁱⁿᵍˢ of it in arc length)."""
     lo, hi = 0.0, h
     best = None
@@ -221,21 +227,30 @@ def bisect_bifurcation(tube, step_fn, pt, h, args, n0, n1, s0, params, k, halvin
         j = int(np.argmin(np.abs(lam)))
         return lam, np.asarray(r.vectors)[:, j], float(lam[j])
 
+    def count_at(new):
+        """(negative count, modes or None): from the factorization where the solver reveals
+        the inertia (no eigen-solve), else from the k eigenvalues."""
+        if tube.solver.provides_inertia:
+            return tube.hessian_inertia(new.y, float(new.lam), params, args), None
+        m = modes_at(new)
+        return int(np.sum(m[0] < 0)), m
+
     for _ in range(halvings):
         mid = 0.5 * (lo + hi)
         new, st = step_fn(pt, mid, args, None)
         if int(st.status) != NewtonStatus.CONVERGED:
             break
-        lam, vec, lam_j = modes_at(new)
-        if int(np.sum(lam < 0)) == n0:
+        n_mid, modes = count_at(new)
+        if n_mid == n0:
             lo = mid
         else:
             hi = mid
-            best = (new, vec, lam_j)
+            best = (new, modes)
     if best is None:  # nothing converged past the change: the step's end point
         new, _ = step_fn(pt, h, args, None)
-        best = (new, *modes_at(new)[1:])
-    new, vec, lam_b = best
+        best = (new, None)
+    new, modes = best
+    _, vec, lam_b = modes_at(new) if modes is None else modes
     rec = {"g": float(new.lam), "arclength": float(s0 + hi), "kind": "bifurcation",
            "mode": tube.mode_number(vec, params), "negative_before": int(n0),
            "negative_after": int(n1), "eigenvalue": lam_b, "arclength_bracket": float(hi - lo)}

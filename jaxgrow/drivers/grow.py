@@ -43,7 +43,7 @@ def record_state(tube, steps, memory, path: GrowthPath, g, y, params, extra, pro
 
     Where the tube's linear solver reveals the inertia, the number of negative eigenvalues of
     the exact Hessian at y goes to ``extra["hessian_negative"]`` (one factorization, no
-    eigen-solve), and a change from the previous state is listed in ``path.inertia_changes``
+    eigen-solve; −1 where that factorization failed), and a change from the previous state is listed in ``path.inertia_changes``
     (g and arc length, where known, on both sides, and the counts): an equilibrium with a
     negative eigenvalue is unstable, and a change between two states brackets a fold or a
     bifurcation (``kind`` "count change"; an arc-length run refines it to "fold" where dg/ds
@@ -70,10 +70,14 @@ def record_state(tube, steps, memory, path: GrowthPath, g, y, params, extra, pro
         path.extra.setdefault(k, []).append(v)
     n_neg = None
     if tube.solver.provides_inertia:
-        n_neg = tube.hessian_inertia(y_dev, g, params, steps.inertia_args(y_dev, params, extra))
+        try:
+            n_neg = tube.hessian_inertia(y_dev, g, params,
+                                         steps.inertia_args(y_dev, params, extra))
+        except RuntimeError:  # a failed factorization: the count is unknown (−1)
+            n_neg = -1
         counts = path.extra.setdefault("hessian_negative", [])
         counts.append(n_neg)
-        if len(counts) > 1 and counts[-2] != n_neg:
+        if len(counts) > 1 and counts[-2] != n_neg and min(counts[-2:]) >= 0:
             _inertia_change(path, counts)
         suffix = (f"  unstable ({n_neg} negative)" if n_neg else "") + suffix
     if progress is not None:

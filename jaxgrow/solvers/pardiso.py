@@ -18,11 +18,16 @@ Reproducibility: MKL's dynamic threading is switched off and PARDISO runs in its
 conditional-numerical-reproducibility mode for the fixed thread count (``iparm[33]``), so a
 run repeated on the same machine with the same ``MKL_NUM_THREADS`` gives the same bits.
 
-Derivatives (:meth:`~jaxgrow.solvers.linear.LinearSolver.solve`) are implicit, and the adjoint
-solve factors the matrix again (phase 23, the analysis reused) rather than solving with
-factors kept from the forward pass: the native factors are stored per pattern, and between
-the two passes other matrices with the same pattern (the rest of a Newton solve) may have
-replaced them.
+Every solve here is one call that factors and solves (phase 23): the factors live with the
+pattern's analysis and are replaced by the next factorization of that pattern. A factorization
+kept for many solves (:meth:`Pardiso.factor`, the eigen-solver's) is KLU's, with PARDISO's
+inertia: ``pardiso-mkl-jax``'s solves against kept factors (phase 33) corrupted the heap on a
+bifurcating branch of the tube (``notebooks/bifurcation.ipynb`` aborted under
+``MALLOC_CHECK_=3`` inside the eigen-solver, and ran through with KLU's kept factors). Derivatives
+(:meth:`~jaxgrow.solvers.linear.LinearSolver.solve`) are implicit, and the adjoint solve
+factors the matrix again (the analysis reused) rather than solving with factors kept from the
+forward pass: between the two passes other matrices with the same pattern (the rest of a
+Newton solve) may have replaced them (a phase-33 solve then silently uses the other matrix).
 
 Only the upper triangle is passed to PARDISO, so the pattern must be structurally symmetric
 with every diagonal entry present, and the values symmetric to 10⁻⁸ of the largest entry;
@@ -33,11 +38,13 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .klu import KLU
 from .linear import Factorization, LinearResult, LinearSolver, SparseMatrix, numpy_or_none
 
 __all__ = ["Pardiso", "check_available", "mkl_problem", "mkl_threads", "SYMMETRY_RTOL",
@@ -46,10 +53,18 @@ __all__ = ["Pardiso", "check_available", "mkl_problem", "mkl_threads", "SYMMETRY
 SYMMETRY_RTOL = 1e-8
 """Largest |A_ij − A_ji| / max|A| accepted: PARDISO reads only the upper triangle."""
 
+FACTOR_CACHE = 8
+"""Factorizations kept (one per sparsity pattern; a self-contact run makes a new pattern at
+each candidate rebuild, and at 80k unknowns one set of factors is ~100 MB); an evicted one is
+analysed again on its next use."""
+
 
 @functools.cache
 def _pmj():
-    """The ``pardiso_mkl_jax`` module with MKL's dynamic threading switched off."""
+    """The ``pardiso_mkl_jax`` module with MKL's dynamic threading switched off, and its cache
+    of factorizations (one per sparsity pattern, each holding its factors) bounded by
+    :data:`FACTOR_CACHE` unless ``PARDISO_MKL_JAX_FACTOR_CACHE`` says otherwise."""
+    os.environ.setdefault("PARDISO_MKL_JAX_FACTOR_CACHE", str(FACTOR_CACHE))
     import pardiso_mkl_jax  # noqa: PLC0415  (optional backend, loaded on first use)
     from pardiso_mkl_jax import _mkl_loader  # noqa: PLC0415
 
@@ -114,6 +129,7 @@ def upper_structure(rows, cols, n: int) -> UpperStructure:
     r_np, c_np = numpy_or_none(rows), numpy_or_none(cols)
     if r_np is not None and c_np is not None:
         return _upper_structure_numpy(r_np.astype(np.int64), c_np.astype(np.int64), n, n_up)
+    rows, cols = jnp.asarray(rows), jnp.asarray(cols)
     r64, c64 = rows.astype(jnp.int64), cols.astype(jnp.int64)
     key = r64 * n + c64
     tkey = c64 * n + r64
@@ -159,7 +175,7 @@ def _prepared(matrix: SparseMatrix, n: int):
             asym > SYMMETRY_RTOL * scale, LinearResult.NOT_SYMMETRIC,
             LinearResult.SUCCESSFUL))).astype(jnp.int32)
     # a refused matrix is replaced by the identity on its pattern, so PARDISO never sees it
-    eye = jnp.where(matrix.rows[take] == matrix.cols[take], 1.0, 0.0)
+    eye = jnp.where(jnp.asarray(matrix.rows)[take] == jnp.asarray(matrix.cols)[take], 1.0, 0.0)
     vals = jnp.where(result == LinearResult.SUCCESSFUL, v[take], eye)
     # the analysis is keyed by content: a pattern-only stand-in for the values makes it one
     # analysis per pattern (values do not enter it, see module doc)
@@ -193,30 +209,33 @@ class Pardiso(LinearSolver):
         x = x[0] if rhs.ndim == 1 else x.T
         return _nan_unless(result, x)
 
-    def factor(self, matrix: SparseMatrix, n: int) -> Factorization:
+    def inertia(self, matrix: SparseMatrix, n: int):
+        """(n_negative, result) from one LDLᵀ factorization (and a solve with b = 0)."""
+        return self._factor_inertia(matrix, n)
+
+    def _factor_inertia(self, matrix: SparseMatrix, n: int):
         from pardiso_mkl_jax import primitive  # noqa: PLC0415
 
         indptr, indices, vals, token, result = _prepared(matrix, n)
-        token, iparm = primitive.factor(
-            token, indptr, indices, vals,
+        zero = jnp.zeros((1, n), jnp.float64)
+        _, iparm, _ = primitive.factor_and_solve_stateful(
+            token, indptr, indices, vals, zero,
             matrix_type=_pmj().MatrixType.REAL_SYMMETRIC_INDEFINITE, options=_options())
         n_neg = jnp.where(result == LinearResult.SUCCESSFUL, iparm[22], -1).astype(jnp.int32)
-        return Factorization((token, indptr, indices, vals), n_neg, result)
+        return n_neg, result
+
+    def factor(self, matrix: SparseMatrix, n: int) -> Factorization:
+        """A kept factorization for repeated solves: KLU's factors (see the module doc), with
+        the inertia and result code of PARDISO's LDLᵀ of the same matrix."""
+        n_neg, result = self._factor_inertia(matrix, n)
+        kept = _KLU.factor(matrix, n)
+        return Factorization(kept, n_neg, result)
 
     def solve_factored(self, factors: Factorization, rhs):
-        from pardiso_mkl_jax import primitive  # noqa: PLC0415
-
-        token, indptr, indices, vals = factors.handle
-        b = rhs[None, :] if rhs.ndim == 1 else rhs.T
-        x, _, _ = primitive.solve_stateful(
-            token, indptr, indices, vals, jnp.asarray(b, jnp.float64),
-            matrix_type=_pmj().MatrixType.REAL_SYMMETRIC_INDEFINITE, options=_options())
-        x = x[0] if rhs.ndim == 1 else x.T
-        return _nan_unless(factors.result, x)
+        return _nan_unless(factors.result, _KLU.solve_factored(factors.handle, rhs))
 
     def release(self, factors: Factorization, result):
-        from pardiso_mkl_jax import primitive  # noqa: PLC0415
+        return _KLU.release(factors.handle, result)
 
-        token = factors.handle[0]
-        status = primitive.release(token, dependency=result)
-        return jax.tree_util.tree_map(lambda a: a + 0 * status.astype(a.dtype), result)
+
+_KLU = KLU()
