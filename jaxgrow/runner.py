@@ -202,9 +202,11 @@ def evolution_run(spec, n_theta, n_r, out_dir, draw, progress=None):
         "invalid_states_g": bad, "invalid_states": bad_why, "cutbacks": path.cutbacks,
         "wall_time_s": wall_s,
         "caption": caption,
-        "path": {"g": path.g, **{k: path.extra[k] for k in (
-            "max_wall_gap", "min_groove_angle_deg", "lumen_area", "active_inner_contacts",
-            "active_outer_contacts")}},
+        "path": {"g": path.g, "newton_iterations": path.newton_iterations,
+                 **{k: path.extra[k] for k in (
+                     "max_wall_gap", "min_groove_angle_deg", "lumen_area",
+                     "active_inner_contacts", "active_outer_contacts", "hessian_negative")
+                    if k in path.extra}},
     }
     return record, name
 

@@ -30,11 +30,18 @@ def test_readme_python_examples_run():
     status, a_fe, a_exact = out.getvalue().split()[:3]
     assert status == "converged"
     assert abs(float(a_fe) / float(a_exact) - 1) < 1e-3
-    # the PARDISO example ("Faster solves on large meshes"): a 64×8 mesh, closed form at 3e-3
-    line = [s for s in out.getvalue().splitlines() if s.startswith("PARDISO:")]
+    # the example of "Linear solvers": the default backend on a 64×8 mesh, closed form at
+    # 3e-3, and (where the backend reveals the inertia) a stable path: no negative eigenvalue
+    from jaxgrow.solvers.backends import default_linear_solver
+
+    name = default_linear_solver()[0]
+    line = [s for s in out.getvalue().splitlines() if s.startswith(f"{name.upper()}:")]
     assert len(line) == 1
     a_fe, a_exact = line[0].split()[1:]
     assert abs(float(a_fe) / float(a_exact) - 1) < 3e-3
+    neg = [s for s in out.getvalue().splitlines() if s.startswith("negative Hessian")][0]
+    if name == "pardiso":
+        assert neg.endswith("[0, 0, 0, 0, 0, 0]"), neg
     states = ns["states"]
     assert (states.status == 0).all()
 
