@@ -1,8 +1,9 @@
 """What a solve will need of the machine, checked before it starts.
 
-The estimate of peak memory is an affine fit to the peak resident memory of one growth step
-(compile, assemble, factorize, solve) measured on meshes from 64×8 to 2048×128
-(``benchmarks/memory.py``, results in ``benchmarks/results/memory.json``):
+The estimate of peak memory is an affine bound on the peak resident memory of one growth step
+(compile, assemble, factorize, solve) measured on meshes from 64×8 to 1024×128 with each
+linear solver (``benchmarks/memory.py``; KLU in ``benchmarks/results/memory.json``, PARDISO,
+whose peaks are the higher, in ``benchmarks/results/memory_pardiso.json``):
 
     bytes ≈ BASE_BYTES + PER_DOF_BYTES · n_dofs        (+ CONTACT_BASE_BYTES with self-contact)
 
@@ -18,11 +19,12 @@ import os
 __all__ = ["BASE_BYTES", "PER_DOF_BYTES", "CONTACT_BASE_BYTES", "MARGIN", "LIMIT_VARIABLE",
            "estimate_bytes", "available_bytes", "parse_bytes", "check_memory", "format_bytes"]
 
-#: the interpreter, JAX and the compiled programs (measured: 0.45–0.52 GB on the smallest meshes)
-BASE_BYTES = 0.55e9
+#: the interpreter, JAX, the solver libraries and the compiled programs (measured: 0.45–0.52 GB
+#: on the smallest meshes with KLU, 0.64 GB with PARDISO)
+BASE_BYTES = 0.7e9
 #: per degree of freedom: mesh arrays, sparse Hessian, its factors, Newton work arrays
-#: (measured: 3.8–6.3 kB between 17k and 526k unknowns)
-PER_DOF_BYTES = 5.5e3
+#: (measured between 17k and 264k unknowns: 3.8–6.3 kB with KLU, 6.9–7.2 kB with PARDISO)
+PER_DOF_BYTES = 7.5e3
 #: the self-contact programs and their candidate arrays
 CONTACT_BASE_BYTES = 0.35e9
 #: the estimate is multiplied by this before it is compared with what is available

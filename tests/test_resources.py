@@ -14,12 +14,14 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def test_the_estimate_bounds_the_measured_peaks():
-    """Every peak resident memory measured in benchmarks/results/memory.json lies below the
-    estimate (margin included), and the estimate exceeds it by less than 2.5× above 100k
-    unknowns (where the per-unknown term dominates)."""
-    with open(os.path.join(HERE, "..", "benchmarks", "results", "memory.json")) as fh:
-        runs = json.load(fh)["runs"]
-    assert len(runs) >= 6
+    """Every peak resident memory measured with KLU (benchmarks/results/memory.json) and with
+    PARDISO (memory_pardiso.json) lies below the estimate (margin included), and the estimate
+    exceeds it by less than 2.5× above 100k unknowns (where the per-unknown term dominates)."""
+    runs = []
+    for name in ("memory.json", "memory_pardiso.json"):
+        with open(os.path.join(HERE, "..", "benchmarks", "results", name)) as fh:
+            runs += json.load(fh)["runs"]
+    assert len(runs) >= 12
     for r in runs:
         est = rs.estimate_bytes(r["n_dofs"], r["self_contact"])
         assert r["peak_rss_bytes"] < est, r
