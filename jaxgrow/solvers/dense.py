@@ -31,6 +31,10 @@ class Dense(LinearSolver):
     name = "dense"
     provides_inertia = True
 
+    def _solve_primal(self, matrix: SparseMatrix, rhs):
+        # a plain solve needs no inertia: skip factor()'s eigvalsh
+        return jnp.linalg.solve(densify(matrix, rhs.shape[0]), rhs)
+
     def factor(self, matrix: SparseMatrix, n: int) -> Factorization:
         a = densify(matrix, n)
         lu, piv = jsl.lu_factor(a)

@@ -182,17 +182,12 @@ class LinearSolver:
         """(n_negative, result) of the n×n ``matrix`` from one factorization (n_negative −1
         where the backend does not reveal it)."""
         factors = self.factor(matrix, n)
-        out = self.release(factors, (factors.n_negative, factors.result))
-        return out
+        return self.release(factors, (factors.n_negative, factors.result))
 
     def __call__(self, matrix: SparseMatrix, rhs):
         return self.solve(matrix, rhs)
 
 
-def _is_concrete(*arrays) -> bool:
-    return not any(isinstance(a, jax.core.Tracer) for a in arrays)
-
-
 def numpy_or_none(a):
     """``a`` as a NumPy array when it is concrete (not traced), else None."""
-    return np.asarray(a) if _is_concrete(a) else None
+    return None if isinstance(a, jax.core.Tracer) else np.asarray(a)
