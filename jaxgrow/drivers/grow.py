@@ -43,8 +43,8 @@ def record_state(tube, steps, memory, path: GrowthPath, g, y, params, extra, pro
 
     Where the tube's linear solver reveals the inertia, the number of negative eigenvalues of
     the exact Hessian at y goes to ``extra["hessian_negative"]`` (one factorization, no
-    eigen-solve; −1 where that factorization failed), and a change from the previous state is listed in ``path.inertia_changes``
-    (g and arc length, where known, on both sides, and the counts): an equilibrium with a
+    eigen-solve; −1 where that factorization failed), and a change from the previous state is
+    listed in ``path.inertia_changes`` (g and arc length, where known, on both sides, and the counts): an equilibrium with a
     negative eigenvalue is unstable, and a change between two states brackets a fold or a
     bifurcation (``kind`` "count change"; an arc-length run refines it to "fold" where dg/ds
     changed sign over the same step, else "bifurcation")."""
@@ -79,7 +79,7 @@ def record_state(tube, steps, memory, path: GrowthPath, g, y, params, extra, pro
         counts.append(n_neg)
         if len(counts) > 1 and counts[-2] != n_neg and min(counts[-2:]) >= 0:
             _inertia_change(path, counts)
-        suffix = (f"  unstable ({n_neg} negative)" if n_neg else "") + suffix
+        suffix = (f"  unstable ({n_neg} negative)" if n_neg > 0 else "") + suffix
     if progress is not None:
         progress(
             f"g={g:.5f}  newton={int(iterations):2d}  residual={float(residual):.1e}"
