@@ -68,7 +68,6 @@ def record_state(tube, steps, memory, path: GrowthPath, g, y, params, extra, pro
     records, memory = steps.record(memory, y, params, g, extra)
     for k, v in records.items():
         path.extra.setdefault(k, []).append(v)
-    n_neg = None
     if tube.solver.provides_inertia:
         try:
             n_neg = tube.hessian_inertia(y_dev, g, params,
