@@ -256,3 +256,17 @@ def test_environment_variable_chooses_the_default(monkeypatch):
     monkeypatch.setenv("JAXGROW_LINEAR_SOLVER", "lu")
     with pytest.raises(ValueError, match="JAXGROW_LINEAR_SOLVER must be one of"):
         default_linear_solver()
+
+
+@pytest.mark.parametrize("name", [pytest.param("pardiso", marks=needs_mkl), "dense", "klu"])
+def test_solve_with_inertia_matches_dense_solve_and_eigenvalue_count(name):
+    M, A = _indefinite_grid(shift=2.0, seed=3)
+    n = A.shape[0]
+    rhs = jnp.asarray(np.random.default_rng(1).standard_normal(n))
+    solver = linear_solver(name)
+    x, n_neg, result = jax.jit(solver.solve_inertia)(M, rhs)
+    assert int(result) == LinearResult.SUCCESSFUL
+    np.testing.assert_allclose(np.asarray(x), np.linalg.solve(A, np.asarray(rhs)), rtol=1e-9,
+                               atol=1e-12)
+    expected = int(np.sum(np.linalg.eigvalsh(A) < 0)) if solver.provides_inertia else -1
+    assert int(n_neg) == expected

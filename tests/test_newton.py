@@ -558,3 +558,51 @@ def test_psd_phase_with_a_sparse_solver_under_vmap():
         assert int(batched.n_projected[i]) == int(one.n_projected)
         g = jax.grad(f)(one.y, a[i])
         assert float(jnp.linalg.norm(g)) < 1e-9
+
+
+# ---------------------------------------------------------------- inertia correction
+def _double_well():
+    """f(x, y) = x²/2 + y⁴/4 − y²/2 + 0.01·y: a saddle near (0, 0.01) and minima near
+    y = ±1 (the roots of y³ − y + 0.01 = 0); H = diag(1, 3y² − 1) is indefinite for
+    |y| < 1/√3."""
+    def f(v, args):
+        x, y = v[0], v[1]
+        return 0.5 * x ** 2 + 0.25 * y ** 4 - 0.5 * y ** 2 + 0.01 * y
+
+    def inertia_solve(H, rhs, delta, args):
+        A = H + delta * jnp.eye(2)
+        return jnp.linalg.solve(A, rhs), jnp.sum(jnp.linalg.eigvalsh(A) < 0).astype(jnp.int32)
+
+    base = make_problem(f)
+    return base, base._replace(inertia_solve=inertia_solve)
+
+
+def test_inertia_corrected_newton_goes_downhill_from_a_saddle_to_the_minimum():
+    base, corrected = _double_well()
+    y0 = jnp.array([0.3, 0.0])  # H indefinite here
+    opts = NewtonOptions(rtol=1e-12, max_iterations=100)
+    st = solve(corrected, y0, None, opts)
+    assert int(st.status) == NewtonStatus.CONVERGED
+    roots = np.roots([1.0, 0.0, -1.0, 0.01])
+    y_min = float(np.min(roots.real))  # the lower well (the tilt +0.01·y favours y < 0)
+    assert abs(float(st.y[1]) - y_min) < 1e-10 and abs(float(st.y[0])) < 1e-10
+    assert int(st.n_shifted) >= 1 and float(st.shift) == 0.0  # ends with exact Newton steps
+    assert int(st.n_factorizations) >= int(st.iteration) + int(st.n_shifted)
+    assert 3 * float(st.y[1]) ** 2 - 1 > 0  # a minimum: H = diag(1, 3y² − 1) definite
+    # 1e-6 above the saddle, where exact Newton's y-step −f'(y)/f''(y) points back at it, the
+    # shifted direction −(H + δI)⁻¹∇f leaves it downhill, into the upper well
+    saddle = float(np.sort(roots.real)[1])
+    near = solve(corrected, jnp.array([1e-3, saddle + 1e-6]), None, opts)
+    assert int(near.status) == NewtonStatus.CONVERGED
+    assert abs(float(near.y[1]) - float(np.max(roots.real))) < 1e-10
+
+
+def test_inertia_corrected_newton_is_exact_newton_where_the_hessian_is_definite():
+    # started inside the well (H positive definite), every direction is the exact Newton one:
+    # same iterates to round-off as the plain solver, no shift ever taken
+    base, corrected = _double_well()
+    y0 = jnp.array([0.2, -1.3])
+    opts = NewtonOptions(rtol=1e-12, max_iterations=50)
+    a, b = solve(base, y0, None, opts), solve(corrected, y0, None, opts)
+    assert int(b.n_shifted) == 0 and int(a.iteration) == int(b.iteration)
+    np.testing.assert_allclose(np.asarray(b.y), np.asarray(a.y), rtol=0, atol=1e-14)

@@ -184,6 +184,14 @@ class LinearSolver:
         factors = self.factor(matrix, n)
         return self.release(factors, (factors.n_negative, factors.result))
 
+    def solve_inertia(self, matrix: SparseMatrix, rhs):
+        """(x, n_negative, result): x = A⁻¹ rhs (rhs (n,)) and the inertia of A from the same
+        factorization (n_negative −1 where the backend does not reveal it). Primal only (not
+        differentiable): for a Newton direction, whose matrix must be positive definite."""
+        factors = self.factor(matrix, rhs.shape[0])
+        x = self.solve_factored(factors, jnp.asarray(rhs, jnp.float64))
+        return self.release(factors, (x, factors.n_negative, factors.result))
+
     def __call__(self, matrix: SparseMatrix, rhs):
         return self.solve(matrix, rhs)
 

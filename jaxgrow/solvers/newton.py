@@ -9,6 +9,10 @@ stepped by hand for debugging.
 One iteration:
 
 1. H = hessian(y); Newton direction p = linear_solve(H, −∇f); p = project(y, p).
+   With ``inertia_solve`` (a solver that reports the inertia): p = −(H + δD)⁻¹∇f with the
+   smallest δ of 0 and a geometric sequence for which H + δD is positive definite
+   (inertia correction; δ = 0, exact Newton, wherever H is), so the step follows the
+   negative curvature downhill instead of discarding it. Otherwise:
    If p is not a descent direction (∇f·p ≥ 0 or non-finite, e.g. past an instability where
    H is indefinite) and the problem offers ``hessian_psd`` (a positive semi-definite
    approximation, e.g. per-element eigenvalue clamping), p is recomputed with it (counted in
@@ -107,6 +111,11 @@ class NewtonProblem(NamedTuple):
         project: (y, p, args) -> p with directions of exact symmetry removed; None: identity.
         hessian_psd: like ``hessian`` but positive semi-definite; used when the Newton
             direction is not a descent direction. None: go straight to the gradient fallback.
+        inertia_solve: (H, rhs, δ, args) -> (x, n_negative): x = (H + δD)⁻¹ rhs and the number
+            of negative eigenvalues of H + δD from the same factorization (D a positive
+            diagonal the problem chooses, e.g. a lumped mass; n_negative < 0: unknown). When
+            given, the direction is inertia-corrected (see :func:`newton_step`) and
+            ``hessian_psd`` is not used.
         refresh: (y, args) -> bool, true when ``args`` must be rebuilt around y. None: never.
         retract: (y, p, α, args) -> the line search's trial point, a path with tangent p at
             α = 0 (``max_step`` must bound α along that path). None: y + αp.
@@ -131,6 +140,7 @@ class NewtonProblem(NamedTuple):
     retract: Callable | None = None
     segment_ok: Callable | None = None
     clipped: bool = False
+    inertia_solve: Callable | None = None
 
 
 class NewtonOptions(NamedTuple):
@@ -142,6 +152,15 @@ class NewtonOptions(NamedTuple):
     divergence: float = 1e5
     floor_rtol: float = 1e-7
     psd_rtol: float = float("inf")
+    #: inertia correction (problems with ``inertia_solve``; δ = 0 is always tried first): the
+    #: first shift δ > 0 tried where the last iteration needed none, the factor δ grows by
+    #: while H + δD is not positive definite, the factor on the last iteration's shift for the
+    #: first δ > 0 tried, the smallest such δ, and the most factorizations per iteration
+    shift_first: float = 1e-4
+    shift_grow: float = 10.0
+    shift_decrease: float = 0.25
+    shift_min: float = 1e-9
+    max_shifts: int = 40
 
 
 class NewtonState(NamedTuple):
@@ -158,6 +177,9 @@ class NewtonState(NamedTuple):
     last_alpha: jax.Array
     n_projected: jax.Array  # iterations that used the PSD-projected Hessian
     residual0: jax.Array  # residual at the start point (for the divergence test)
+    shift: jax.Array  # δ of the last inertia-corrected direction (0: H was positive definite)
+    n_shifted: jax.Array  # iterations whose direction needed a shift δ > 0
+    n_factorizations: jax.Array  # factorizations of inertia-corrected directions so far
 
 
 def _scaled_norm(problem, grad, args):
@@ -190,7 +212,32 @@ def newton_init(problem: NewtonProblem, y0, args, options: NewtonOptions = Newto
         jnp.where(res <= options.rtol, NewtonStatus.CONVERGED, NewtonStatus.RUNNING),
     ).astype(jnp.int32)
     zero = jnp.zeros((), jnp.int32)
-    return NewtonState(y0, f, g, res, zero, status, zero, zero, jnp.ones((), y0.dtype), zero, res)
+    return NewtonState(y0, f, g, res, zero, status, zero, zero, jnp.ones((), y0.dtype), zero, res,
+                       jnp.zeros((), y0.dtype), zero, zero)
+
+
+def _inertia_direction(problem: NewtonProblem, state: NewtonState, args, options):
+    """p = −(H + δD)⁻¹∇f with the smallest δ of the sequence tried that makes H + δD positive
+    definite (the factorization's inertia has no negative eigenvalue), as interior-point
+    codes do: δ = 0 first (exact Newton), then shift_decrease·δ_last where the last
+    iteration needed a shift (at least shift_min), else shift_first, growing by shift_grow.
+    Returns (p, found, δ, factorizations)."""
+    y, g = state.y, state.grad
+    H = problem.hessian(y, args)
+    d1 = jnp.where(state.shift > 0, jnp.maximum(state.shift * options.shift_decrease,
+                                                 options.shift_min), options.shift_first)
+
+    def body(c):
+        k, delta, _, _ = c
+        p, n_neg = problem.inertia_solve(H, -g, delta, args)
+        ok = (n_neg == 0) & jnp.all(jnp.isfinite(p))
+        nxt = jnp.where(delta == 0, d1, delta * options.shift_grow)
+        return k + 1, jnp.where(ok, delta, nxt), p, ok
+
+    k, delta, p, ok = jax.lax.while_loop(
+        lambda c: (~c[3]) & (c[0] < options.max_shifts), body,
+        (jnp.zeros((), jnp.int32), jnp.zeros((), y.dtype), jnp.zeros_like(y), jnp.zeros((), bool)))
+    return p, ok, jnp.where(ok, delta, 0.0), k
 
 
 def newton_step(problem: NewtonProblem, state: NewtonState, args,
@@ -202,7 +249,14 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
             p = problem.project(y, p, args)
         return p, (jnp.vdot(g, p) < 0) & jnp.all(jnp.isfinite(p))
 
-    if problem.hessian_psd is None:
+    shift, n_fact = state.shift, jnp.zeros((), jnp.int32)
+    if problem.inertia_solve is not None:
+        p, found, shift, n_fact = _inertia_direction(problem, state, args, options)
+        if problem.project is not None:
+            p = problem.project(y, p, args)
+        good = found & (jnp.vdot(g, p) < 0) & jnp.all(jnp.isfinite(p))
+        projected = jnp.zeros((), bool)
+    elif problem.hessian_psd is None:
         p, good = direction(problem.hessian)
         projected = jnp.zeros((), bool)
     else:
@@ -305,6 +359,9 @@ def newton_step(problem: NewtonProblem, state: NewtonState, args,
         last_alpha=jnp.where(ok, alpha, 0.0).astype(y.dtype),
         n_projected=state.n_projected + projected.astype(jnp.int32),
         residual0=state.residual0,
+        shift=shift.astype(y.dtype),
+        n_shifted=state.n_shifted + (shift > 0).astype(jnp.int32),
+        n_factorizations=state.n_factorizations + n_fact,
     )
 
 

@@ -208,6 +208,18 @@ class Pardiso(LinearSolver):
         x = x[0] if rhs.ndim == 1 else x.T
         return _nan_unless(result, x)
 
+    def solve_inertia(self, matrix: SparseMatrix, rhs):
+        """(x, n_negative, result) from one phase-23 call: the LDLᵀ's inertia is iparm[22]."""
+        from pardiso_mkl_jax import primitive  # noqa: PLC0415
+
+        n = rhs.shape[0]
+        indptr, indices, vals, token, result = _prepared(matrix, n)
+        x, iparm, _ = primitive.factor_and_solve_stateful(
+            token, indptr, indices, vals, jnp.asarray(rhs, jnp.float64)[None, :],
+            matrix_type=_pmj().MatrixType.REAL_SYMMETRIC_INDEFINITE, options=_options())
+        n_neg = jnp.where(result == LinearResult.SUCCESSFUL, iparm[22], -1).astype(jnp.int32)
+        return _nan_unless(result, x[0]), n_neg, result
+
     def inertia(self, matrix: SparseMatrix, n: int):
         """(n_negative, result) from one LDLᵀ factorization (and a solve with b = 0)."""
         return self._factor_inertia(matrix, n)
