@@ -21,7 +21,7 @@ from . import self_contact as sc
 from . import theory
 from .drivers import relax as _relax
 from .drivers.relax import RelaxOptions
-from .drivers.strategy import ContactSteps, SnapOptions
+from .drivers.strategy import ContactSteps, RateOptions, SnapOptions
 from .mesh import AnnulusMesh
 from .model import ConfinedTube
 from .solvers.linear import SparseMatrix
@@ -47,14 +47,20 @@ class ContactSystem:
     """The contact problem at fixed parameters and growth, as :mod:`jaxgrow.drivers.relax`
     sees it: candidate builds, the one compiled Newton program, the Hessian diagonal."""
 
-    def __init__(self, tube: "ContactTube", params, growth):
+    def __init__(self, tube: "ContactTube", params, growth, rate_term=None):
         self.tube, self.params, self.growth, self.options = tube, params, growth, tube.options
+        n = tube.mesh.n_dofs
+        #: (c, y_ref, w) of a rate-dependent step's term (c/2) Σ w (y − y_ref)², part of the
+        #: step's energy (:class:`~jaxgrow.drivers.strategy.RateOptions`); none: c = 0
+        self.rate_term = (jnp.zeros((), jnp.float64), jnp.zeros(n), jnp.zeros(n)) \
+            if rate_term is None else tuple(jnp.asarray(v, jnp.float64) for v in rate_term)
 
     def build(self, y):
         return self.tube.build_contact(y, self.params)
 
     def newton(self, y0, contact, c, y_ref, options):
-        return self.tube._solve_prox(y0, self.params, self.growth, contact, (c, y_ref), options)
+        return self.tube._solve_prox(y0, self.params, self.growth, contact, (c, y_ref),
+                                     self.rate_term, options)
 
     def diagonal(self, y, contact):
         # eager on purpose: the jitted Hessian differs in the last bits, and a snap's path
@@ -75,6 +81,12 @@ class ContactTube(ConfinedTube):
             (:class:`~jaxgrow.drivers.strategy.SnapOptions`).
         relax_options: :class:`~jaxgrow.drivers.relax.RelaxOptions`;
         contact_options: :class:`~jaxgrow.tube.contact.ContactOptions`.
+        inertia_correction: True, with a solver that reveals the inertia (PARDISO, dense):
+            Newton solves (H + δμM)p = −∇E with the smallest δ ≥ 0 tried that makes it
+            positive definite (M: lumped nodal areas), so converged states are minima, never
+            saddles; False (default): the PSD-projected Hessian where H gives no descent.
+        rate, inertia: growth in time at R = τ ġ > 0 (:class:`~jaxgrow.drivers.strategy.
+            RateOptions`): a snap is resolved in time, not relaxed at fixed g.
     """
 
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
@@ -83,8 +95,12 @@ class ContactTube(ConfinedTube):
                  capacity: int | None = None, options: NewtonOptions = SNAP_OPTIONS,
                  snap_dg: float = 1e-3, relax_on_budget: bool = True,
                  relax_options: RelaxOptions = RelaxOptions(),
-                 contact_options: ContactOptions = ContactOptions(), **kwargs):
+                 contact_options: ContactOptions = ContactOptions(),
+                 inertia_correction: bool = False, rate: float = 0.0, inertia: bool = False,
+                 **kwargs):
         super().__init__(mesh, gap=gap, kappa=kappa, mu=mu, options=options, **kwargs)
+        self.rate_options = RateOptions(rate=float(rate), inertia=bool(inertia))
+        self.inertia_correction = bool(inertia_correction) and self.solver.provides_inertia
         self.snap_options = SnapOptions(snap_dg=float(snap_dg),
                                         relax_on_budget=bool(relax_on_budget))
         self.relax_options, self.contact_options = relax_options, contact_options
@@ -106,11 +122,11 @@ class ContactTube(ConfinedTube):
                                                      self.layout.nnz_cap)
         self.contact_problem = self._contact_problem()
         self._ctangent = jax.jit(self._ctangent_impl)
-        self.prox_problem = self._prox_problem()
-        # ONE compiled program for every contact solve (plain, probe, proximal): the plain
-        # solves are proximal ones with c = 0, and the options are traced arguments
-        self._solve_prox = jax.jit(lambda y0, p, gr, contact, prox, options: newton_solve(
-            self.prox_problem, y0, (p, gr, contact, prox), options))
+        self.prox_problem = _prox_problem(self)
+        # ONE compiled program for every contact solve (plain, probe, proximal, rate-dependent):
+        # the plain solves are proximal ones with c = 0, and the options are traced arguments
+        self._solve_prox = jax.jit(lambda y0, p, gr, contact, prox, rate, options: newton_solve(
+            self.prox_problem, y0, (p, gr, contact, prox, rate), options))
 
     def build_contact(self, y, params: TubeParams | None = None) -> ContactData:
         """Candidate pairs around the state y and their sparse pattern (NumPy, outside jit);
@@ -169,6 +185,8 @@ class ContactTube(ConfinedTube):
     def _contact_problem(self):
         bn, frac = self.boundary.bn, self.contact_options.refresh_fraction
         return self.problem._replace(
+            inertia_solve=(lambda H, rhs, d, a: _inertia_solve(self, H, rhs, d, a))
+            if self.inertia_correction else None,
             value=lambda y, a: self.contact_energy(y, *a),
             value_and_grad=lambda y, a: jax.value_and_grad(self.contact_energy)(y, *a),
             hessian=lambda y, a: self.contact_hessian(y, *a),
@@ -180,21 +198,6 @@ class ContactTube(ConfinedTube):
             clipped=False,
             segment_ok=lambda y, y_new, a: self.segment_ok(y, y_new, a[0], a[2]),
         )
-
-    def _prox_problem(self):
-        """E(y) + (c/2)|y − y_ref|², args (params, growth, contact, (c, y_ref)): the step
-        bound, projection, refresh test and linear solve of the contact problem apply."""
-        def value(y, a):
-            c, y_ref = a[3]
-            return self.contact_energy(y, *a[:3]) + 0.5 * c * jnp.sum((y - y_ref) ** 2)
-
-        def shift(H, a):
-            return SparseMatrix(H.rows, H.cols, H.values.at[a[2].diag].add(a[3][0]))
-
-        return self.contact_problem._replace(
-            value=value, value_and_grad=jax.value_and_grad(value),
-            hessian=lambda y, a: shift(self.contact_hessian(y, *a[:3]), a),
-            hessian_psd=lambda y, a: shift(self.contact_hessian_psd(y, *a[:3]), a))
 
     def relax(self, y0, params=None, g=None, c0_rel=None, max_outer=None, max_iterations=None,
               progress=None):
@@ -208,27 +211,30 @@ class ContactTube(ConfinedTube):
         return _relax.relax(self.contact_system(params, self.growth(g)), y0, g, opts, progress)
 
     def solve_contact(self, y0, params=None, growth=None, g=None, max_refresh=500,
-                      probe: bool = False, max_iterations: int | None = None):
+                      probe: bool = False, max_iterations: int | None = None, rate_term=None):
         """Newton solve with candidate rebuilds; returns (state, contact data, n_rebuilds).
 
-        ``max_iterations`` (default ``options.max_iterations``) bounds the iterations of the
-        whole solve, all rebuilds together; ``probe``: at most
-        ``relax_options.probe_iterations`` (a quick test whether y0 lies near an equilibrium)."""
+        ``max_iterations`` (default ``options.max_iterations``): for the whole solve, all
+        rebuilds together; ``probe``: ``relax_options.probe_iterations`` (is y0 near an
+        equilibrium?). ``rate_term`` = (c, y_ref, w): minimise E + (c/2) Σ w (y − y_ref)²."""
         cap = self.relax_options.probe_iterations if probe else (
             self.options.max_iterations if max_iterations is None else int(max_iterations))
         params = self.params if params is None else params
         growth = self.growth(g) if growth is None else growth
-        return _relax.solve_contact(self.contact_system(params, growth), y0, cap, max_refresh)
+        return _relax.solve_contact(self.contact_system(params, growth, rate_term=rate_term),
+                                    y0, cap, max_refresh)
 
-    def contact_system(self, params=None, growth=None, g=None) -> "ContactSystem":
-        """The contact problem at fixed parameters and growth, as the rebuild loop and the
-        relaxation of :mod:`jaxgrow.drivers.relax` see it."""
+    def contact_system(self, params=None, growth=None, g=None,
+                       rate_term=None) -> "ContactSystem":
+        """The contact problem at fixed parameters and growth (+ a rate term), as
+        :mod:`jaxgrow.drivers.relax` sees it."""
         params = self.params if params is None else params
-        return ContactSystem(self, params, self.growth(g) if growth is None else growth)
+        return ContactSystem(self, params, self.growth(g) if growth is None else growth,
+                             rate_term)
 
     def steps(self, relax_progress=None) -> ContactSteps:
-        """The load-step strategy with self-contact (:class:`~jaxgrow.drivers.strategy.ContactSteps`)."""
-        return ContactSteps(self, self.snap_options, relax_progress)
+        """The load-step strategy (:class:`~jaxgrow.drivers.strategy.ContactSteps`)."""
+        return ContactSteps(self, self.snap_options, relax_progress, self.rate_options)
 
     def _ctangent_impl(self, y, params, g, contact):
         # the pair barrier does not depend on g: ∂²E/∂y∂g is that of the tube energy
@@ -313,3 +319,38 @@ class ContactTube(ConfinedTube):
             max_step=lambda y, p, a: self.contact_max_step(y, p, a[0], a[1]),
             refresh=lambda y, a: tc.needs_refresh(bn, y, a[0], a[1], self.skin, frac),
         )
+
+
+def _inertia_solve(tube, H, rhs, delta, a):
+    """(x, n_negative) of (H + δμM) x = rhs on the contact Hessian (dummies appended)."""
+    params, contact = a[0], a[2]
+    shifted = SparseMatrix(H.rows, H.cols, H.values.at[contact.diag].add(
+        delta * params.mu * tube.lumped_mass(params)))
+    full = jnp.concatenate([rhs, jnp.zeros((tube.n_dummy,), rhs.dtype)])
+    x, n_neg, _ = tube.solver.solve_inertia(shifted, full)
+    return x[: rhs.shape[0]], n_neg
+
+
+def _prox_problem(tube):
+    """E(y) + (c/2)|y − y_ref|² + (c_r/2) Σ w (y − y_r)², args (params, growth, contact,
+    (c, y_ref), (c_r, y_r, w)): a proximal term (the snap relaxation's) and a
+    rate-dependent step's term; the step bound, projection, refresh test and linear solve
+    of the contact problem apply."""
+    def value(y, a):
+        (c, y_ref), (c_r, y_r, w) = a[3], a[4]
+        return (tube.contact_energy(y, *a[:3]) + 0.5 * c * jnp.sum((y - y_ref) ** 2)
+                + 0.5 * c_r * jnp.sum(w * (y - y_r) ** 2))
+
+    def shift(H, a):
+        return SparseMatrix(H.rows, H.cols,
+                            H.values.at[a[2].diag].add(a[3][0] + a[4][0] * a[4][2]))
+
+    def project(y, p, a):
+        # the rate term is not rotation invariant (it holds the tube where it was), so
+        # its gradient has a component along the rotation: keep it in the step there
+        return jnp.where(a[4][0] > 0, p, tf.project_rotation(y, p, a[0]))
+
+    return tube.contact_problem._replace(
+        value=value, value_and_grad=jax.value_and_grad(value), project=project,
+        hessian=lambda y, a: shift(tube.contact_hessian(y, *a[:3]), a),
+        hessian_psd=lambda y, a: shift(tube.contact_hessian_psd(y, *a[:3]), a))

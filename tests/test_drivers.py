@@ -70,7 +70,7 @@ def test_contact_steps_retry_with_the_retry_budget_and_relax_only_small_steps():
     _, _, memory = steps.solve(memory, jnp.zeros(4), None, 1.0005)  # ≤ snap_dg: relaxed
     assert len(tube.relaxes) == 1 and tube.relaxes[0][0] == 1.0005
     rec_memory = memory.accepted(1.0005)
-    assert rec_memory == StepMemory(g_accepted=1.0005, ran_out=False)
+    assert (rec_memory.g_accepted, rec_memory.ran_out, rec_memory.g_before) == (1.0005, False, 1.0)
 
 
 def test_contact_steps_never_relax_the_first_solve_of_a_path():
@@ -136,3 +136,57 @@ def test_follow_reports_a_failed_start_or_raises_it():
     assert path.status == PathStatus.FAILED and path.message.startswith("initial solve at g=1.0")
     with pytest.raises(SolveFailed, match="initial solve"):
         follow_driver.follow(tube, steps, 1.1, throw=True)
+
+
+# ---------------------------------------------------------------- growth in time
+def test_rate_term_is_the_incremental_potential_of_viscous_and_inertial_drag():
+    """RateOptions.term against its closed form: η/Δt = μR/Δg, and with inertia the two
+    quadratics (μR/Δg)‖y − y₁‖² + (μR/Δg)²‖y − y₁ − Δg·v‖² combined into one."""
+    from jaxgrow.drivers.strategy import RateOptions, StepMemory
+
+    y0, y1 = np.array([0.0, 1.0]), np.array([0.5, 2.0])
+    mem = StepMemory().accepted(1.0, y0).accepted(1.02, y1)
+    mass = jnp.array([2.0, 3.0])
+    c, y_ref, w = RateOptions(rate=0.1).term(mem, 1.03, 1.5, mass)
+    assert abs(float(c) - 1.5 * 0.1 / 0.01) < 1e-12
+    np.testing.assert_array_equal(np.asarray(y_ref), y1)
+    np.testing.assert_array_equal(np.asarray(w), np.asarray(mass))
+    c, y_ref, _ = RateOptions(rate=0.1, inertia=True).term(mem, 1.03, 1.5, mass)
+    cv, ci = 1.5 * 10.0, 1.5 * 10.0 ** 2
+    v = (y1 - y0) / 0.02
+    np.testing.assert_allclose(float(c), cv + ci, rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(y_ref), (cv * y1 + ci * (y1 + 0.01 * v)) / (cv + ci),
+                               rtol=1e-14)
+    # the quadratics' sum minus the combined one is constant in y
+    def both(y):
+        return cv * np.sum((y - y1) ** 2) + ci * np.sum((y - y1 - 0.01 * v) ** 2)
+
+    def one(y):
+        return float(c) * np.sum((y - np.asarray(y_ref)) ** 2)
+
+    ya, yb = np.array([0.3, -0.2]), np.array([-1.0, 4.0])
+    assert abs((both(ya) - one(ya)) - (both(yb) - one(yb))) < 1e-9
+    assert RateOptions().term(mem, 1.03, 1.5, mass) is None  # quasi-static
+    assert RateOptions(rate=0.1).term(StepMemory(), 1.03, 1.5, mass) is None  # first state
+    assert abs(RateOptions(rate=0.1).time(mem, 1.03) - 0.3) < 1e-12  # (g − g_first)/R
+    with pytest.raises(ValueError, match="rate"):
+        RateOptions(rate=-1.0)
+
+
+def test_growth_in_time_tends_to_the_quasi_static_path_linearly_in_the_rate():
+    """States grown at rate numbers R = 1e-2 and 1e-3 differ from the quasi-static ones by
+    amounts in the ratio ≈ 10 (backward Euler's lag is first order in R); each state's
+    time is (g − 1)/R."""
+    from jaxgrow.contact_tube import ContactTube
+
+    mesh = jg.annulus_mesh(0.6, 32, 4).with_imperfection(0.01, mode=3)
+    ref = ContactTube(mesh).grow(1.04, dg=0.01)
+    dev = {}
+    for rate in (1e-2, 1e-3):
+        path = ContactTube(mesh, rate=rate).grow(1.04, dg=0.01)
+        assert path.status == "converged" and path.g == ref.g
+        dev[rate] = max(float(np.max(np.abs(a - b))) for a, b in zip(path.u[1:], ref.u[1:]))
+        np.testing.assert_allclose(path.extra["time"], (np.asarray(path.g) - 1.0) / rate,
+                                   rtol=1e-12, atol=1e-12)
+    assert 0 < dev[1e-3] < dev[1e-2] < 1e-2
+    assert 7.0 < dev[1e-2] / dev[1e-3] < 13.0

@@ -20,25 +20,93 @@ The protocol (duck-typed; the drivers call nothing else):
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+import math
+from typing import Any, Callable
 
 import jax.numpy as jnp
 
 from ..solvers.newton import NewtonStatus
 
-__all__ = ["StepMemory", "SnapOptions", "WallSteps", "ContactSteps"]
+__all__ = ["StepMemory", "RateOptions", "SnapOptions", "WallSteps", "ContactSteps"]
 
 
 @dataclasses.dataclass(frozen=True)
 class StepMemory:
-    """Per-path state of the stepping: the last accepted g (None before the first state) and
-    whether a load step since then used its whole Newton budget."""
+    """Per-path state of the stepping: the last accepted g and state (None before the first
+    state), the one before it (a rate-dependent step's inertial term), the first g, and
+    whether a load step since the last acceptance used its whole Newton budget."""
 
     g_accepted: float | None = None
     ran_out: bool = False
+    y_accepted: Any = None
+    g_before: float | None = None
+    y_before: Any = None
+    g_first: float | None = None
 
-    def accepted(self, g: float) -> "StepMemory":
-        return StepMemory(g_accepted=float(g), ran_out=False)
+    def accepted(self, g: float, y=None) -> "StepMemory":
+        return StepMemory(g_accepted=float(g), ran_out=False, y_accepted=y,
+                          g_before=self.g_accepted, y_before=self.y_accepted,
+                          g_first=float(g) if self.g_first is None else self.g_first)
+
+
+@dataclasses.dataclass(frozen=True)
+class RateOptions:
+    """Growth in time: each load step minimises an incremental potential.
+
+    Growth runs at a constant rate ġ, so a step g_{k−1} → g_k lasts Δt = Δg/ġ, and the state
+    y_k minimises
+
+        E(y; g_k) + (η/2Δt) ‖y − y_{k−1}‖²_M  [+ (ρ/2Δt²) ‖y − y_{k−1} − Δt v_{k−1}‖²_M],
+
+    M the lumped nodal areas (per unknown), v_{k−1} = (y_{k−1} − y_{k−2})/Δt_{k−1} (backward
+    Euler for a viscous drag, and an inertial term where ``inertia``). In units of B and μ,
+    with one material time τ = ηB²/μ (= B√(ρ/μ) for the inertial term), the weights are
+    η/Δt = μR/Δg and ρ/Δt² = μ(R/Δg)², where the **rate number** R = τġ is the growth
+    time's inverse over the material time's: R → 0 is the quasi-static limit. A state's time
+    is t/τ = (g − g_first)/R. Past an instability the unstable mode grows on the time
+    τ·m/|λ| (λ the Hessian's negative eigenvalue, m the lumped mass of the mode's nodes),
+    which can be far shorter than τ: the steps are cut back until the drag η/Δt exceeds the
+    negative curvature, so a snap takes steps Δg ≪ R.
+
+    Attributes:
+        rate: R ≥ 0 (0: quasi-static, no term).
+        inertia: add the inertial term (same τ).
+    """
+
+    rate: float = 0.0
+    inertia: bool = False
+
+    def __post_init__(self):
+        if not (math.isfinite(self.rate) and self.rate >= 0):
+            raise ValueError(f"rate must be finite and >= 0; got {self.rate}")
+
+    @property
+    def active(self) -> bool:
+        return self.rate > 0
+
+    def term(self, memory: "StepMemory", g: float, mu: float, mass):
+        """(c, y_ref, w) with (c/2) Σ w (y − y_ref)² the step's rate term (the two terms above
+        combined into one quadratic, constants dropped), w = M; None when inactive or before
+        the first state."""
+        if not self.active or memory.y_accepted is None or g <= memory.g_accepted:
+            return None
+        dg = g - memory.g_accepted
+        y1 = jnp.asarray(memory.y_accepted, jnp.float64).ravel()
+        c_v, y_ref = mu * self.rate / dg, y1
+        if self.inertia and memory.y_before is not None:
+            c_i = mu * (self.rate / dg) ** 2
+            v = (y1 - jnp.asarray(memory.y_before, jnp.float64).ravel()) / (
+                memory.g_accepted - memory.g_before)
+            y_ref = (c_v * y1 + c_i * (y1 + dg * v)) / (c_v + c_i)
+            c_v = c_v + c_i
+        return jnp.asarray(c_v, jnp.float64), y_ref, mass
+
+    def time(self, memory: "StepMemory", g: float):
+        """t/τ of the state at g (None when inactive)."""
+        if not self.active:
+            return None
+        g0 = g if memory.g_first is None else memory.g_first
+        return (g - g0) / self.rate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,7 +145,7 @@ class WallSteps:
         return float(self.tube.max_step(y, dy, params))
 
     def record(self, memory: StepMemory, y, params, g, extra):
-        return {}, memory.accepted(g)
+        return {}, memory.accepted(g, y)
 
     def progress_suffix(self, path) -> str:
         return ""
@@ -107,16 +175,24 @@ class ContactSteps(WallSteps):
     attempt stopped: at a snap its last iterates pile up against a barrier)."""
 
     def __init__(self, tube, options: SnapOptions = SnapOptions(),
-                 relax_progress: Callable[[str], None] | None = None):
+                 relax_progress: Callable[[str], None] | None = None,
+                 rate: RateOptions = RateOptions()):
         super().__init__(tube)
-        self.options = options
+        # growth in time resolves a snap itself: no relaxation at fixed g
+        self.options = dataclasses.replace(options, snap_dg=0.0, relax_on_budget=False) \
+            if rate.active else options
         self.relax_progress = relax_progress
+        self.rate = rate
 
     def solve(self, memory: StepMemory, y0, params, g):
         tube, opts = self.tube, self.options
         retry = memory.ran_out
         cap = min(opts.retry_iterations, tube.options.max_iterations) if retry else None
-        state, contact, rebuilds = tube.solve_contact(y0, params, g=g, max_iterations=cap)
+        rate_term = (self.rate.term(memory, g, float(params.mu), tube.lumped_mass(params))
+                     if self.rate.active else None)
+        state, contact, rebuilds = tube.solve_contact(
+            y0, params, g=g, max_iterations=cap,
+            **({} if rate_term is None else {"rate_term": rate_term}))
         ran_out = int(state.status) == NewtonStatus.MAX_ITERATIONS
         memory = dataclasses.replace(memory, ran_out=memory.ran_out or ran_out)
         relaxed = 0
@@ -143,7 +219,9 @@ class ContactSteps(WallSteps):
         rec = self.tube.contact_record(y, extra["contact"], params)
         rec["candidate_rebuilds"] = int(extra["rebuilds"])
         rec["relaxation_steps"] = int(extra.get("relaxed", 0))
-        return rec, memory.accepted(g)
+        if self.rate.active:
+            rec["time"] = self.rate.time(memory, g)
+        return rec, memory.accepted(g, y)
 
     def progress_suffix(self, path) -> str:
         e = path.extra
