@@ -319,3 +319,20 @@ def test_figures_jobs_must_be_1_or_2(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "--jobs" in lines[0], proc.stderr
     assert not out.exists()
+
+
+def test_grow_with_an_imperfection_has_self_contact_unless_told_not_to(tmp_path, capsys):
+    """--imperfection turns self-contact on (events and phase in the summary); --no-self-contact
+    turns it off; --rate records each state's time t/τ = (g − 1)/R."""
+    base = ["grow", "--ab", "0.6", "--g-max", "1.02", "--steps", "2", "--n-theta", "32",
+            "--n-r", "4", "--imperfection", "0.01", "--quiet"]
+    code, _, _ = run(capsys, *base, "--rate", "0.05", "--out", str(tmp_path / "on"))
+    assert code == 0
+    s = json.loads((tmp_path / "on" / "summary.json").read_text())
+    assert s["self_contact"] is True and s["phase"] == "none"
+    assert s["parameters"]["rate"] == 0.05 and s["parameters"]["inertia"] is False
+    np.testing.assert_allclose(s["time"], (np.asarray(s["g"]) - 1.0) / 0.05, atol=1e-12)
+    code, _, _ = run(capsys, *base, "--no-self-contact", "--out", str(tmp_path / "off"))
+    assert code == 0
+    s = json.loads((tmp_path / "off" / "summary.json").read_text())
+    assert s["self_contact"] is False and "phase" not in s and "time" not in s

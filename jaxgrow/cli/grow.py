@@ -52,6 +52,9 @@ DEFINITIONS = {
     "lowest_eigenvalues": "with --stability K: the K smallest-|λ| eigenvalues of the "
                           "Hessian (units μ), rigid rotation excluded",
     "n_negative": "with --stability: how many of those are negative",
+    "time": "with --rate R: the time t/τ of each state, (g − 1)/R (τ: the material time)",
+    "rate/inertia": "parameters: the rate number R = τ·dg/dt (0: quasi-static) and whether the "
+                    "inertial term was on",
     "hessian_negative": "where the linear solver's factorization reveals it (pardiso, dense): "
                         "the number of negative eigenvalues of the exact Hessian at each "
                         "accepted state (its inertia; > 0: an unstable equilibrium)",
@@ -79,8 +82,19 @@ def add_parser(subparsers):
                    help="radial perturbation of the inner surface, amplitude relative to h, in [0, 0.2) (default 0)")
     g.add_argument("--mode", type=number(int), help="single Fourier mode of the imperfection (default: random per node)")
     g.add_argument("--seed", type=number(int), help="seed of the random imperfection (default 0)")
-    g.add_argument("--self-contact", action="store_true",
-                   help="IPC self-contact of the boundary (creases, folds); adds events and phase to the summary")
+    g.add_argument("--self-contact", dest="self_contact", action="store_true", default=None,
+                   help="IPC self-contact of the boundary (creases, folds); adds events and phase "
+                   "to the summary (default: on with --imperfection, else off)")
+    g.add_argument("--no-self-contact", dest="self_contact", action="store_false",
+                   help="no self-contact even with --imperfection (the run cannot pass a crease)")
+    g.add_argument("--rate", type=number(), default=0.0,
+                   help="growth in time at rate number R = τ·dg/dt > 0 (τ the material's viscous "
+                   "time): each step minimises E + (η/2Δt)‖u − u_prev‖²_M, so a snap is resolved "
+                   "in time; summary.json gets each state's time t/τ (default 0: quasi-static; "
+                   "needs self-contact)")
+    g.add_argument("--inertia", action="store_true",
+                   help="with --rate: add the inertial term (ρ/2Δt²)‖u − u_prev − Δt·v_prev‖²_M "
+                   "with the same time τ")
     g.add_argument("--snapshots", help="comma-separated g values at which to write a VTU and a PNG "
                    "(plus snapshots.pvd for ParaView)")
     g.add_argument("--arclength", action="store_true",
@@ -141,6 +155,17 @@ def _validate(args):
         raise UsageError(f"--imperfection must lie in [0, 0.2) (relative to h); got {args.imperfection}")
     if args.mode is not None and not 0 <= args.mode <= args.n_theta // 2:
         raise UsageError(f"--mode must lie in [0, n_theta/2 = {args.n_theta // 2}]; got {args.mode}")
+    if args.self_contact is None:
+        args.self_contact = args.imperfection > 0
+    if not (math.isfinite(args.rate) and 0.0 <= args.rate <= 100.0):
+        raise UsageError(f"--rate must lie in [0, 100]; got {args.rate}")
+    if args.inertia and args.rate == 0:
+        raise UsageError("--inertia adds the inertial term of growth in time: give --rate > 0 too")
+    if args.rate > 0 and not args.self_contact:
+        raise UsageError("--rate needs self-contact (give --imperfection, or --self-contact)")
+    if args.rate > 0 and args.arclength:
+        raise UsageError("--rate steps in time, which --arclength does not (it follows the "
+                         "quasi-static path)")
     if args.imperfection == 0 and (args.mode is not None or args.seed is not None):
         raise UsageError("--mode and --seed shape the imperfection: give --imperfection > 0 too")
     if args.mode is not None and args.seed is not None:
@@ -183,7 +208,7 @@ def _solve(args, mesh, progress):
     if args.self_contact:
         from ..contact_tube import ContactTube
 
-        tube = ContactTube(mesh, **kw)
+        tube = ContactTube(mesh, rate=args.rate, inertia=args.inertia, **kw)
     else:
         tube = ConfinedTube(mesh, **kw)
     if progress:
@@ -226,7 +251,7 @@ def _summary(args, tube, path, snapshot_files) -> dict:
             "ab": args.ab, "gap": args.gap, "g_max": args.g_max, "steps": args.steps,
             "dg": (args.g_max - 1.0) / args.steps,
             "arclength": bool(args.arclength), "ds": args.ds if args.arclength else None,
-            "stability": args.stability,
+            "stability": args.stability, "rate": args.rate, "inertia": bool(args.inertia),
             "mesh": {"n_theta": mesh.n_theta, "n_r": mesh.n_r, "pattern": mesh.pattern,
                      "grading": mesh.grading, "n_nodes": mesh.n_nodes, "n_elements": mesh.n_elements,
                      "n_dofs": mesh.n_dofs},

@@ -68,6 +68,11 @@ CASES = [
     ("option without effect", "grow --ab 0.6 --g-max 1.1 --arclength --steps 5 --out {new}"),
     ("option without effect", "grow --ab 0.6 --g-max 1.1 --seed 3 --out {new}"),
     ("option without effect", "grow --ab 0.6 --g-max 1.1 --stability 2 --out {new}"),
+    ("option without effect", "grow --ab 0.6 --g-max 1.1 --inertia --out {new}"),
+    ("option without effect", "grow --ab 0.6 --g-max 1.1 --rate 0.1 --out {new}"),
+    ("option without effect", "grow --ab 0.6 --g-max 1.1 --imperfection 0.01 --rate 0.1 "
+                              "--arclength --out {new}"),
+    ("upper bound", "grow --ab 0.6 --g-max 1.1 --imperfection 0.01 --rate 1000 --out {new}"),
     ("option without effect", "phase --ab 0.6 --batch-size 0 --out {new}"),
     ("option without effect", "phase --ab 0.6 --imperfection 0 --mode 4 --out {new}"),
     ("option without effect", "phase --ab 0.6 --verbose --quiet --out {new}"),
