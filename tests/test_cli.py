@@ -321,6 +321,7 @@ def test_figures_jobs_must_be_1_or_2(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow  # ~60 s: two self-contact runs
 def test_grow_with_an_imperfection_has_self_contact_unless_told_not_to(tmp_path, capsys):
     """--imperfection turns self-contact on (events and phase in the summary); --no-self-contact
     turns it off; --rate records each state's time t/τ = (g − 1)/R."""

@@ -173,6 +173,7 @@ def test_rate_term_is_the_incremental_potential_of_viscous_and_inertial_drag():
         RateOptions(rate=-1.0)
 
 
+@pytest.mark.slow  # ~70 s: three self-contact paths
 def test_growth_in_time_tends_to_the_quasi_static_path_linearly_in_the_rate():
     """States grown at rate numbers R = 1e-2 and 1e-3 differ from the quasi-static ones by
     amounts in the ratio ≈ 10 (backward Euler's lag is first order in R); each state's
