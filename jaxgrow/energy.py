@@ -64,6 +64,12 @@ def element_geometry(X, triangles) -> ElementGeometry:
     return ElementGeometry(dm_inv=dm_inv, area=0.5 * det, e_r=centroid / radius[:, None], radius=radius)
 
 
+def nodal_areas(area, triangles, n_nodes: int):
+    """(N,) lumped nodal areas w_i = Σ_{e ∋ i} |T_e|/3 from the (E,) element areas."""
+    return jax.ops.segment_sum(jnp.repeat(area / 3.0, 3), jnp.asarray(triangles).reshape(-1),
+                               n_nodes)
+
+
 def deformation_gradients(x, triangles, geom: ElementGeometry):
     """(E, 2, 2) deformation gradients of the current nodes ``x`` (N, 2)."""
     xe = x[triangles]

@@ -44,7 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .contact import wall_barrier_parameters
-from .energy import element_geometry
+from .energy import element_geometry, nodal_areas
 from .mesh import angular_positions
 from .model import DIAGONAL_SHIFT, ConfinedTube, Growth, SolveFailed, TubeParams
 from .tube.feasibility import project_out as _project_out
@@ -70,8 +70,7 @@ class EquilibriumResult:
 
 def nodal_weights(X, triangles):
     """(N,) lumped reference nodal areas w_i = Σ_{e ∋ i} |T_e|/3 (units of B²)."""
-    area = element_geometry(X, triangles).area
-    return jax.ops.segment_sum(jnp.repeat(area / 3.0, 3), triangles.reshape(-1), X.shape[0])
+    return nodal_areas(element_geometry(X, triangles).area, triangles, X.shape[0])
 
 
 def gauge_fix(y, X, weights):

@@ -65,8 +65,8 @@ class RateOptions:
     time's inverse over the material time's: R → 0 is the quasi-static limit. A state's time
     is t/τ = (g − g_first)/R. Past an instability the unstable mode grows on the time
     τ·m/|λ| (λ the Hessian's negative eigenvalue, m the lumped mass of the mode's nodes),
-    which can be far shorter than τ: the steps are cut back until the drag η/Δt exceeds the
-    negative curvature, so a snap takes steps Δg ≪ R.
+    which can be far shorter than τ: the drag η/Δt regularises a step through a snap only
+    where Δg ≪ R (the steps are cut back only where Newton fails).
 
     Attributes:
         rate: R ≥ 0 (0: quasi-static, no term).

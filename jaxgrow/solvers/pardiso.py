@@ -225,14 +225,7 @@ class Pardiso(LinearSolver):
         return self._factor_inertia(matrix, n)
 
     def _factor_inertia(self, matrix: SparseMatrix, n: int):
-        from pardiso_mkl_jax import primitive  # noqa: PLC0415
-
-        indptr, indices, vals, token, result = _prepared(matrix, n)
-        zero = jnp.zeros((1, n), jnp.float64)
-        _, iparm, _ = primitive.factor_and_solve_stateful(
-            token, indptr, indices, vals, zero,
-            matrix_type=_pmj().MatrixType.REAL_SYMMETRIC_INDEFINITE, options=_options())
-        n_neg = jnp.where(result == LinearResult.SUCCESSFUL, iparm[22], -1).astype(jnp.int32)
+        _, n_neg, result = self.solve_inertia(matrix, jnp.zeros((n,), jnp.float64))
         return n_neg, result
 
     def factor(self, matrix: SparseMatrix, n: int) -> Factorization:

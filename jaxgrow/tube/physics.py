@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import math
 
-import jax
 import jax.numpy as jnp
 
+from ..energy import nodal_areas
 from ..mesh import AnnulusMesh
 from ..resources import check_memory
 from ..solvers.linear import SparseMatrix
@@ -87,10 +87,7 @@ class TubePhysics:
 
     def lumped_mass(self, params: TubeParams):
         """(2N,) lumped reference nodal areas Σ_{e ∋ i} |T_e|/3 of each unknown (units B²)."""
-        area = params.geom.area
-        w = jax.ops.segment_sum(jnp.repeat(area / 3.0, 3),
-                                jnp.asarray(self.triangles).reshape(-1), self.mesh.n_nodes)
-        return jnp.repeat(w, 2)
+        return jnp.repeat(nodal_areas(params.geom.area, self.triangles, self.mesh.n_nodes), 2)
 
     def mode_number(self, vector, params: TubeParams | None = None) -> int:
         """Dominant circumferential wavenumber n of a mode at the inner surface."""
