@@ -10,7 +10,10 @@ same either way (the cache stores executables, bit for bit).
 
 The cache is a fresh temporary folder, removed at the end, so every run starts cold, as CI's
 clean clone does. Under pytest-xdist (``pytest -n 2``) each worker process runs this file and
-keeps its own folder; set JAXGROW_TEST_XLA_CACHE to a folder to keep one between runs instead.
+keeps its own folder. Set JAXGROW_TEST_XLA_CACHE to a folder to keep the cache between runs
+instead: each xdist worker then uses its own subfolder of it (``gw0``, ``gw1``), so no two
+test processes write one folder at once. ``.ci/run`` does this, so that its three tiers, run
+one after another from one clean clone, share what they compiled.
 
 Where the test extra is installed, every package of it must be there: a missing one (a wheel
 that failed to install) stops the session with a message naming it, instead of turning the
@@ -26,6 +29,9 @@ import tempfile
 import pytest
 
 _KEEP = os.environ.get("JAXGROW_TEST_XLA_CACHE")
+if _KEEP:
+    _KEEP = os.path.join(_KEEP, os.environ.get("PYTEST_XDIST_WORKER", "main"))
+    os.makedirs(_KEEP, exist_ok=True)
 _CACHE = _KEEP or tempfile.mkdtemp(prefix="jaxgrow-test-xla-")
 os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
