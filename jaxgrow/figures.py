@@ -20,7 +20,7 @@ from .runner import (EVOLUTION_RUNS, FIG3_AB, fig3_g_top, inner_hoop_stress, run
                      run_evolutions)
 
 __all__ = ["base_figures", "evolution_figures", "inner_hoop_stress", "phase_figure", "gap_figure",
-           "base_plots", "evolution_strip"]
+           "base_plots", "evolution_strip", "evolution_strip_figure"]
 
 
 # ---------------------------------------------------------------------- base state (Figs 2-4, 6)
@@ -108,6 +108,23 @@ def _load_rows(results_json):
         return json.load(fh)
 
 
+def _legend(ax, rows, **kw):
+    """A legend of every line and marker drawn on ``ax`` and of the phase bands of ``rows``
+    (one patch per phase present; a hatched one where a run did not finish)."""
+    from matplotlib.patches import Patch
+
+    handles, labels = ax.get_legend_handles_labels()
+    phases = list(dict.fromkeys(r["phase"] for r in rows))
+    for phase in phases:
+        letter = PHASE_LETTERS.get(phase)
+        handles.append(Patch(facecolor=PHASE_COLOURS.get(phase, "white"), edgecolor="0.6"))
+        labels.append(f"band {letter}: {phase}" if letter else f"band: {phase}")
+    if any(not r["complete"] for r in rows):
+        handles.append(Patch(facecolor="white", edgecolor="0.6", hatch="//"))
+        labels.append("run did not finish")
+    return ax.legend(handles, labels, **kw)
+
+
 def _event_markers(ax, x, rows, scale=None):
     s = (lambda r: 1.0) if scale is None else scale
     for key, style, label in (("g_crease", dict(marker="o", color="C0"), "crease (observed)"),
@@ -153,7 +170,7 @@ def phase_figure(results_json, out_png):
     st = data["settings"]
     ax.set_title(f"δ/h = {gap:g}; mesh {st['n_theta']}×{st['n_r']}, imperfection "
                  f"{st['imperfection']:g} h   (A crease, B crease→detach, C detach)", fontsize=9)
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, 0.93))
+    _legend(ax, rows, fontsize=8, loc="upper left", bbox_to_anchor=(0.0, 0.93))
     save(fig, out_png)
     return out_png
 
@@ -177,7 +194,7 @@ def gap_figure(results_json, out_png):
     ax.set_xlabel("δ/h")
     ax.set_ylabel("growth ratio g")
     ax.set_title(f"A/B = {ab:g}", fontsize=9)
-    ax.legend(fontsize=8)
+    _legend(ax, rows, fontsize=8)
     ax = axes[1]
     ax.axhline(float(theory.g_crease(ab, 0.0)), color="k", label="crease, closed form, δ = 0")
     _event_markers(ax, d, rows, scale=lambda r: r["g_contact"])
@@ -197,17 +214,38 @@ def gap_figure(results_json, out_png):
 
 
 # ---------------------------------------------------------------------- evolution (Figs 7-9)
-def evolution_strip(mesh, panels, wall_radius, caption, out_png):
-    """A row of deformed states, each coloured by its von Mises stress (per panel scale), the
-    wall drawn, its g in the title. ``panels``: dicts with ``g``, ``u`` (the displacement)
-    and ``von_mises`` (per element), as :func:`jaxgrow.runner.evolution_run` makes them."""
-    fig, axes = new_figure(3.0 * len(panels), 3.8, ncols=len(panels))
+#: the colour range of a strip ends at this percentile of all its panels' values, so that a
+#: crease tip's stress concentration does not wash out the rest (values above it get the top
+#: colour; the colour bar is drawn with an arrow for them)
+STRIP_PERCENTILE = 99.0
+
+
+def evolution_strip_figure(mesh, panels, wall_radius):
+    """The figure of :func:`evolution_strip` (a matplotlib Figure, not saved)."""
+    n = len(panels)
+    fig, axes = new_figure(3.0 * n + 0.8, 3.8, ncols=n + 1, width_ratios=[1.0] * n + [0.06])
     axes = np.atleast_1d(axes)
-    for ax, p in zip(axes, panels):
-        plot_mesh(ax, mesh.nodes, mesh.triangles, p["u"], p["von_mises"], wall_radius=wall_radius,
-                  cmap="viridis")
+    values = np.concatenate([np.asarray(p["von_mises"], float).ravel() for p in panels])
+    vmax = float(np.percentile(values, STRIP_PERCENTILE))
+    vmax = vmax if vmax > 0 else float(values.max()) or 1.0
+    art = None
+    for ax, p in zip(axes[:-1], panels):
+        art = plot_mesh(ax, mesh.nodes, mesh.triangles, p["u"], p["von_mises"],
+                        wall_radius=wall_radius, cmap="viridis", vmin=0.0, vmax=vmax)
         ax.set_title(f"g = {p['g']:.4f}", fontsize=9)
-    save(fig, out_png, caption=caption)
+    extend = "max" if values.max() > vmax else "neither"
+    fig.colorbar(art, cax=axes[-1], extend=extend,
+                 label="von Mises stress / μ (one scale for all panels)")
+    return fig
+
+
+def evolution_strip(mesh, panels, wall_radius, caption, out_png):
+    """A row of deformed states coloured by their von Mises stress on one shared scale
+    (0 to the 99th percentile of all panels' values, :data:`STRIP_PERCENTILE`), with one
+    colour bar, the wall drawn and each panel's g in its title. ``panels``: dicts with ``g``,
+    ``u`` (the displacement, (2N,)) and ``von_mises`` (per element, (E,), units of μ), as
+    :func:`jaxgrow.runner.evolution_run` makes them."""
+    save(evolution_strip_figure(mesh, panels, wall_radius), out_png, caption=caption)
 
 
 def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,

@@ -180,7 +180,8 @@ def _evolution_sections(evo, evo13):
         if key == "fig9":
             extra += (" At this A/B the detach event is marginal: the creases, not a snap "
                       "inward, take up the growth, and the lift changes with the imperfection "
-                      "and the mesh (README, \"A/B = 0.75\"; benchmarks/evolution_lift.py).")
+                      "and the mesh (docs/guide/self-contact.md, \"A/B = 0.75\"; "
+                      "benchmarks/evolution_lift.py).")
         sections.append((f"Fig. {key[3:]}: evolution, A/B = {title_ab}", f"evolution/{r['figure']}",
                          f"The paper: the tube {claim}. Here: phase {seen}, crease at g = "
                          f"{_fmt(ev['crease'])}, detach at {_fmt(ev['detach'])}, the run "
@@ -246,7 +247,7 @@ def _gap_section(out_dir, plan, settings, progress, timed):
              + f": spread {spread:.2%}. The quasi-static problem after contact is the "
              "zero-gap one magnified by g₀, so the model predicts the same morphology at "
              "every gap; the paper reports crease only → crease then detach → crease only "
-             f"as δ/h grows: **disagrees** (the README's 'The gap question' says which "
+             f"as δ/h grows: **disagrees** (docs/guide/sweeps.md, 'The gap question', says which "
              "effects, absent here, could produce the paper's trend).")]
 
 
@@ -273,8 +274,9 @@ def _write_reports(out_dir, sections, quick, total):
             f"{'quick' if quick else 'full'}; wall time {total:.0f} s.</p>"]
     for title, fig, text in sections:
         md.append(f"## {title}\n\n![{title}]({fig})\n\n{text}\n\n")
-        body.append(f"<h2>{html.escape(title)}</h2><img src=\"{html.escape(fig)}\" "
-                    f"style=\"max-width:100%\"><p>{html.escape(text).replace('**', '')}</p>")
+        body.append(f"<h2>{html.escape(title)}</h2><figure><img src=\"{html.escape(fig)}\" "
+                    f"alt=\"{html.escape(title)}\" style=\"max-width:100%\"><figcaption>"
+                    f"{html.escape(text).replace('**', '')}</figcaption></figure>")
     with atomic_write(os.path.join(out_dir, "report.md")) as fh:
         fh.write("".join(md))
     with atomic_write(os.path.join(out_dir, "report.html")) as fh:

@@ -16,10 +16,12 @@ def _plt():
     return plt
 
 
-def new_figure(width=5.0, height=3.6, ncols=1):
-    """A figure and its axes (one, or an array of ``ncols`` side by side)."""
+def new_figure(width=5.0, height=3.6, ncols=1, width_ratios=None):
+    """A figure and its axes (one, or an array of ``ncols`` side by side, with relative
+    widths ``width_ratios`` if given)."""
     plt = _plt()
-    fig, ax = plt.subplots(1, ncols, figsize=(width, height), dpi=120)
+    kw = {} if width_ratios is None else {"gridspec_kw": {"width_ratios": list(width_ratios)}}
+    fig, ax = plt.subplots(1, ncols, figsize=(width, height), dpi=120, **kw)
     return fig, ax
 
 
@@ -40,15 +42,16 @@ def save(fig, path, caption=None):
 
 
 def plot_mesh(ax, nodes, triangles, u=None, values=None, wall_radius=None, cmap="viridis",
-              label=None):
-    """Deformed mesh, optionally coloured by per-element ``values``, with the wall drawn."""
+              label=None, vmin=None, vmax=None):
+    """Deformed mesh, optionally coloured by per-element ``values`` (colour range vmin..vmax;
+    None: the values' own), with the wall drawn; ``label`` adds a colour bar beside ``ax``."""
     x = np.asarray(nodes) + (0.0 if u is None else np.asarray(u).reshape(-1, 2))
     if values is None:
         ax.triplot(x[:, 0], x[:, 1], triangles, lw=0.2, color="k")
         art = None
     else:
         art = ax.tripcolor(x[:, 0], x[:, 1], triangles, facecolors=np.asarray(values), cmap=cmap,
-                           shading="flat")
+                           shading="flat", vmin=vmin, vmax=vmax)
         if label:
             ax.figure.colorbar(art, ax=ax, label=label, shrink=0.8)
     if wall_radius is not None:
