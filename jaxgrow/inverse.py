@@ -378,7 +378,7 @@ class FitResult:
 def fit(problem: InverseProblem, theta0=None, method: str = "lbfgs", max_steps: int = 60,
         learning_rate: float = 0.01, gtol: float = 1e-7, ftol: float = 1e-12, noise=None,
         rcond: float = 1e-6, max_sigma: float = 0.05, warn: bool = True,
-        freeze_non_identifiable: bool = True) -> FitResult:
+        freeze_non_identifiable: bool = True, progress=None) -> FitResult:
     """Minimise L(θ) with optax and report estimate, σ and identifiability.
 
     Args:
@@ -392,6 +392,7 @@ def fit(problem: InverseProblem, theta0=None, method: str = "lbfgs", max_steps: 
             along a direction the data cannot see, the estimate stays at the start rather
             than drifting with model error (e.g. a fit mesh coarser than the data's) into
             another regime, such as a tube pulled off its wall.
+        progress: None, or a callable given one line per iteration, ``[k/max_steps] loss=…``.
     """
     t0 = time.perf_counter()
     theta = problem.initial_guess() if theta0 is None else jnp.asarray(theta0, jnp.float64)
@@ -432,14 +433,15 @@ def fit(problem: InverseProblem, theta0=None, method: str = "lbfgs", max_steps: 
         dv = float(value - v_new)
         theta, value, res, grad = theta_new, v_new, res_new, g_new
         history.append(float(value))
+        if progress is not None:
+            progress(f"[{it}/{max_steps}] loss={float(value):.6e}  Newton={int(res.iterations)}")
         if method == "lbfgs" and abs(dv) <= ftol * (abs(float(value)) + ftol):
             message = f"loss change below ftol={ftol:g}"
             break
     check_converged(res, "equilibrium at the estimate")
 
     # Gauss–Newton uncertainty and identifiability ---------------------------------------
-    field = problem.field
-    r = np.asarray(problem._res_jit(theta, res.y))
+    field, r = problem.field, np.asarray(problem._res_jit(theta, res.y))
     sigma_obs = problem.obs.noise
     s = 1.0 if noise is None else float(noise) / sigma_obs
     rep = gauss_newton_report(problem, theta, res.y, noise, rcond, max_sigma)

@@ -67,7 +67,8 @@ def test_infer_uniform_from_csv(tmp_path, capsys):
 
 def test_infer_anisotropic_stdout_is_json_and_warnings_go_to_stderr(tmp_path, capsys):
     """An anisotropic fit of an axisymmetric contour: stdout is one JSON object (σ = ∞ as
-    null), the non-identifiable direction is one warning line on stderr, and the estimate
+    null), the non-identifiable direction is one warning line on stderr (beside the progress
+    lines of the fit's iterations), and the estimate
     keeps g_r = g_θ (the direction it cannot see held at its start) with the product of the
     closed form a(g)² = 1 − g_r g_θ (1 − A²)."""
     a = np.sqrt(1 - 1.1025 * 0.64)  # g_r g_θ = 1.05²
@@ -82,8 +83,13 @@ def test_infer_anisotropic_stdout_is_json_and_warnings_go_to_stderr(tmp_path, ca
     assert d["value"]["g_r"] == pytest.approx(d["value"]["g_theta"], rel=1e-5)
     assert d["value"]["g_r"] * d["value"]["g_theta"] == pytest.approx(1.1025, rel=3e-3)
     lines = err.strip().splitlines()
-    assert lines == ["jaxgrow infer: warning: not identifiable from this observation: "
-                     "-0.707·ln g_r +0.707·ln g_theta (σ = ∞; see estimate.json)"]
+    warnings = [ln for ln in lines if not ln.startswith("[")]
+    assert warnings == ["jaxgrow infer: warning: not identifiable from this observation: "
+                        "-0.707·ln g_r +0.707·ln g_theta (σ = ∞; see estimate.json)"]
+    # the rest: one progress line per fit iteration, counted against --max-steps (40)
+    steps = [ln for ln in lines if ln.startswith("[")]
+    assert steps and all(ln.split("]")[0].endswith("/40") and "loss=" in ln for ln in steps)
+    assert [int(ln[1:].split("/")[0]) for ln in steps] == list(range(1, len(steps) + 1))
     est = json.loads((out / "estimate.json").read_text())
     assert est["identifiability"]["frozen_at_start"] == ["-0.707·ln g_r +0.707·ln g_theta"]
     assert est["wall_contact"]["n_in_contact"] == est["wall_contact"]["n_outer"] == 32

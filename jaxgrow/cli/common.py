@@ -109,11 +109,15 @@ def check_run_options(args) -> int:
     return jobs
 
 
-def progress_printer(quiet):
-    """None with ``--quiet``, else a callable printing one line to stderr."""
+def progress_printer(quiet, g_range: tuple[float, float] | None = None):
+    """None with ``--quiet``, else a :class:`~jaxgrow.cli.progress.Progress`: one line per
+    step on stderr, and on a terminal a status bar under them (``g_range``: (g_start, g_end)
+    of a growth run, for the bar and the g left)."""
     if quiet:
         return None
-    return lambda line: print(line, file=sys.stderr, flush=True)
+    from .progress import Progress
+
+    return Progress(sys.stderr, g_range=g_range)
 
 
 #: the compiled-program cache's size cap where the ``filelock`` package is installed (JAX then

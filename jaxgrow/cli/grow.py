@@ -271,7 +271,7 @@ def run(args) -> int:
     mesh = annulus_mesh(args.ab, args.n_theta, args.n_r, pattern=args.pattern, grading=args.grading)
     if args.imperfection > 0:
         mesh = mesh.with_imperfection(args.imperfection, mode=args.mode, seed=args.seed)
-    progress = progress_printer(args.quiet)
+    progress = progress_printer(args.quiet, g_range=(1.0, args.g_max))
     tube, path = _solve(args, mesh, progress)
     if not _write_results(args, tube, path):
         return 1

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import theory
 from .common import (UsageError, add_overwrite, check_geometry, check_memory, check_mesh,
-                     number)
+                     number, progress_printer)
 from .outputs import prepare_out
 
 #: the files of a finished fit (an --out holding one is refused without --overwrite)
@@ -49,6 +49,7 @@ def add_parser(subparsers):
     p.add_argument("--contour-refine", type=number(int), default=4,
                    help="model contour: trigonometric interpolant of the inner nodes, this many "
                         "times finer (default 4; 1 = their polygon, for creased contours)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(func=run)
     return p
 
@@ -216,7 +217,8 @@ def run(args) -> int:
     field, obs, ab, gap = _validate(args)
     tube = ConfinedTube(annulus_mesh(ab, args.n_theta, args.n_r), gap=gap)
     prob = InverseProblem(tube, field, obs, contour_refine=args.contour_refine)
-    res = fit(prob, method=args.method, max_steps=args.max_steps, warn=False)
+    res = fit(prob, method=args.method, max_steps=args.max_steps, warn=False,
+              progress=progress_printer(args.quiet))
     out = res.as_dict()
     out.update(params=field.spec, observed=args.observed, ab=ab, gap=gap,
                mesh={"n_theta": args.n_theta, "n_r": args.n_r},
