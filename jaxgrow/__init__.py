@@ -11,3 +11,7 @@ from .mesh import AnnulusMesh, annulus_mesh  # noqa: F401
 from .contact_tube import ContactTube  # noqa: F401
 from .model import ConfinedTube, Growth, GrowthPath, PathStatus, SolveFailed, TubeParams  # noqa: F401
 from .solvers.newton import NewtonOptions, NewtonStatus  # noqa: F401
+
+__all__ = ["theory", "AnnulusMesh", "annulus_mesh", "ConfinedTube", "ContactTube", "Growth",
+           "GrowthPath", "PathStatus", "SolveFailed", "TubeParams", "NewtonOptions",
+           "NewtonStatus"]

@@ -34,7 +34,7 @@ def _one_line(err):
 def test_gap_sweep_end_to_end(tmp_path, capsys):
     """``jaxgrow gap`` on 32×4 with δ/h = 0 and 0.8, up to 0.96 of the closure g: both cases
     crease (and only crease), and crease/g₀ is the same at both gaps (the problem after contact
-    is the zero-gap one magnified by g₀ = 1 + δ/B: README, "The gap question"), above Hong's
+    is the zero-gap one magnified by g₀ = 1 + δ/B: docs/guide/sweeps.md, "The gap question"), above Hong's
     energetic threshold and below closure; the table, the figure, the CSV and one JSON per case
     are written. (Slow tier: ~45 s; the default tier's sweep through the CLI is
     tests/test_sweep.py's phase sweep.)"""

@@ -35,7 +35,7 @@ def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
     # A/B = 0.75 (the paper: a crease first, then detachment). Here the creases come first
     # and the outer surface lifts only a little: by 0.5-2.3 % of h over the random
     # imperfections of seeds 0-2, so whether it passes the 1 % h "detach" threshold depends
-    # on the crease pattern the imperfection selects (README, "A/B = 0.75"). Asserted: the
+    # on the crease pattern the imperfection selects (docs/guide/self-contact.md, "A/B = 0.75"). Asserted: the
     # crease, no detachment before it, and no large lift (a snap inward, as A/B = 0.9 has,
     # moves the outer surface by a sizeable fraction of h).
     assert mid["events"]["crease"] is not None, mid["events"]

@@ -1,4 +1,4 @@
-"""``jaxgrow paper --quick``: each figure's verdict is the one the README gives, and no run
+"""``jaxgrow paper --quick``: each figure's verdict is the one the user guide gives, and no run
 behind it failed or left an invalid state, and every figure and the report are written.
 Slow tier: the command takes ~4 min on an idle 2-core machine, run once for all the tests
 here."""
@@ -16,9 +16,9 @@ pytestmark = pytest.mark.slow
 #: the verdict of each section (None: a section with no verdict, the closed form or a
 #: description only). Figs 2 and 6: the FE against the closed form; 7, 8: the paper's phases;
 #: 9: on the quick 64×8 mesh the A/B = 0.75 tube lifts by well over 1 % of h after its creases
-#: (README, "A/B = 0.75", the 64×8 row), so crease-then-detach, as the paper (at the default
+#: (docs/guide/self-contact.md, "A/B = 0.75", the 64×8 row), so crease-then-detach, as the paper (at the default
 #: resolution the lift is marginal); 10: thick tubes crease, thin ones detach; 12: the model
-#: predicts the zero-gap morphology at every gap, the paper a sequence (README, "The gap
+#: predicts the zero-gap morphology at every gap, the paper a sequence (docs/guide/sweeps.md, "The gap
 #: question"); 13: a description.
 VERDICTS = {2: "agrees", 3: None, 4: None, 6: "agrees", 7: "agrees", 8: "agrees", 9: "agrees",
             10: "agrees", 12: "disagrees", 13: None}

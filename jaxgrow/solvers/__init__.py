@@ -11,3 +11,6 @@ from .newton import (  # noqa: F401
     newton_terminate,
     status_message,
 )
+
+__all__ = ["NewtonOptions", "NewtonProblem", "NewtonState", "NewtonStatus", "newton_init",
+           "newton_solve", "newton_step", "newton_terminate", "status_message"]

@@ -1,0 +1,284 @@
+"""The README and the documentation site: their examples run and print what they claim, the
+site builds in strict mode with an API reference of every public name, the README's
+validation table is the committed result files' numbers, and the set-up commands are CI's."""
+
+import contextlib
+import io
+import json
+import os
+import pathlib
+import re
+import shlex
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+ROOT = pathlib.Path(__file__).parent.parent
+README = ROOT / "README.md"
+DOCS = ROOT / "docs"
+
+
+def pages():
+    """README.md and every Markdown page of docs/ (the notebooks are executed elsewhere)."""
+    found = [README] + sorted(p for p in DOCS.rglob("*.md") if "notebooks" not in p.parts)
+    return [p for p in found if p.is_file()]
+
+
+def blocks(page, lang):
+    return re.findall(rf"```{lang}\n(.*?)```", page.read_text(), flags=re.S)
+
+
+def run_blocks(page):
+    """Run a page's Python blocks in order in one namespace (later blocks may use names from
+    earlier ones, as a reader would); returns (namespace, stdout)."""
+    ns, out = {}, io.StringIO()
+    with contextlib.redirect_stdout(out):
+        for block in blocks(page, "python"):
+            exec(compile(block, str(page), "exec"), ns)
+    return ns, out.getvalue()
+
+
+# ---------------------------------------------------------------- the README's tour
+
+
+def test_readme_examples_run_and_agree_with_the_closed_forms():
+    ns, out = run_blocks(README)
+    lines = out.splitlines()
+    status, a_fe, a_exact = lines[0].split()
+    assert status == "converged"
+    assert abs(float(a_fe) / float(a_exact) - 1) < 3e-4  # 64×8 at g = 1.1: measured 1.5e-5
+    events, phase = ns["events"], ns["phase"]
+    # the 32×4 tube with a 1 % imperfection creases, then the flanks fold; it stays on the wall
+    assert phase == "crease" and 1.15 < events["crease"] < 1.22 and events["detach"] is None
+    assert (np.asarray(ns["states"].status) == 0).all()
+    rev, exact = (float(x) for x in lines[-1].split())
+    assert abs(rev / exact - 1) < 2e-3  # measured 5e-4 on 64×8 (discretisation error)
+
+
+def test_readme_cli_tour_runs(tmp_path):
+    """Every command of the README's command-line tour, run as written, in a fresh folder."""
+    tour = [b for b in blocks(README, "sh") if "jaxgrow theory" in b]
+    assert len(tour) == 1
+    cmds = [ln.split("#")[0].strip() for ln in tour[0].splitlines()]
+    cmds = [c for c in cmds if c]
+    assert len(cmds) >= 3
+    exe = pathlib.Path(sys.executable).parent / "jaxgrow"
+    for cmd in cmds:
+        argv = shlex.split(cmd)
+        assert argv[0] == "jaxgrow"
+        r = subprocess.run([str(exe), *argv[1:]], cwd=tmp_path, capture_output=True, text=True,
+                           timeout=600)
+        assert r.returncode == 0, (cmd, r.stderr[-2000:])
+        if argv[1] == "theory":
+            out = json.loads(r.stdout)
+            assert abs(out["g_close"] - 1.25) < 1e-12  # 1/√(1 − 0.6²)
+        elif argv[1] == "stability":  # modes 1–16 hold the minimum over 1–80 (validation.json)
+            out = json.loads(r.stdout)
+            ref = json.loads((ROOT / "benchmarks/results/validation.json").read_text())
+            assert out["mode_ode"] == ref["wrinkling"]["mode_ode"]
+            assert abs(out["g_w_ode"] - ref["wrinkling"]["g_w_ode"]) < 1e-12
+    summary = json.loads((tmp_path / "runs/ab06/summary.json").read_text())
+    assert summary["status"] == "converged"
+
+
+def test_every_command_line_in_the_docs_parses():
+    """Each ``jaxgrow ...`` line of a shell block (README and docs) is accepted by the parser:
+    no example names an option or a subcommand that does not exist. (The long runs among them,
+    paper and the evolution figures, run in the slow and longrun tiers.)"""
+    from jaxgrow.cli import build_parser
+
+    parser = build_parser()
+    n = 0
+    for page in pages():
+        for block in blocks(page, "sh"):
+            text = block.replace("\\\n", " ")
+            for line in text.splitlines():
+                cmd = line.split("#")[0].strip()
+                cmd = cmd.split("&& ")[-1].strip()
+                for prefix in (".venv/bin/", "python -m "):
+                    cmd = cmd.removeprefix(prefix)
+                if not cmd.startswith("jaxgrow ") or "--help" in cmd:
+                    continue
+                argv = shlex.split(cmd)[1:]
+                try:
+                    parser.parse_args(argv)
+                except SystemExit as e:  # argparse exits 2 on an unknown option
+                    raise AssertionError(f"{page.name}: {cmd!r} does not parse") from e
+                n += 1
+    assert n >= 15
+
+
+# ---------------------------------------------------------------- the documentation pages
+
+SLOW_PAGES = {"inverse.md", "stability.md"}  # a fit (~1 min); an arc-length run to a fold
+
+
+def docs_pages_with_examples():
+    return [p for p in pages() if p != README and blocks(p, "python")]
+
+
+def page_param(p):
+    marks = [pytest.mark.slow] if p.name in SLOW_PAGES else []
+    return pytest.param(p, id=str(p.relative_to(DOCS)), marks=marks)
+
+
+@pytest.mark.parametrize("page", [page_param(p) for p in docs_pages_with_examples()])
+def test_docs_page_examples_run(page):
+    ns, out = run_blocks(page)
+    name = page.name
+    if name == "python.md":
+        status, a_fe, a_exact = out.split()[:3]
+        assert status == "converged" and abs(float(a_fe) / float(a_exact) - 1) < 1e-3
+        assert (np.asarray(ns["states"].status) == 0).all()
+    elif name == "self-contact.md":
+        crease, phase = out.split()[:2]
+        assert phase == "crease" and 1.15 < float(crease) < 1.22
+        assert ns["angles"].min() < 90.0  # the fold the crease event is defined by
+    elif name == "solvers.md":
+        from jaxgrow.solvers.backends import default_linear_solver
+
+        backend = default_linear_solver()[0]
+        line = [s for s in out.splitlines() if s.startswith(f"{backend.upper()}:")][0]
+        a_fe, a_exact = (float(x) for x in line.split()[1:])
+        assert abs(a_fe / a_exact - 1) < 3e-3
+        if backend == "pardiso":  # a stable smooth path: no negative eigenvalue
+            assert ns["path"].extra["hessian_negative"] == [0] * 6
+    elif name == "stability.md":
+        (fold,) = ns["path"].folds
+        assert abs(fold["g"] - 1.92847) < 1e-4 and fold["kind"] == "max"  # pin: the guide's value
+    elif name == "inverse.md":
+        res, truth = ns["res"], ns["truth"]
+        for key, t in truth.items():  # the example's own claim: within 2σ of the truth
+            assert abs(res.value[key] - t) < 2 * res.sigma[key], key
+    else:
+        raise AssertionError(f"{page}: an example page without a check of what it prints")
+
+
+# ---------------------------------------------------------------- the site
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    out = tmp_path_factory.mktemp("site")
+    exe = pathlib.Path(sys.executable).parent / "mkdocs"
+    r = subprocess.run([str(exe), "build", "--strict", "-f", str(ROOT / "mkdocs.yml"),
+                        "-d", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=600,
+                       env={**os.environ, "NO_COLOR": "1"})
+    assert r.returncode == 0, r.stderr[-4000:]
+    return out
+
+
+def test_docs_build_in_strict_mode(site):
+    """Broken links, missing anchors and unresolvable references fail the build (strict)."""
+    html = (site / "guide" / "model" / "index.html").read_text()
+    assert "neo-Hookean" in html
+    for nb in ("quickstart", "bifurcation", "inverse_growth", "phase_diagram"):
+        assert (site / "notebooks" / nb / "index.html").exists(), nb
+
+
+def test_api_reference_covers_every_public_name(site):
+    import importlib
+
+    ids = set()
+    for f in (site / "api").rglob("index.html"):
+        ids |= set(re.findall(r'id="(jaxgrow[\w.]*)"', f.read_text()))
+    missing = []
+    for pkg in ("jaxgrow", "jaxgrow.cli", "jaxgrow.drivers", "jaxgrow.solvers", "jaxgrow.tube"):
+        for name in importlib.import_module(pkg).__all__:
+            if pkg == "jaxgrow" and name == "theory":
+                ok = "jaxgrow.theory" in ids
+            else:
+                ok = f"{pkg}.{name}" in ids
+            if not ok:
+                missing.append(f"{pkg}.{name}")
+    assert not missing, missing
+
+
+# ---------------------------------------------------------------- what the pages say
+
+HASH = re.compile(r"\b(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,40}\b")
+DATE = re.compile(r"\b20\d\d-\d\d-\d\d\b")
+
+
+def test_user_pages_carry_no_commit_hashes_or_dated_logs():
+    """Run logs with commit hashes and dates belong in docs/notes and benchmarks/results."""
+    for page in pages():
+        if "notes" in page.parts:
+            continue
+        text = page.read_text()
+        assert not HASH.findall(text), (page.name, HASH.findall(text)[:5])
+        assert not DATE.findall(text), (page.name, DATE.findall(text)[:5])
+    assert README.stat().st_size <= 20_000
+
+
+def _lookup(obj, key):
+    for part in key.split("/"):
+        obj = obj[int(part)] if isinstance(obj, list) else obj[part]
+    return obj
+
+
+def _number(cell):
+    """The first number in a table cell and its last shown decimal place (e.g. '1.4e-4' ->
+    (1.4e-4, 1e-5); '+2.8 %' -> (2.8, 0.1); '13.5×' -> (13.5, 0.1))."""
+    m = re.search(r"[-+−]?\d+(?:\.(\d+))?(?:e([-+−]?\d+))?", cell)
+    text = m.group(0).replace("−", "-")
+    decimals = len(m.group(1) or "")
+    exp = int(m.group(2).replace("−", "-")) if m.group(2) else 0
+    return float(text), 10.0 ** (exp - decimals)
+
+
+VALIDATION_HEADER = "| check | value | reference | command → file |"
+
+
+def validation_rows(page):
+    """The rows of every validation table of a page (tables with :data:`VALIDATION_HEADER`)."""
+    rows, inside = [], False
+    for line in page.read_text().splitlines():
+        if line.strip() == VALIDATION_HEADER:
+            inside = True
+        elif inside and line.startswith("|"):
+            if "---" not in line:
+                rows.append(line)
+        else:
+            inside = False
+    return rows
+
+
+def test_validation_tables_are_read_from_the_result_files():
+    """Every row of a validation table (the README's, the model page's) names a committed
+    result file and a key in it; the number shown is that value, rounded as shown ('%' rows:
+    the value × 100)."""
+    tables = {p.name: validation_rows(p) for p in pages()}
+    assert len(tables["README.md"]) >= 8 and tables["model.md"] == tables["README.md"]
+    for page, rows in tables.items():
+        for row in rows:
+            cells = [c.strip() for c in re.split(r"(?<!\\)\|", row.strip().strip("|"))]
+            file, key = re.findall(r"`([^`]+)`", cells[-1])[-2:]
+            path = ROOT / "benchmarks" / "results" / file
+            assert path.exists(), (page, row, path)
+            value = float(_lookup(json.loads(path.read_text()), key))
+            shown, place = _number(cells[1])
+            if "%" in cells[1]:
+                value *= 100
+            assert abs(abs(shown) - abs(value)) <= 0.51 * place, (page, row, value)
+
+
+def test_readme_has_two_setup_commands_matching_ci():
+    """The README's test command is what .ci/run runs: its venv and install steps, each a
+    line of its own (so that a failed install stops CI), and pytest with the same arguments
+    as the default tier."""
+    text = README.read_text()
+    sh = blocks(README, "sh")
+    setup = [b.strip() for b in sh[:2]]
+    assert setup[0].startswith("python3 -m venv .venv") and "jaxgrow paper --quick" in setup[0]
+    ci = (ROOT / ".ci" / "run").read_text()
+    venv, install, test = setup[1].split(" && ")
+    lines = [ln.strip() for ln in ci.splitlines()]
+    assert venv in lines
+    assert any(ln.endswith(install) and "&&" not in ln for ln in lines)
+    assert test.startswith(".venv/bin/python -m pytest") and ".venv/bin/python -m pytest" in ci
+    args = test.removeprefix(".venv/bin/python -m pytest").strip()
+    assert re.search(rf"^run_tier default \d+ {re.escape(args)}$", ci, flags=re.M)
+    assert text.count("```sh\npython3 -m venv") == 2
