@@ -140,7 +140,9 @@ def _infer(tmp_path, capsys, observed, *extra):
     code = main(["infer", "--observed", str(observed), *extra, "--n-theta", "32", "--n-r", "4",
                  "--out", str(out)])
     stdout, err = capsys.readouterr()
-    assert code == 0 and err == "", err
+    # stderr: the fit's progress, one line per iteration, and no warning
+    assert code == 0 and err and all(ln.startswith("[") and "/40] loss=" in ln
+                                     for ln in err.splitlines()), err
     assert _files(out) == ["estimate.json", "fit.png"]
     est = json.loads((out / "estimate.json").read_text())
     assert est["ab"] == pytest.approx(0.6, abs=1e-12) and est["observed"] == str(observed)

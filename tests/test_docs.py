@@ -110,6 +110,64 @@ def test_every_command_line_in_the_docs_parses():
     assert n >= 15
 
 
+# ---------------------------------------------------------------- the guide's command lines
+
+#: the guide's long commands (minutes to an hour), and the test file and call by which the
+#: suite runs each of them on coarser meshes or fewer cases
+LONG_RUNS = {
+    ("figures", "evolution"): ("test_paper.py", "evolution_figures("),
+    ("phase",): ("test_cli_paths.py", 'main(["phase"'),
+    ("gap",): ("test_cli_paths.py", 'main(["gap"'),
+    ("paper",): ("test_paper_verdicts.py", 'main(["paper", "--quick"'),
+}
+
+
+def guide_commands():
+    """(page, argv) of every ``jaxgrow`` / ``python -m jaxgrow`` line in the shell blocks of
+    the docs pages (the README's are run by test_readme_cli_tour_runs)."""
+    found = []
+    for page in pages():
+        if page == README:
+            continue
+        for block in blocks(page, "sh"):
+            for line in block.splitlines():
+                cmd = line.split("#")[0].strip().removeprefix("python -m ")
+                if cmd.startswith("jaxgrow "):
+                    found.append((page.name, shlex.split(cmd)[1:]))
+    return found
+
+
+def _long_run(argv):
+    return next((v for k, v in LONG_RUNS.items() if tuple(argv[:len(k)]) == k), None)
+
+
+def test_the_guides_long_commands_are_run_by_the_suite():
+    longs = [(page, argv) for page, argv in guide_commands() if _long_run(argv)]
+    assert len(longs) >= 4
+    for page, argv in longs:
+        file, call = _long_run(argv)
+        assert call in (ROOT / "tests" / file).read_text(), (page, argv, file, call)
+
+
+@pytest.mark.slow
+def test_the_guides_quick_commands_run_as_written(tmp_path):
+    exe = pathlib.Path(sys.executable).parent / "jaxgrow"
+    quick = [(page, argv) for page, argv in guide_commands() if not _long_run(argv)]
+    assert len(quick) >= 4
+    for page, argv in quick:
+        if "--out" in argv:
+            argv = [*argv, "--quiet"] if argv[0] != "theory" else argv
+        r = subprocess.run([str(exe), *argv], cwd=tmp_path, capture_output=True, text=True,
+                           timeout=900)
+        assert r.returncode == 0, (page, argv, r.stderr[-2000:])
+    # what they claim: the default-mesh path follows the closed form, the gap run too
+    for run in ("ab06", "gap05"):
+        s = json.loads((tmp_path / "runs" / run / "summary.json").read_text())
+        a, exact = np.array(s["inner_radius"]), np.array(s["inner_radius_theory"])
+        assert s["status"] == "converged" and np.max(np.abs(a / exact - 1)) < 1e-3, run
+    assert (tmp_path / "figures" / "figures_base.json").exists()
+
+
 # ---------------------------------------------------------------- the documentation pages
 
 SLOW_PAGES = {"inverse.md", "stability.md"}  # a fit (~1 min); an arc-length run to a fold
