@@ -47,9 +47,9 @@ CASES = {"crease": (0.6, 1.19, 1.20), "snap": (0.9, None, None)}
 MESH = [128, 16]
 
 
-def _tube(ab, method):
+def _tube(ab, method, skin_rel=1.0):
     mesh = annulus_mesh(ab, *MESH).with_imperfection(0.01, seed=0)
-    return ContactTube(mesh, inertia_correction=(method != "projected"))
+    return ContactTube(mesh, inertia_correction=(method != "projected"), skin_rel=skin_rel)
 
 
 def start_state(case, cache_dir, say):
@@ -169,6 +169,10 @@ def main(argv=None):
     ap.add_argument("--mesh", default="128x16", help="n_theta x n_r (default 128x16)")
     ap.add_argument("--crease-step", default=None,
                     help="G0,G1: the crease case's load step (default 1.19,1.20)")
+    ap.add_argument("--skin-rel", default="1",
+                    help="candidate-list skins to trace, in boundary edge lengths, comma "
+                         "separated (default 1, the solver's; the start state is always "
+                         "grown with 1)")
     a = ap.parse_args(argv)
     MESH[:] = [int(v) for v in a.mesh.split("x")]
     if a.crease_step:
@@ -186,13 +190,16 @@ def main(argv=None):
         out["cases"][case] = {"ab": ab, "g_from": g0, "g_to": g1, "mesh": a.mesh,
                               "imperfection": {"amplitude": 0.01, "seed": 0}, "methods": {}}
         for m in methods:
-            say(f"{case} / {m}: load step g {g0} → {g1}")
-            tube = _tube(ab, m)
-            rows, wall, status = trace(tube, y0, g0, g1, a.max_iterations, a.every, say)
-            out["cases"][case]["methods"][m] = {"status": status, "wall_s": wall,
-                                                "summary": summarize(rows), "trace": rows}
-            say(f"{case} / {m}: {status} after {len(rows)} iterations, {wall:.1f} s; "
-                f"{summarize(rows)}")
+            for skin in (float(v) for v in a.skin_rel.split(",")):
+                name = m if skin == 1.0 else f"{m}_skin{skin:g}"
+                say(f"{case} / {name}: load step g {g0} → {g1}")
+                tube = _tube(ab, m, skin)
+                rows, wall, status = trace(tube, y0, g0, g1, a.max_iterations, a.every, say)
+                out["cases"][case]["methods"][name] = {"status": status, "wall_s": wall,
+                                                       "skin_rel": skin,
+                                                       "summary": summarize(rows), "trace": rows}
+                say(f"{case} / {name}: {status} after {len(rows)} iterations, {wall:.1f} s; "
+                    f"{summarize(rows)}")
     write_json(a.out, out)
     say(f"wrote {a.out}")
 
