@@ -40,6 +40,20 @@ def run_blocks(page):
     return ns, out.getvalue()
 
 
+def block_commands(block):
+    """The argv (after ``jaxgrow``) of every jaxgrow command in a shell block: comments and
+    line continuations removed, the last command of an ``&&`` chain, a ``.venv/bin/`` or
+    ``python -m`` prefix dropped."""
+    found = []
+    for line in block.replace("\\\n", " ").splitlines():
+        cmd = line.split("#")[0].strip().split("&& ")[-1].strip()
+        for prefix in (".venv/bin/", "python -m "):
+            cmd = cmd.removeprefix(prefix)
+        if cmd.startswith("jaxgrow "):
+            found.append(shlex.split(cmd)[1:])
+    return found
+
+
 # ---------------------------------------------------------------- the README's tour
 
 
@@ -61,20 +75,18 @@ def test_readme_cli_tour_runs(tmp_path):
     """Every command of the README's command-line tour, run as written, in a fresh folder."""
     tour = [b for b in blocks(README, "sh") if "jaxgrow theory" in b]
     assert len(tour) == 1
-    cmds = [ln.split("#")[0].strip() for ln in tour[0].splitlines()]
-    cmds = [c for c in cmds if c]
-    assert len(cmds) >= 3
+    lines = [ln for ln in tour[0].splitlines() if ln.split("#")[0].strip()]
+    cmds = block_commands(tour[0])
+    assert len(cmds) == len(lines) >= 3  # every line of the tour is a jaxgrow command
     exe = pathlib.Path(sys.executable).parent / "jaxgrow"
-    for cmd in cmds:
-        argv = shlex.split(cmd)
-        assert argv[0] == "jaxgrow"
-        r = subprocess.run([str(exe), *argv[1:]], cwd=tmp_path, capture_output=True, text=True,
+    for argv in cmds:
+        r = subprocess.run([str(exe), *argv], cwd=tmp_path, capture_output=True, text=True,
                            timeout=600)
-        assert r.returncode == 0, (cmd, r.stderr[-2000:])
-        if argv[1] == "theory":
+        assert r.returncode == 0, (argv, r.stderr[-2000:])
+        if argv[0] == "theory":
             out = json.loads(r.stdout)
             assert abs(out["g_close"] - 1.25) < 1e-12  # 1/√(1 − 0.6²)
-        elif argv[1] == "stability":  # modes 1–16 hold the minimum over 1–80 (validation.json)
+        elif argv[0] == "stability":  # modes 1–16 hold the minimum over 1–80 (validation.json)
             out = json.loads(r.stdout)
             ref = json.loads((ROOT / "benchmarks/results/validation.json").read_text())
             assert out["mode_ode"] == ref["wrinkling"]["mode_ode"]
@@ -93,19 +105,13 @@ def test_every_command_line_in_the_docs_parses():
     n = 0
     for page in pages():
         for block in blocks(page, "sh"):
-            text = block.replace("\\\n", " ")
-            for line in text.splitlines():
-                cmd = line.split("#")[0].strip()
-                cmd = cmd.split("&& ")[-1].strip()
-                for prefix in (".venv/bin/", "python -m "):
-                    cmd = cmd.removeprefix(prefix)
-                if not cmd.startswith("jaxgrow ") or "--help" in cmd:
+            for argv in block_commands(block):
+                if "--help" in argv:
                     continue
-                argv = shlex.split(cmd)[1:]
                 try:
                     parser.parse_args(argv)
                 except SystemExit as e:  # argparse exits 2 on an unknown option
-                    raise AssertionError(f"{page.name}: {cmd!r} does not parse") from e
+                    raise AssertionError(f"{page.name}: {argv!r} does not parse") from e
                 n += 1
     assert n >= 15
 
@@ -125,16 +131,8 @@ LONG_RUNS = {
 def guide_commands():
     """(page, argv) of every ``jaxgrow`` / ``python -m jaxgrow`` line in the shell blocks of
     the docs pages (the README's are run by test_readme_cli_tour_runs)."""
-    found = []
-    for page in pages():
-        if page == README:
-            continue
-        for block in blocks(page, "sh"):
-            for line in block.splitlines():
-                cmd = line.split("#")[0].strip().removeprefix("python -m ")
-                if cmd.startswith("jaxgrow "):
-                    found.append((page.name, shlex.split(cmd)[1:]))
-    return found
+    return [(page.name, argv) for page in pages() if page != README
+            for block in blocks(page, "sh") for argv in block_commands(block)]
 
 
 def _long_run(argv):
@@ -155,8 +153,8 @@ def test_the_guides_quick_commands_run_as_written(tmp_path):
     quick = [(page, argv) for page, argv in guide_commands() if not _long_run(argv)]
     assert len(quick) >= 4
     for page, argv in quick:
-        if "--out" in argv:
-            argv = [*argv, "--quiet"] if argv[0] != "theory" else argv
+        if "--out" in argv:  # the long runs' progress is not what this test reads
+            argv = [*argv, "--quiet"]
         r = subprocess.run([str(exe), *argv], cwd=tmp_path, capture_output=True, text=True,
                            timeout=900)
         assert r.returncode == 0, (page, argv, r.stderr[-2000:])
