@@ -96,17 +96,26 @@ def element_energy_u(ue, dm_inv, area, e_r, g_r, g_theta, mu, kappa):
     return area * grown_energy_density(F, g_r, g_theta, e_r, mu, kappa)
 
 
-_PER_ELEMENT = (0, 0, 0, 0, 0, 0, None, None)
+_PER_ELEMENT = (0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def _per_element(mu, kappa, n_elements):
+    """Moduli as (E,) arrays: scalars (one material) are broadcast."""
+    full = lambda v: jnp.broadcast_to(jnp.asarray(v), (n_elements,))  # noqa: E731
+    return full(mu), full(kappa)
 
 
 def _energies(one, v, triangles, geom, g_r, g_theta, mu, kappa):
-    """vmap the one-element energy ``one`` over elements; v (N, 2) nodal values."""
+    """vmap the one-element energy ``one`` over elements; v (N, 2) nodal values; mu, kappa
+    scalars or (E,)."""
+    mu, kappa = _per_element(mu, kappa, geom.area.shape[0])
     return jax.vmap(one, in_axes=_PER_ELEMENT)(
         v[triangles], geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa)
 
 
 def _hessians(one, v, triangles, geom, g_r, g_theta, mu, kappa):
     """vmap jax.hessian of ``one`` (flattened to 6 dofs, local order 2a + d) over elements."""
+    mu, kappa = _per_element(mu, kappa, geom.area.shape[0])
     flat = lambda ve, *args: one(ve.reshape(3, 2), *args)  # noqa: E731
     return jax.vmap(jax.hessian(flat), in_axes=_PER_ELEMENT)(
         v[triangles].reshape(-1, 6), geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa)

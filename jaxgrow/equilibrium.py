@@ -95,6 +95,9 @@ def reference_nodes(tube: ConfinedTube, ab):
     if mesh.is_banded:
         raise ValueError("reference_nodes rebuilds annulus_mesh geometry; a banded mesh "
                          "(banded_annulus_mesh) is not supported here")
+    if mesh.interface_rings:
+        raise ValueError("reference_nodes rebuilds a single-layer annulus_mesh; a layered mesh "
+                         "(interfaces=...) is not supported here")
     n_t, n_r = mesh.n_theta, mesh.n_r
     s = jnp.asarray((np.arange(n_r + 1) / n_r) ** mesh.grading)
     R = ab + (1.0 - ab) * s
@@ -132,7 +135,7 @@ def tube_params(tube: ConfinedTube, ab=None, gap=None, kappa=None) -> TubeParams
     return TubeParams(
         X=X, geom=geom, wall_radius=1.0 + gap * (1.0 - ab), wall_weights=0.5 * (seg + jnp.roll(seg, 1)),
         dhat=f(dhat), wall_stiffness=f(k_b), mu=f(mu), kappa=kappa * mu,
-        force_scale=mu * jnp.sqrt(jnp.sum(geom.area)),
+        stiffness=tube.params.stiffness, force_scale=mu * jnp.sqrt(jnp.sum(geom.area)),
     )
 
 

@@ -71,6 +71,8 @@ def cauchy_stress(F, g_r, g_theta, e_r, mu, kappa):
 
     σ = J⁻¹ P Feᵀ with P = ∂W/∂Fe = μ(Fe − Fe⁻ᵀ) + κ ln J Fe⁻ᵀ, and σ_zz = κ ln J / J.
 
+    mu, kappa: scalars or arrays of the batch shape (...).
+
     Returns:
         (sigma (..., 2, 2), sigma_zz (...)) in the units of mu.
     """
@@ -85,7 +87,8 @@ def cauchy_stress(F, g_r, g_theta, e_r, mu, kappa):
         -2,
     ) / J_safe[..., None, None]
     logJ = jnp.log(J_safe)
-    P = mu * (Fe - inv_T) + kappa * logJ[..., None, None] * inv_T
+    mu_, kappa_ = jnp.asarray(mu)[..., None, None], jnp.asarray(kappa)[..., None, None]
+    P = mu_ * (Fe - inv_T) + kappa_ * logJ[..., None, None] * inv_T
     sigma = P @ jnp.swapaxes(Fe, -1, -2) / J_safe[..., None, None]
     sigma_zz = kappa * logJ / J_safe
     bad = ~(J > 0)

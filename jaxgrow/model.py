@@ -27,6 +27,7 @@ from .drivers import grow as _grow
 from .drivers.path import GrowthPath, PathStatus, SolveFailed
 from .drivers.predictor import clip_outer_step
 from .drivers.strategy import WallSteps
+from .layers import Layers
 from .mesh import AnnulusMesh
 from .solvers.continuation import ContinuationOptions, ContinuationProblem
 from .solvers.eigen import EigenResult
@@ -55,18 +56,17 @@ class ConfinedTube(TubePhysics):
         mu: shear modulus (default 1: stresses are then in units of μ).
         dhat_rel, stiffness_rel: wall barrier scaling, see :mod:`jaxgrow.contact`.
         options: Newton options (tolerance, iteration caps).
-        linear_solver: the sparse direct solver of every Newton, tangent, eigenvalue and
-            adjoint solve: a name of :data:`jaxgrow.solvers.linear.LINEAR_SOLVERS` or a
-            :class:`~jaxgrow.solvers.linear.LinearSolver`; None (default) takes
-            :func:`~jaxgrow.solvers.linear.default_linear_solver`'s choice (PARDISO on x86-64,
-            else KLU), and ``linear_solver_reason`` says why. Paths agree to round-off between
-            backends, not bit for bit; past a crease or a snap, where round-off steers the
-            path, two backends can part.
+        linear_solver: the sparse direct solver of every solve: a name of
+            :data:`jaxgrow.solvers.linear.LINEAR_SOLVERS` or a ``LinearSolver``; None: PARDISO
+            on x86-64, else KLU (``linear_solver_reason`` says why). Backends agree to
+            round-off, not bit for bit: past a crease or a snap their paths can part.
+        layers: a layered tube (:class:`jaxgrow.layers.Layers`, ``mesh`` fitted to it) or None.
     """
 
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
                  mu: float = 1.0, dhat_rel: float = 1e-3, stiffness_rel: float = 0.1,
-                 options: NewtonOptions = NewtonOptions(), linear_solver=None):
+                 options: NewtonOptions = NewtonOptions(), linear_solver=None,
+                 layers: Layers | None = None):
         require_float64()
         if linear_solver is None:
             linear_solver, self.linear_solver_reason = default_linear_solver()
@@ -83,7 +83,9 @@ class ConfinedTube(TubePhysics):
         self.gap, self.kappa_rel, self.mu = float(gap), float(kappa), float(mu)
         self.dhat_rel, self.stiffness_rel = float(dhat_rel), float(stiffness_rel)
         self.options = options
-        super().__init__(mesh)
+        self.layers = layers
+        self._stiffness, share = (None, None) if layers is None else layers.tube_arrays(mesh)
+        super().__init__(mesh, growth_share=share)
         self.params = self.make_params(mesh)
         self.problem = self._newton_problem()
         self._solve = jax.jit(lambda y0, p, gr: newton_solve(self.problem, y0, (p, gr),
@@ -109,7 +111,7 @@ class ConfinedTube(TubePhysics):
         ):
             raise ValueError("make_params needs a mesh with the same topology as the tube's mesh")
         return make_params(mesh, self.triangles, gap, self.mu, self.kappa_rel, self.dhat_rel,
-                           self.stiffness_rel)
+                           self.stiffness_rel, self._stiffness)
 
     def clip_step(self, y, dy, params: TubeParams | None = None):
         """dy (2N,) with its outer nodes pulled back so that none closes more than half its

@@ -41,7 +41,7 @@ def _lowest(tube, y, g, k=8):
 def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
                  pattern: str = "alternating", kappa: float = 3e4, dg: float = 0.01,
                  dg_min: float = 1e-3, bisections: int = 10, g_start: float | None = None,
-                 progress: Callable[[str], None] | None = None) -> dict:
+                 progress: Callable[[str], None] | None = None, layers=None) -> dict:
     """FE wrinkling onset: {"g_w", "mode", "bracket", "scan", ...}.
 
     Scans g upward from contact. The step is dg, but never more than half the distance to
@@ -49,12 +49,17 @@ def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
     not below dg_min), so that the crossing eigenvalue is still among the few of smallest
     |λ| when it first turns negative. The first bracket (stable, unstable) is bisected
     ``bisections`` times. ``g_start``: begin the scan there (reached by a plain growth path
-    without eigenvalues; it must lie before the onset) instead of just after contact."""
+    without eigenvalues; it must lie before the onset) instead of just after contact.
+    ``layers``: a layered tube (:class:`jaxgrow.layers.Layers`), meshed with a node ring on
+    each interface."""
     t0 = time.perf_counter()
-    tube = ConfinedTube(annulus_mesh(ab, n_theta=n_theta, n_r=n_r, pattern=pattern), gap=gap,
-                        kappa=kappa)
-    g_hi = float(theory.g_close(ab, gap)) * (1 - 1e-6)
-    g = float(theory.g_contact(ab, gap)) + dg
+    interfaces = () if layers is None else layers.radii
+    tube = ConfinedTube(annulus_mesh(ab, n_theta=n_theta, n_r=n_r, pattern=pattern,
+                                     interfaces=interfaces), gap=gap, kappa=kappa, layers=layers)
+    g_contact, g_hi = wrinkling.g_range(ab, gap, layers)
+    if layers is None:
+        g_contact = float(theory.g_contact(ab, gap))
+    g = g_contact + dg
     y = tube.initial_displacement()
     if g_start is not None and g_start > g:
         pre = tube.grow(float(g_start), dg=0.02)
@@ -107,13 +112,23 @@ def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
             "wall_time_s": time.perf_counter() - t0}
 
 
+def _inner_ratio(g, ab, gap, layers):
+    """λr/λθ at the inner surface of the closed-form state at g."""
+    if layers is None:
+        return float(theory.stretch_ratio_inner(g, ab, gap))
+    lam_r, lam_t = theory.layered_state(g, ab, layers, gap).stretches(ab)
+    return float(lam_r / lam_t)
+
+
 def stability_report(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
                      n_max: int = 60, K: int = 40, pattern: str = "alternating",
-                     kappa: float = 3e4, progress=None) -> dict:
-    """FE and ODE wrinkling onsets side by side (the ``jaxgrow stability`` JSON)."""
-    g_ode, n_ode, table = wrinkling.wrinkling_onset(ab, gap, n_max=n_max, K=K)
+                     kappa: float = 3e4, progress=None, layers=None,
+                     g_start: float | None = None) -> dict:
+    """FE and ODE wrinkling onsets side by side (the ``jaxgrow stability`` JSON); ``layers``:
+    a layered tube (:class:`jaxgrow.layers.Layers`); ``g_start``: see :func:`fe_wrinkling`."""
+    g_ode, n_ode, table = wrinkling.wrinkling_onset(ab, gap, n_max=n_max, K=K, layers=layers)
     fe = fe_wrinkling(ab, gap, n_theta=n_theta, n_r=n_r, pattern=pattern, kappa=kappa,
-                      progress=progress)
+                      progress=progress, layers=layers, g_start=g_start)
     finite = {n: g for n, g in table.items() if g is not None}
     flat = sorted(n for n, g in finite.items() if g_ode is not None and g <= g_ode * (1 + 1e-3))
     out = {
@@ -125,9 +140,11 @@ def stability_report(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int =
         "ode_modes_within_0.1_percent": flat,
         "ode_g_by_mode": {str(n): g for n, g in finite.items()},
         "fe": fe,
-        "stretch_ratio_inner_at_g_w_ode": (None if g_ode is None else
-                                           float(theory.stretch_ratio_inner(g_ode, ab, gap))),
+        "stretch_ratio_inner_at_g_w_ode": (None if g_ode is None else _inner_ratio(
+            g_ode, ab, gap, layers)),
     }
+    if layers is not None:
+        out["layers"] = layers.describe()
     if out["relative_difference"] is not None and not math.isfinite(out["relative_difference"]):
         out["relative_difference"] = None
     return out

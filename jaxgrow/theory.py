@@ -41,6 +41,10 @@ __all__ = [
     "sigma_tt_inner",
     "sigma_rr_outer",
     "validate_geometry",
+    "LayeredState",
+    "layered_state",
+    "layered_inner_radius",
+    "layered_critical_g",
 ]
 
 #: λr/λθ at the free surface at which a crease nucleates in plane strain (Hong et al. 2009).
@@ -151,3 +155,195 @@ def sigma_tt_inner(g, ab, gap=0.0):
 def sigma_rr_outer(g, ab, gap=0.0):
     """σrr/μ at the outer surface r = Rc: the contact pressure on the wall, negative (M4)."""
     return sigma_rr(confinement_radius(ab, gap), g, ab, gap)
+
+
+# ---------------------------------------------------------------- layered tubes, compliant walls
+#
+# Incompressible, isotropic growth g_i in layer i (reference radii R_i ≤ R ≤ R_{i+1}):
+#
+# - (L1) area conservation: r² = g_i² R² + c_i in each layer, c_i fixed by continuity of r,
+#   and by the outer radius b at R = B;
+# - (L2) equilibrium dσrr/dr = (σθθ − σrr)/r with σθθ − σrr = μ_i (λθ² − λr²),
+#   λθ = r/(g_i R) = 1/λr, integrated from σrr(a) = 0:
+#   σrr(R) = σrr(R_i) + μ_i [ln(R/R_i) − ln(r/r_i) − (c_i/2)(r⁻² − r_i⁻²)]
+#   (M4 for one layer, whose c is −c_i);
+# - (L3) the outer radius b: a rigid wall of radius Rc holds b = Rc once the traction-free b
+#   (σrr(B) = 0) exceeds Rc; an elastic confinement Rc ≤ R ≤ D (modulus μ_c, not growing,
+#   traction free at R = D) is the same equations for one more layer with g = 1, and b solves
+#   σrr_tube(B) = σrr_confinement(Rc) once b > Rc (bonded and frictionless are the same in the
+#   axisymmetric state).
+
+
+def _layer_arrays(g, ab, layers):
+    """(bounds (k + 2,), g_i (k + 1,), μ_i (k + 1,)) of a tube with ``layers`` (None: one)."""
+    if layers is None:
+        return np.asarray([ab, 1.0]), np.asarray([float(g)]), np.asarray([1.0])
+    return layers.bounds(ab), layers.layer_growth(float(g)), np.asarray(layers.mu, float)
+
+
+def _profile(b, bounds, gi):
+    """(r at the bounds (k + 2,), c_i (k + 1,)) from the outer radius b (L1), or None when the
+    lumen would have closed (a² ≤ 0)."""
+    r = np.empty(len(bounds))
+    c = np.empty(len(gi))
+    r2 = b * b
+    r[-1] = b
+    for i in range(len(gi) - 1, -1, -1):
+        c[i] = r2 - gi[i] ** 2 * bounds[i + 1] ** 2
+        r2 = gi[i] ** 2 * bounds[i] ** 2 + c[i]
+        if r2 <= 0:
+            return None
+        r[i] = np.sqrt(r2)
+    return r, c
+
+
+def _sigma_rr_bounds(r, c, bounds, mu_i):
+    """σrr/μ at each bound (L2), σrr(a) = 0."""
+    s = np.zeros(len(bounds))
+    for i in range(len(mu_i)):
+        R0, R1, r0, r1 = bounds[i], bounds[i + 1], r[i], r[i + 1]
+        s[i + 1] = s[i] + mu_i[i] * (np.log(R1 / R0) - np.log(r1 / r0)
+                                     - 0.5 * c[i] * (r1**-2 - r0**-2))
+    return s
+
+
+def _confinement_sigma(b, rc, outer, mu_c):
+    """σrr/μ at the confinement's inner surface (deformed radius b ≥ Rc), traction free at D."""
+    c = b * b - rc * rc
+    d = np.sqrt(outer * outer + c)
+    return -mu_c * (np.log(outer / rc) - np.log(d / b) - 0.5 * c * (d**-2 - b**-2))
+
+
+class LayeredState:
+    """The axisymmetric state of a (layered) tube at growth g (closed form, L1–L3).
+
+    Attributes: g; b, a (deformed outer and inner radius); bounds, r_bounds (reference and
+    deformed layer bounds); growth (g_i), mu (μ_i/μ); c (L1 constants); sigma_bounds (σrr/μ at
+    the bounds); in_contact; pressure (−σrr/μ at the outer surface).
+    """
+
+    def __init__(self, g, bounds, gi, mu_i, b, in_contact):
+        self.g, self.bounds, self.growth, self.mu = float(g), bounds, gi, mu_i
+        self.r_bounds, self.c = _profile(b, bounds, gi)
+        self.b, self.a = float(b), float(self.r_bounds[0])
+        self.sigma_bounds = _sigma_rr_bounds(self.r_bounds, self.c, bounds, mu_i)
+        self.in_contact = bool(in_contact)
+        self.pressure = float(-self.sigma_bounds[-1])
+
+    def _layer(self, R):
+        return np.clip(np.searchsorted(self.bounds, R, side="right") - 1, 0, len(self.mu) - 1)
+
+    def radius(self, R):
+        """Deformed radius r(R) (L1)."""
+        R = np.asarray(R, float)
+        i = self._layer(R)
+        return np.sqrt(self.growth[i] ** 2 * R**2 + self.c[i])
+
+    def stretches(self, R):
+        """Elastic stretches (λr, λθ) at reference radius R."""
+        R = np.asarray(R, float)
+        lam_t = self.radius(R) / (self.growth[self._layer(R)] * R)
+        return 1.0 / lam_t, lam_t
+
+    def sigma_rr(self, R):
+        """σrr/μ at reference radius R (L2)."""
+        R = np.asarray(R, float)
+        i = self._layer(R)
+        r, r0, R0 = self.radius(R), self.r_bounds[i], self.bounds[i]
+        return self.sigma_bounds[i] + self.mu[i] * (
+            np.log(R / R0) - np.log(r / r0) - 0.5 * self.c[i] * (r**-2 - r0**-2))
+
+    def sigma_tt(self, R):
+        """σθθ/μ at reference radius R: σrr + μ_i (λθ² − λr²)."""
+        lam_r, lam_t = self.stretches(R)
+        return self.sigma_rr(R) + self.mu[self._layer(np.asarray(R, float))] * (
+            lam_t**2 - lam_r**2)
+
+
+def layered_state(g, ab, layers=None, gap=0.0, mu_confinement=None, confinement_outer=None,
+                  tol=1e-14) -> LayeredState:
+    """Closed-form axisymmetric state of a tube of ``layers`` (None: one material) at growth g
+    (scalar), in a rigid wall (``mu_confinement`` None) or in an elastic confinement
+    Rc ≤ R ≤ D of modulus μ_c/μ = ``mu_confinement`` and D = ``confinement_outer`` (L3).
+    The outer radius b is found by bisection on σrr (monotone in b) to ``tol``."""
+    validate_geometry(ab, gap)
+    bounds, gi, mu_i = _layer_arrays(g, ab, layers)
+    rc = float(confinement_radius(ab, gap))
+    elastic = mu_confinement is not None
+    if elastic and not (confinement_outer is not None and confinement_outer > rc):
+        raise ValueError(f"the confinement's outer radius D must exceed Rc = {rc:g}; "
+                         f"got {confinement_outer}")
+    b_min = np.sqrt(np.sum(gi**2 * (bounds[1:] ** 2 - bounds[:-1] ** 2)))  # a = 0
+
+    def mismatch(b):
+        prof = _profile(b, bounds, gi)
+        if prof is None:
+            return -np.inf
+        s_out = _sigma_rr_bounds(*prof, bounds, mu_i)[-1]
+        if elastic and b > rc:
+            return s_out - _confinement_sigma(b, rc, confinement_outer, mu_confinement)
+        return s_out
+
+    def bisect(lo, hi):
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if mismatch(mid) > 0:
+                hi = mid
+            else:
+                lo = mid
+            if hi - lo <= tol * hi:
+                break
+        return 0.5 * (lo + hi)
+
+    if elastic:
+        hi = max(2.0 * float(np.max(gi)), 2.0 * rc)
+        while mismatch(hi) <= 0:
+            hi *= 2.0
+        b = bisect(b_min, hi)
+        return LayeredState(g, bounds, gi, mu_i, b, b > rc)
+    if rc <= b_min:
+        raise ValueError(f"the lumen closes before g = {g:g} in a rigid wall of radius {rc:g}")
+    if mismatch(rc) > 0:  # the traction-free tube is smaller than the wall: no contact
+        return LayeredState(g, bounds, gi, mu_i, bisect(b_min, rc), False)
+    return LayeredState(g, bounds, gi, mu_i, rc, True)
+
+
+def layered_inner_radius(g, ab, layers=None, gap=0.0, mu_confinement=None,
+                         confinement_outer=None):
+    """Deformed inner radius a/B of :func:`layered_state` (vectorised over g)."""
+    return np.vectorize(lambda gg: layered_state(gg, ab, layers, gap, mu_confinement,
+                                                 confinement_outer).a)(np.asarray(g, float))
+
+
+def _bisect_g(pred, lo, hi, n=100):
+    """Smallest g in (lo, hi] with pred(g) True, pred monotone (False at lo)."""
+    for _ in range(n):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if pred(mid) else (mid, hi)
+    return hi
+
+
+def layered_critical_g(ab, layers=None, gap=0.0, ratio=CREASE_STRETCH_RATIO) -> dict:
+    """{"g_contact", "g_crease", "g_close"} of a layered tube in a rigid wall (M1, M6, M7 for
+    one material or layers that all grow with g; otherwise by bisection on the closed form:
+    contact where the traction-free outer radius reaches Rc, closure where
+    Σ g_i² (R_{i+1}² − R_i²) = Rc², crease where λr/λθ = ``ratio`` at R = A)."""
+    if layers is None or layers.uniform_growth:
+        return {"g_contact": float(g_contact(ab, gap)), "g_crease": float(g_crease(ab, gap, ratio)),
+                "g_close": float(g_close(ab, gap))}
+    rc = float(confinement_radius(ab, gap))
+    bounds, share = layers.bounds(ab), np.asarray(layers.share)
+    area = lambda g: float(np.sum((1 + share * (g - 1)) ** 2 * np.diff(bounds**2)))  # noqa: E731
+    hi = 2.0
+    while area(hi) < rc**2:
+        hi = 2.0 * hi
+    close = _bisect_g(lambda g: area(g) >= rc**2, 1.0, hi)
+    contact = _bisect_g(lambda g: layered_state(g, ab, layers, gap).in_contact, 1.0, close)
+
+    def creased(g):
+        lam_r, lam_t = layered_state(g, ab, layers, gap).stretches(ab)
+        return lam_r / lam_t >= ratio
+
+    g_hi = close * (1 - 1e-9)
+    crease = _bisect_g(creased, contact, g_hi) if creased(g_hi) else None
+    return {"g_contact": contact, "g_crease": crease, "g_close": close}

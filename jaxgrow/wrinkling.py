@@ -46,57 +46,62 @@ compressed neo-Hookean half-space, λr/λθ = 3.383 at the free surface (tests).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.polynomial import legendre as L
 
 from . import theory
 
-__all__ = ["mode_stiffness", "lowest_eigenvalue", "critical_g_mode", "wrinkling_onset"]
+__all__ = ["mode_stiffness", "mode_matrices", "lowest_eigenvalue", "critical_g_mode",
+           "wrinkling_onset", "rotation_energy", "g_range"]
 
 BIOT_STRETCH_RATIO = 3.3830  # plane-strain neo-Hookean half-space (Biot 1963)
 
 
-def _basis(K, ab, n_quad):
-    """Values and R-derivatives (0..2) of φ_k = (1 − ξ)P_k(ξ) at the quadrature points."""
+@functools.lru_cache(maxsize=64)
+def _basis(K, lo, hi, n_quad, clamp_outer):
+    """Quadrature (R, weights) on [lo, hi] and values and R-derivatives (0..2) of the basis
+    φ_k = (1 − ξ)P_k(ξ) (``clamp_outer``: φ_k(hi) = 0) or φ_k = P_k(ξ)."""
     xi, w = L.leggauss(n_quad)
-    A, B = ab, 1.0
-    R = 0.5 * (B - A) * (xi + 1.0) + A
-    J = 2.0 / (B - A)  # dξ/dR
+    R = 0.5 * (hi - lo) * (xi + 1.0) + lo
+    J = 2.0 / (hi - lo)  # dξ/dR
     vals = np.zeros((3, n_quad, K))
+    ends = np.zeros((2, 2, K))  # (ξ = −1, +1) × (value, d/dR)
     for k in range(K):
         c = np.zeros(k + 1)
         c[k] = 1.0
-        p = L.legval(xi, c)
-        dp = L.legval(xi, L.legder(c))
-        d2p = L.legval(xi, L.legder(c, 2))
-        vals[0, :, k] = (1 - xi) * p
-        vals[1, :, k] = J * ((1 - xi) * dp - p)
-        vals[2, :, k] = J**2 * ((1 - xi) * d2p - 2 * dp)
-    return R, 0.5 * (B - A) * w, vals
+        p, dp, d2p = (L.legval(xi, L.legder(c, m)) for m in range(3))
+        pe, dpe = (L.legval(np.array([-1.0, 1.0]), L.legder(c, m)) for m in range(2))
+        if clamp_outer:
+            vals[:, :, k] = [(1 - xi) * p, J * ((1 - xi) * dp - p), J**2 * ((1 - xi) * d2p - 2 * dp)]
+            ends[:, 0, k] = (1 - np.array([-1.0, 1.0])) * pe
+            ends[:, 1, k] = J * ((1 - np.array([-1.0, 1.0])) * dpe - pe)
+        else:
+            vals[:, :, k] = [p, J * dp, J**2 * d2p]
+            ends[:, 0, k], ends[:, 1, k] = pe, J * dpe
+    return R, 0.5 * (hi - lo) * w, vals, ends
 
 
 def mode_stiffness(g: float, n: int, ab: float, gap: float = 0.0, K: int = 40,
-                   n_quad: int | None = None, mu: float = 1.0):
-    """(K_n, M_n): stiffness and mass matrices (K×K) of mode n at growth g (module doc),
+                   n_quad: int | None = None, mu: float = 1.0, layers=None):
+    """(K_n, M_n): stiffness and mass matrices of mode n at growth g (module doc),
     K_n = interior + wall term (:func:`mode_matrices`)."""
-    Ki, Kw, M = mode_matrices(g, n, ab, gap, K, n_quad, mu)
+    Ki, Kw, M = mode_matrices(g, n, ab, gap, K, n_quad, mu, layers)
     return Ki + Kw, M
 
 
-def mode_matrices(g: float, n: int, ab: float, gap: float = 0.0, K: int = 40,
-                  n_quad: int | None = None, mu: float = 1.0):
-    """(K_interior, K_wall, M): the volume integral of Q_n, the wall's curvature term and the
-    mass matrix (K×K each)."""
-    if n < 1:
-        raise ValueError(f"mode number n must be >= 1; got {n}")
-    n_quad = 3 * K if n_quad is None else n_quad
-    R, w, (phi, dphi, d2phi) = _basis(K, ab, n_quad)
-    r = theory.deformed_radius(R, g, ab, gap)
-    lam_r = g * R / r
-    q = mu * lam_r**2 - mu * theory.sigma_rr(r, g, ab, gap)
-    beta = r**2 / (g**2 * R)
-    dbeta = 2.0 - r**2 / (g**2 * R**2)
-    U, dU, d2U = phi, dphi, d2phi
+def _layer_blocks(state, i, n, K, n_quad, mu, clamp_outer):
+    """Interior stiffness and mass (K×K) of layer i, and its basis at both ends."""
+    lo, hi = state.bounds[i], state.bounds[i + 1]
+    gi, mui = state.growth[i], mu * state.mu[i]
+    R, w, (U, dU, d2U), ends = _basis(int(K), float(lo), float(hi), int(n_quad),
+                                      bool(clamp_outer))
+    r = state.radius(np.clip(R, lo, hi))
+    lam_r = gi * R / r
+    q = mui * lam_r**2 - mu * state.sigma_rr(R)
+    beta = r**2 / (gi**2 * R)
+    dbeta = 2.0 - r**2 / (gi**2 * R**2)
     V = -(beta[:, None] * dU + U) / n
     dV = -(dbeta[:, None] * dU + beta[:, None] * d2U + dU) / n
     a = (n * V + U) / R[:, None]  # δF22 / cos
@@ -107,43 +112,105 @@ def mode_matrices(g: float, n: int, ab: float, gap: float = 0.0, K: int = 40,
         return (X * weight[:, None]).T @ Y
 
     # μ/2 |Grad δu|² − q det(Grad δu), averaged over Θ; det = U′·a + b·V′ (times ½ each)
-    Kmat = (0.5 * mu * (gram(dU, dU, wq) + gram(a, a, wq) + gram(b, b, wq) + gram(dV, dV, wq))
+    Kmat = (0.5 * mui * (gram(dU, dU, wq) + gram(a, a, wq) + gram(b, b, wq) + gram(dV, dV, wq))
             - 0.5 * (gram(dU, a, q * wq) + gram(a, dU, q * wq))
             - 0.5 * (gram(b, dV, q * wq) + gram(dV, b, q * wq)))
     Mmat = gram(U, U, wq) + gram(V, V, wq)
-    # wall term π p_c V(B)², p_c = −σrr on the wall (see module doc): U(B) = 0, so
-    # V(B) = −β(B) U′(B)/n with U′(B) = Σ c_k φ_k′(B), φ_k′(B) = −(2/(B − A)) P_k(1)
-    rc = float(theory.confinement_radius(ab, gap))
-    p_c = -mu * float(theory.sigma_rr(rc, g, ab, gap))
-    beta_b = rc**2 / g**2
-    vb = -beta_b * (-2.0 / (1.0 - ab)) * np.ones(K) / n
-    Kwall = np.pi * p_c * np.outer(vb, vb)
+    # U and V at R = lo, hi: V = −(β U′ + U)/n with this layer's β
+    beta_e = state.r_bounds[i:i + 2] ** 2 / (gi**2 * np.array([lo, hi]))
+    u_end = ends[:, 0, :]
+    v_end = -(beta_e[:, None] * ends[:, 1, :] + u_end) / n
+    return Kmat, Mmat, u_end, v_end
+
+
+def mode_matrices(g: float, n: int, ab: float, gap: float = 0.0, K: int = 40,
+                  n_quad: int | None = None, mu: float = 1.0, layers=None):
+    """(K_interior, K_wall, M): the volume integral of Q_n, the wall's curvature term and the
+    mass matrix, in the coordinates of the basis that satisfies the interface conditions
+    (K×K for one layer; K per layer less two per interface for a layered tube).
+
+    ``layers`` (:class:`jaxgrow.layers.Layers`): each layer has its own basis (the outermost
+    one vanishing at R = B), its own μ_i, growth g_i and q_i = μ_i λr² − σrr; U and V are
+    continuous across each interface (V = −(βU′ + U)/n jumps with β = r²/(g_i² R) where the
+    growth jumps, so U′ does), which the null space of the interface constraints imposes; the
+    traction is continuous as the natural condition."""
+    if n < 1:
+        raise ValueError(f"mode number n must be >= 1; got {n}")
+    n_quad = 3 * K if n_quad is None else n_quad
+    state = theory.layered_state(g, ab, layers, gap)
+    nl = len(state.mu)
+    blocks = [_layer_blocks(state, i, n, K, n_quad, mu, i == nl - 1) for i in range(nl)]
+    Kmat = np.zeros((nl * K, nl * K))
+    Mmat = np.zeros_like(Kmat)
+    for i, (Ki, Mi, _, _) in enumerate(blocks):
+        Kmat[i * K:(i + 1) * K, i * K:(i + 1) * K] = Ki
+        Mmat[i * K:(i + 1) * K, i * K:(i + 1) * K] = Mi
+    # wall term: the second-order energy of the contact pressure p_c = −σrr(Rc) on the radial
+    # displacement −δu_θ²/(2Rc) that keeps a sliding node on the wall (module doc):
+    # ½ ∮ p_c δu_θ²/Rc ds = (π/2) p_c V(B)²
+    p_c = mu * state.pressure
+    vb = np.zeros(nl * K)
+    vb[(nl - 1) * K:] = blocks[-1][3][1]
+    Kwall = 0.5 * np.pi * p_c * np.outer(vb, vb)
+    if nl > 1:
+        rows = []
+        for i in range(nl - 1):
+            for which in (2, 3):  # U, V continuous at the interface
+                row = np.zeros(nl * K)
+                row[i * K:(i + 1) * K] = blocks[i][which][1]
+                row[(i + 1) * K:(i + 2) * K] = -blocks[i + 1][which][0]
+                rows.append(row / np.linalg.norm(row))
+        _, sv, vt = np.linalg.svd(np.asarray(rows))
+        Z = vt[len(rows):].T
+        Kmat, Kwall, Mmat = (Z.T @ X @ Z for X in (Kmat, Kwall, Mmat))
     return 0.5 * (Kmat + Kmat.T), Kwall, 0.5 * (Mmat + Mmat.T)
 
 
-def lowest_eigenvalue(g, n, ab, gap=0.0, K=40) -> float:
+def rotation_energy(g: float, ab: float, gap: float = 0.0, layers=None, n_quad: int = 200,
+                    mu: float = 1.0) -> tuple[float, float]:
+    """(interior, wall) second-order energies of a rigid rotation δu = r e_θ (n = 0, U = 0,
+    V = r(R)): 2π ∫ {μ_i/2 [V′² + (V/R)²] − q V V′/R} R dR and π p_c V(B)² (the wall term of
+    :func:`mode_matrices` for n = 0). A rigid rotation costs nothing on a frictionless
+    circular wall, so the two must cancel; this checks the wall term's coefficient."""
+    state = theory.layered_state(g, ab, layers, gap)
+    xi, w = L.leggauss(n_quad)
+    total = 0.0
+    for i in range(len(state.mu)):
+        lo, hi = state.bounds[i], state.bounds[i + 1]
+        R = 0.5 * (hi - lo) * (xi + 1.0) + lo
+        gi, mui = state.growth[i], mu * state.mu[i]
+        r = state.radius(R)
+        q = mui * (gi * R / r) ** 2 - mu * state.sigma_rr(R)
+        V, dV = r, gi**2 * R / r  # r r′ = g_i² R
+        dens = 0.5 * mui * (dV**2 + (V / R) ** 2) - q * V * dV / R
+        total += 2.0 * np.pi * float(np.sum(0.5 * (hi - lo) * w * dens * R))
+    wall = np.pi * mu * state.pressure * state.b**2
+    return total, float(wall)
+
+
+def lowest_eigenvalue(g, n, ab, gap=0.0, K=40, layers=None) -> float:
     """Smallest ω of K_n c = ω M_n c (negative: the base state is unstable in mode n)."""
-    Kn, Mn = mode_stiffness(g, n, ab, gap, K)
+    Kn, Mn = mode_stiffness(g, n, ab, gap, K, layers=layers)
     Lc = np.linalg.cholesky(Mn)
     Li = np.linalg.inv(Lc)
     return float(np.linalg.eigvalsh(Li @ Kn @ Li.T)[0])
 
 
-def critical_g_mode(n, ab, gap=0.0, K=40, tol=1e-10):
+def critical_g_mode(n, ab, gap=0.0, K=40, tol=1e-10, layers=None):
     """First g in (contact, closure) at which mode n loses stability, or None."""
-    g_lo = float(theory.g_contact(ab, gap)) * (1 + 1e-9)
-    g_hi = float(theory.g_close(ab, gap)) * (1 - 1e-6)
-    if lowest_eigenvalue(g_lo, n, ab, gap, K) <= 0:
+    g_lo, g_hi = g_range(ab, gap, layers)
+    ev = lambda gg: lowest_eigenvalue(gg, n, ab, gap, K, layers)  # noqa: E731
+    if ev(g_lo) <= 0:
         return g_lo
     # scan for the first sign change, then bisect
     grid = np.linspace(g_lo, g_hi, 21)
     prev = g_lo
     for gg in grid[1:]:
-        if lowest_eigenvalue(gg, n, ab, gap, K) <= 0:
+        if ev(gg) <= 0:
             lo, hi = prev, gg
             while hi - lo > tol:
                 mid = 0.5 * (lo + hi)
-                if lowest_eigenvalue(mid, n, ab, gap, K) > 0:
+                if ev(mid) > 0:
                     lo = mid
                 else:
                     hi = mid
@@ -152,10 +219,19 @@ def critical_g_mode(n, ab, gap=0.0, K=40, tol=1e-10):
     return None
 
 
-def wrinkling_onset(ab, gap=0.0, n_max=80, K=40):
+def g_range(ab, gap, layers):
+    """(g just after contact, g just before closure) of the axisymmetric confined state."""
+    if layers is None or layers.uniform_growth:
+        return (float(theory.g_contact(ab, gap)) * (1 + 1e-9),
+                float(theory.g_close(ab, gap)) * (1 - 1e-6))
+    crit = theory.layered_critical_g(ab, layers, gap)
+    return crit["g_contact"] * (1 + 1e-9), crit["g_close"] * (1 - 1e-6)
+
+
+def wrinkling_onset(ab, gap=0.0, n_max=80, K=40, layers=None):
     """(g_w, n_w, table): the smallest critical g over n = 1..n_max and its mode; ``table``
     maps n to g_w(n) (None where the mode stays stable up to closure)."""
-    table = {n: critical_g_mode(n, ab, gap, K) for n in range(1, n_max + 1)}
+    table = {n: critical_g_mode(n, ab, gap, K, layers=layers) for n in range(1, n_max + 1)}
     finite = {n: g for n, g in table.items() if g is not None}
     if not finite:
         return None, None, table

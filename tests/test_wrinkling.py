@@ -79,7 +79,8 @@ def test_quadratic_form_equals_brute_force_2d_integral(n):
 
 
 def test_wall_term_is_pressure_work_on_second_order_radial_displacement():
-    """π p_c V(B)² with p_c = −σrr(Rc): V(B) from the basis (brute force: V_of at R = B)."""
+    """(π/2) p_c V(B)² with p_c = −σrr(Rc): V(B) from the basis (brute force: V_of at R = B).
+    The coefficient is the one that makes a rigid rotation free (test_rigid_rotation_...)."""
     ab, g, n, K = 0.7, 1.2, 5, 6
     c = np.random.default_rng(1).standard_normal(K)
     _, Kw, _ = wrinkling.mode_matrices(g, n, ab, K=K)
@@ -88,7 +89,7 @@ def test_wall_term_is_pressure_work_on_second_order_radial_displacement():
     dU = sum(ck * (-2.0 / (1 - ab)) * pk for ck, pk in zip(c, P))  # d/dR of (1 − ξ)P_k at ξ = 1
     V_B = -(1.0 / g**2) * dU / n  # β(B) = Rc²/(g²B) = 1/g² without a gap
     p_c = -theory.sigma_rr(1.0, g, ab)
-    assert float(c @ Kw @ c) == pytest.approx(np.pi * p_c * V_B**2, rel=1e-12)
+    assert float(c @ Kw @ c) == pytest.approx(0.5 * np.pi * p_c * V_B**2, rel=1e-12)
     assert p_c > 0
 
 
@@ -136,3 +137,44 @@ def test_fe_wrinkling_matches_ode_at_ab_06():
     r = stability_report(0.6, n_max=30, K=30)
     assert abs(r["relative_difference"]) < 1e-2
     assert r["mode"] in r["ode_modes_within_0.1_percent"] or abs(r["mode"] - r["mode_ode"]) <= 2
+
+
+@pytest.mark.parametrize("layers_args, gap", [(None, 0.0), (None, 0.4), ((0.2, 10.0, "both"), 0.0),
+                                              ((0.1, 30.0, "inner"), 0.0)])
+def test_rigid_rotation_is_a_zero_mode(layers_args, gap):
+    """On a frictionless circular wall a rigid rotation δu = r e_θ costs nothing: the interior
+    second variation (negative: the compressive prestress) and the wall term cancel. With the
+    wall term of a "zero shear traction" condition (none) or twice ours they would not."""
+    from jaxgrow.layers import Layers
+
+    layers = None if layers_args is None else Layers.inner_layer(0.7, *layers_args)
+    g = 1.2 if gap == 0 else 1.3
+    interior, wall = wrinkling.rotation_energy(g, 0.7, gap, layers)
+    assert wall > 0.1
+    assert abs(interior + wall) < 1e-10 * wall
+
+
+def test_layered_with_equal_moduli_is_the_single_layer_onset():
+    """M = 1, both layers growing: the piecewise basis with interface constraints gives the
+    single-layer onset (an independent discretisation of the same problem)."""
+    from jaxgrow.layers import Layers
+
+    g1 = wrinkling.critical_g_mode(8, 0.6, tol=1e-13)
+    for T in (0.1, 0.5):
+        gl = wrinkling.critical_g_mode(8, 0.6, tol=1e-13, layers=Layers.inner_layer(0.6, T, 1.0))
+        assert abs(gl - g1) < 1e-9
+
+
+def test_stiff_thin_layer_wrinkles_early_at_the_film_wavelength():
+    """A thin stiff layer on a soft substrate (M = 30, T = 0.1, A/B = 0.7): the onset drops far
+    below the single-layer one, at a wavelength near the film-on-substrate value
+    2π t (M/3)^(1/3) (t the film thickness): n ≈ 2πA/λ."""
+    from jaxgrow.layers import Layers
+
+    layers = Layers.inner_layer(0.7, 0.1, 30.0)
+    g, n, _ = wrinkling.wrinkling_onset(0.7, n_max=30, layers=layers)
+    g1, _, _ = wrinkling.wrinkling_onset(0.7, n_max=30)
+    t = 0.1 * 0.3
+    n_film = 2 * np.pi * 0.7 / (2 * np.pi * t * (30.0 / 3.0) ** (1 / 3))
+    assert g < 1.05 < g1
+    assert abs(n - n_film) / n_film < 0.25

@@ -12,7 +12,7 @@ import os
 import sys
 
 __all__ = ["CLI_MIN_N_THETA", "CLI_MAX_N_THETA", "CLI_MIN_N_R", "CLI_MAX_N_R", "KAPPA_RANGE",
-           "UsageError", "Parser", "number", "add_geometry", "add_run_options", "add_overwrite",
+           "UsageError", "Parser", "number", "add_geometry", "add_layers", "layers_from_args", "add_run_options", "add_overwrite",
            "check_geometry", "check_mesh", "check_memory", "check_run_options",
            "progress_printer", "xla_cache_dir", "enable_xla_cache"]
 
@@ -50,6 +50,37 @@ def add_geometry(parser, ab_help="A/B in (0, 1)"):
     """``--ab`` (required) and ``--gap`` (default 0)."""
     parser.add_argument("--ab", type=number(), required=True, help=ab_help)
     parser.add_argument("--gap", type=number(), default=0.0, help="initial gap δ/h ≥ 0 (default 0)")
+
+
+def add_layers(parser):
+    """``--inner-layer T``, ``--mu-ratio M`` and ``--grow both|inner`` (a two-layer tube)."""
+    parser.add_argument("--inner-layer", type=number(), default=None, metavar="T",
+                        help="an inner layer of thickness fraction T = (C − A)/(B − A) in (0, 1) "
+                        "(default: one material)")
+    parser.add_argument("--mu-ratio", type=number(), default=None, metavar="M",
+                        help="μ_inner/μ_outer of the inner layer, > 0 (default 1; stresses are in "
+                        "units of the outer layer's μ)")
+    parser.add_argument("--grow", choices=("both", "inner"), default=None,
+                        help="which layers grow with g (default both)")
+
+
+def layers_from_args(args):
+    """The :class:`jaxgrow.layers.Layers` of ``--inner-layer/--mu-ratio/--grow``, or None;
+    ``UsageError`` for values outside their ranges or layer options without --inner-layer."""
+    if args.inner_layer is None:
+        if args.mu_ratio is not None or args.grow is not None:
+            raise UsageError("--mu-ratio and --grow describe an inner layer: give --inner-layer T "
+                             "too")
+        return None
+    if not 0.0 < args.inner_layer < 1.0:
+        raise UsageError(f"--inner-layer (thickness fraction T) must lie in the open interval "
+                         f"(0, 1); got {args.inner_layer}")
+    mu_ratio = 1.0 if args.mu_ratio is None else args.mu_ratio
+    if not mu_ratio > 0:
+        raise UsageError(f"--mu-ratio (μ_inner/μ_outer) must be > 0; got {mu_ratio}")
+    from ..layers import Layers
+
+    return Layers.inner_layer(args.ab, args.inner_layer, mu_ratio, args.grow or "both")
 
 
 def add_run_options(parser, out_help, quick_help, jobs_help):

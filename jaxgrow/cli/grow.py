@@ -14,7 +14,8 @@ from ..model import ConfinedTube
 from ..resources import format_bytes
 from ..solvers.backends import LINEAR_SOLVERS
 from ..solvers.linear import DENSE_MAX_UNKNOWNS
-from .common import (KAPPA_RANGE, UsageError, add_geometry, add_overwrite, check_geometry,
+from .common import (KAPPA_RANGE, UsageError, add_geometry, add_layers, add_overwrite,
+                     check_geometry, layers_from_args,
                      check_memory, check_mesh, number, progress_printer)
 from .outputs import prepare_out
 
@@ -28,7 +29,8 @@ DEFINITIONS = {
     "g": "accepted growth ratios, g = 1 first",
     "inner_radius": "mean |x| of the inner-surface nodes",
     "outer_radius": "mean |x| of the outer-surface nodes",
-    "inner_radius_theory": "closed form a(g) of MODEL.md (incompressible)",
+    "inner_radius_theory": "closed form a(g) of MODEL.md (incompressible; a layered tube: "
+                           "jaxgrow.theory.layered_state)",
     "min_J": "smallest det F over elements (validity: > 0)",
     "min_Je/max_Je": "extreme elastic volume ratios det Fe",
     "min_wall_gap": "smallest Rc - |x| over outer nodes (validity: > 0)",
@@ -70,6 +72,7 @@ DEFINITIONS = {
 def add_parser(subparsers):
     g = subparsers.add_parser("grow", help="finite-element growth path, writes summary.json and final.vtu")
     add_geometry(g)
+    add_layers(g)
     g.add_argument("--g-max", type=number(), required=True, help="final growth ratio, in (1, g_close)")
     g.add_argument("--steps", type=number(int), help="growth steps from g=1 (default: increments of 0.01)")
     g.add_argument("--n-theta", type=number(int), default=128, help="cells around (default 128)")
@@ -120,6 +123,13 @@ def _validate_mesh(args):
     args.n_dofs = check_mesh(args.n_theta, args.n_r, even=args.pattern == "alternating")
     if not 1.0 <= args.grading <= 4.0:
         raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
+    if args.layers is not None:
+        from ..mesh import fitted_radial_positions
+
+        try:
+            fitted_radial_positions(args.ab, args.n_r, args.grading, args.layers.radii)
+        except ValueError as exc:
+            raise UsageError(str(exc).replace("n_r", "--n-r")) from None
 
 
 def _snapshot_values(args) -> list:
@@ -138,7 +148,9 @@ def _snapshot_values(args) -> list:
 def _validate(args):
     """Check the arguments; sets ``args.steps`` (when not given) and ``args.snapshot_g``."""
     check_geometry(args.ab, args.gap)
-    g_close = float(theory.g_close(args.ab, args.gap))
+    args.layers = layers_from_args(args)
+    args.critical_g = theory.layered_critical_g(args.ab, args.layers, args.gap)
+    g_close = args.critical_g["g_close"]
     if not 1.0 < args.g_max < g_close:
         raise UsageError(f"--g-max must lie in (1, g_close={g_close:.5f}) for --ab {args.ab} "
                          f"--gap {args.gap}; got {args.g_max}")
@@ -204,7 +216,8 @@ def _validate(args):
 
 def _solve(args, mesh, progress):
     """(tube, path) of the run the arguments ask for."""
-    kw = dict(gap=args.gap, kappa=args.kappa, linear_solver=args.linear_solver)
+    kw = dict(gap=args.gap, kappa=args.kappa, linear_solver=args.linear_solver,
+              layers=args.layers)
     if args.self_contact:
         from ..contact_tube import ContactTube
 
@@ -230,7 +243,8 @@ def _write_final(args, tube, path):
     fields = tube.element_fields(y_last, growth=tube.growth(g_last))
     write_vtu(os.path.join(args.out, "final.vtu"), tube.mesh, y_last,
               {**{k: fields[k] for k in ("J", "Je", "von_mises", "sigma_tt", "sigma_rr", "sigma_rt",
-                                         "sigma_zz")}, "layer": tube.mesh.element_layer},
+                                         "sigma_zz")}, "layer": tube.mesh.element_layer,
+               "material_layer": tube.mesh.material_layer()},
               field_data={"wall_radius": float(tube.params.wall_radius), "g": float(g_last)})
 
 
@@ -246,7 +260,7 @@ def _summary(args, tube, path, snapshot_files) -> dict:
         snapshots=snapshot_files,
     )
     summary.update(
-        theory={k: float(getattr(theory, k)(args.ab, args.gap)) for k in ("g_contact", "g_crease", "g_close")},
+        theory=dict(args.critical_g),
         parameters={
             "ab": args.ab, "gap": args.gap, "g_max": args.g_max, "steps": args.steps,
             "dg": (args.g_max - 1.0) / args.steps,
@@ -255,6 +269,7 @@ def _summary(args, tube, path, snapshot_files) -> dict:
             "mesh": {"n_theta": mesh.n_theta, "n_r": mesh.n_r, "pattern": mesh.pattern,
                      "grading": mesh.grading, "n_nodes": mesh.n_nodes, "n_elements": mesh.n_elements,
                      "n_dofs": mesh.n_dofs},
+            "layers": None if args.layers is None else args.layers.describe(),
             "kappa_over_mu": args.kappa, "mu": 1.0, "wall_radius": float(p.wall_radius),
             "barrier_dhat": float(p.dhat), "barrier_stiffness": float(p.wall_stiffness),
             "newton_rtol": tube.options.rtol, "linear_solver": tube.linear_solver,
@@ -268,7 +283,8 @@ def _summary(args, tube, path, snapshot_files) -> dict:
 
 def run(args) -> int:
     _validate(args)
-    mesh = annulus_mesh(args.ab, args.n_theta, args.n_r, pattern=args.pattern, grading=args.grading)
+    mesh = annulus_mesh(args.ab, args.n_theta, args.n_r, pattern=args.pattern, grading=args.grading,
+                        interfaces=() if args.layers is None else args.layers.radii)
     if args.imperfection > 0:
         mesh = mesh.with_imperfection(args.imperfection, mode=args.mode, seed=args.seed)
     progress = progress_printer(args.quiet, g_range=(1.0, args.g_max))

@@ -6,8 +6,8 @@ import json
 import sys
 
 from ..io import _jsonable
-from .common import (UsageError, add_geometry, check_geometry, check_memory, check_mesh, number,
-                     progress_printer)
+from .common import (UsageError, add_geometry, add_layers, check_geometry, check_memory,
+                     check_mesh, layers_from_args, number, progress_printer)
 
 #: the largest ODE mode number a scan may reach (each mode is a boundary-value solve of a few
 #: seconds; the lowest onset lies far below this for every A/B the closed forms cover)
@@ -19,6 +19,7 @@ def add_parser(subparsers):
                               "branch with the outer surface held on the wall: FE eigenvalues "
                               "and the 1D ODE side by side")
     add_geometry(s)
+    add_layers(s)
     s.add_argument("--n-theta", type=number(int), help="FE cells around (default 128)")
     s.add_argument("--n-r", type=number(int), help="FE cells through the wall (default 16)")
     s.add_argument("--n-max", type=number(int), default=60,
@@ -32,6 +33,7 @@ def add_parser(subparsers):
 
 def run(args) -> int:
     check_geometry(args.ab, args.gap)
+    layers = layers_from_args(args)
     if not 1 <= args.n_max <= MAX_N_MAX:
         raise UsageError(f"--n-max must lie in [1, {MAX_N_MAX}]; got {args.n_max}")
     if args.ode_only and (args.n_theta is not None or args.n_r is not None):
@@ -40,18 +42,23 @@ def run(args) -> int:
         args.n_theta = 128 if args.n_theta is None else args.n_theta
         args.n_r = 16 if args.n_r is None else args.n_r
         check_memory(check_mesh(args.n_theta, args.n_r))
+        if layers is not None:
+            _check_layer_mesh(args, layers)
     from ..model import SolveFailed
     from ..stability import stability_report
     from ..wrinkling import wrinkling_onset
 
     if args.ode_only:
-        g_ode, n_ode, table = wrinkling_onset(args.ab, args.gap, n_max=args.n_max)
+        g_ode, n_ode, table = wrinkling_onset(args.ab, args.gap, n_max=args.n_max, layers=layers)
         out = {"ab": args.ab, "gap": args.gap, "g_w": None, "mode": None, "g_w_ode": g_ode,
                "mode_ode": n_ode, "ode_g_by_mode": {str(k): v for k, v in table.items()}}
+        if layers is not None:
+            out["layers"] = layers.describe()
     else:
         try:
             out = stability_report(args.ab, args.gap, n_theta=args.n_theta, n_r=args.n_r,
-                                   n_max=args.n_max, progress=progress_printer(args.quiet))
+                                   n_max=args.n_max, progress=progress_printer(args.quiet),
+                                   layers=layers)
         except (RuntimeError, SolveFailed) as exc:  # a failed FE solve: say so, no traceback
             print(f"jaxgrow stability: the FE analysis failed: {exc} (try a finer mesh, or "
                   f"--ode-only)", file=sys.stderr)
@@ -64,3 +71,13 @@ def run(args) -> int:
             f"{out['g_w_ode']:.6f} (n = {out['mode_ode']})"
         print(f"A/B = {args.ab}, δ/h = {args.gap}: wrinkling onset g_w FE {fe}; ODE {ode}")
     return 0
+
+
+def _check_layer_mesh(args, layers):
+    """UsageError unless the FE mesh can put a node ring on the layer interface."""
+    from ..mesh import fitted_radial_positions
+
+    try:
+        fitted_radial_positions(args.ab, args.n_r, 1.5, layers.radii)
+    except ValueError as exc:
+        raise UsageError(str(exc).replace("n_r", "--n-r")) from None

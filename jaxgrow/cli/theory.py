@@ -5,20 +5,91 @@ from __future__ import annotations
 import json
 
 from .. import theory
-from .common import UsageError, add_geometry, check_geometry, number
+from .common import UsageError, add_geometry, add_layers, check_geometry, layers_from_args, number
+
+CONFINEMENTS = ("rigid", "elastic", "bonded")
 
 
 def add_parser(subparsers):
     t = subparsers.add_parser("theory", help="closed-form base state and critical growth ratios")
     add_geometry(t, "A/B, inner/outer radius, in (0, 1)")
+    add_layers(t)
+    t.add_argument("--confinement", choices=CONFINEMENTS, default="rigid",
+                   help="rigid wall (default), or an elastic annulus Rc ≤ R ≤ D around the tube "
+                   "(frictionless or bonded: the same axisymmetric state)")
+    t.add_argument("--mu-confinement", type=number(), default=None, metavar="M",
+                   help="μ_c/μ of an elastic confinement, > 0")
+    t.add_argument("--confinement-outer", type=number(), default=None, metavar="D",
+                   help="outer reference radius D/B of an elastic confinement, > 1 + gap")
     t.add_argument("--g", type=number(), help="growth ratio at which to evaluate the base state")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(func=run)
     return t
 
 
+def _confinement(args):
+    """(μ_c, D) of an elastic confinement, or (None, None) for the rigid wall."""
+    if args.confinement == "rigid":
+        if args.mu_confinement is not None or args.confinement_outer is not None:
+            raise UsageError("--mu-confinement and --confinement-outer describe an elastic "
+                             "confinement: give --confinement elastic (or bonded) too")
+        return None, None
+    if args.mu_confinement is None or args.confinement_outer is None:
+        raise UsageError(f"--confinement {args.confinement} needs --mu-confinement and "
+                         "--confinement-outer")
+    if not args.mu_confinement > 0:
+        raise UsageError(f"--mu-confinement must be > 0; got {args.mu_confinement}")
+    rc = float(theory.confinement_radius(args.ab, args.gap))
+    if not args.confinement_outer > rc:
+        raise UsageError(f"--confinement-outer (D/B) must exceed the confinement's inner radius "
+                         f"{rc:g} (1 + gap·(1 − A/B)); got {args.confinement_outer}")
+    return args.mu_confinement, args.confinement_outer
+
+
 def run(args) -> int:
     check_geometry(args.ab, args.gap)
+    layers = layers_from_args(args)
+    mu_c, outer = _confinement(args)
+    if layers is None and mu_c is None:
+        return _print(args, _single(args))
+    crit = theory.layered_critical_g(args.ab, layers, args.gap)
+    out = {"ab": args.ab, "gap": args.gap, **crit}
+    if mu_c is not None:
+        # an elastic confinement yields: the lumen closes later than in a rigid wall, and the
+        # rigid-wall crease growth is no longer the onset
+        out = {"ab": args.ab, "gap": args.gap, "g_contact": crit["g_contact"]}
+        out["confinement"] = {"kind": args.confinement, "mu_over_mu": mu_c, "outer_radius": outer}
+    if layers is not None:
+        out["layers"] = layers.describe()
+    if args.g is not None:
+        if not (0.0 < args.g and (mu_c is not None or args.g < crit["g_close"])):
+            raise UsageError(f"--g must lie in (0, g_close={crit['g_close']:.5f}); got {args.g}")
+        st = theory.layered_state(args.g, args.ab, layers, args.gap, mu_c, outer)
+        lam_r, lam_t = st.stretches(args.ab)
+        out.update(g=args.g, inner_radius=st.a, outer_radius=st.b,
+                   stretch_ratio_inner=float(lam_r / lam_t),
+                   sigma_tt_inner=float(st.sigma_tt(args.ab)),
+                   sigma_rr_outer=float(st.sigma_bounds[-1]),
+                   in_contact=st.in_contact)
+        if layers is not None:
+            out.update(interface_radius=float(st.r_bounds[1]),
+                       sigma_rr_interface=float(st.sigma_bounds[1]))
+    return _print(args, out)
+
+
+def _print(args, out) -> int:
+    if args.json:
+        print(json.dumps(out))
+    else:
+        units = {"inner_radius": "B", "outer_radius": "B", "interface_radius": "B",
+                 "sigma_tt_inner": "μ", "sigma_rr_outer": "μ", "sigma_rr_interface": "μ"}
+        for k, v in out.items():
+            text = f"{v:.6g}" if isinstance(v, float) else str(v)
+            print(f"{k:>20s} = {text} {units.get(k, '')}".rstrip())
+    return 0
+
+
+def _single(args) -> dict:
     out = {
         "ab": args.ab,
         "gap": args.gap,
@@ -36,10 +107,4 @@ def run(args) -> int:
             sigma_tt_inner=float(theory.sigma_tt_inner(args.g, args.ab, args.gap)),
             sigma_rr_outer=float(theory.sigma_rr_outer(args.g, args.ab, args.gap)),
         )
-    if args.json:
-        print(json.dumps(out))
-    else:
-        units = {"inner_radius": "B", "sigma_tt_inner": "μ", "sigma_rr_outer": "μ"}
-        for k, v in out.items():
-            print(f"{k:>20s} = {v:.6g} {units.get(k, '')}".rstrip())
-    return 0
+    return out

@@ -60,7 +60,10 @@ def record_state(tube, steps, memory, path: GrowthPath, g, y, params, extra, pro
         getattr(path, k).append(v)
     ab, rc = tube.mesh.ab, float(params.wall_radius)
     gap_now = (rc - 1.0) / (1.0 - ab)
-    path.inner_radius_theory.append(float(theory.inner_radius(g, ab, gap_now)))
+    layers = getattr(tube, "layers", None)
+    a_theory = (theory.inner_radius(g, ab, gap_now) if layers is None
+                else theory.layered_state(g, ab, layers, gap_now).a)
+    path.inner_radius_theory.append(float(a_theory))
     path.newton_iterations.append(int(iterations))
     path.residual.append(float(residual))
     path.backtracks.append(int(backtracks))

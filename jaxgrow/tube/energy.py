@@ -27,7 +27,7 @@ def tube_energy(topo: TubeTopology, y, params: TubeParams, growth: Growth):
     u = y.reshape(-1, 2)
     x = params.X + u
     e_el = element_energies_u(u, topo.triangles, params.geom, growth.g_r, growth.g_theta,
-                              params.mu, params.kappa)
+                              params.element_mu, params.element_kappa)
     e_wall = wall_energy(x[topo.outer_nodes], params.wall_weights, params.wall_radius,
                          params.dhat, params.wall_stiffness)
     return jnp.sum(e_el) + e_wall
@@ -38,7 +38,7 @@ def hessian_blocks(topo: TubeTopology, y, params: TubeParams, growth: Growth):
     u = y.reshape(-1, 2)
     x = params.X + u
     h_el = element_hessians_u(u, topo.triangles, params.geom, growth.g_r, growth.g_theta,
-                              params.mu, params.kappa)
+                              params.element_mu, params.element_kappa)
 
     def node_wall(xi, wi):
         return wall_energy(xi[None], wi[None], params.wall_radius, params.dhat,
@@ -82,9 +82,11 @@ def bilateral_hessian(topo: TubeTopology, y, params: TubeParams, growth: Growth,
 
 
 def growth_rate_of_gradient(topo: TubeTopology, y, params: TubeParams, g):
-    """∂²E/∂y∂g (2N,): how the internal force changes with uniform isotropic g."""
+    """∂²E/∂y∂g (2N,): how the internal force changes with the isotropic load parameter g
+    (each element's share of it from ``topo.growth_share``)."""
     def grad_at(gg):
         energy = lambda yy, p, gr: tube_energy(topo, yy, p, gr)  # noqa: E731
-        return jax.grad(energy)(y, params, uniform_growth(topo.n_elements, gg))
+        return jax.grad(energy)(y, params, uniform_growth(topo.n_elements, gg,
+                                                          share=topo.growth_share))
 
     return jax.jvp(grad_at, (jnp.asarray(g, jnp.float64),), (jnp.ones((), jnp.float64),))[1]

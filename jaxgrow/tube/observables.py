@@ -50,8 +50,8 @@ def element_fields(topo: TubeTopology, y, params: TubeParams, growth: Growth) ->
     (current centroid radius)."""
     x = params.X + y.reshape(-1, 2)
     F = deformation_gradients(x, topo.triangles, params.geom)
-    sig, szz = cauchy_stress(F, growth.g_r, growth.g_theta, params.geom.e_r, params.mu,
-                             params.kappa)
+    sig, szz = cauchy_stress(F, growth.g_r, growth.g_theta, params.geom.e_r, params.element_mu,
+                             params.element_kappa)
     xc = x[topo.triangles].mean(axis=1)
     r = jnp.linalg.norm(xc, axis=1)
     er = xc / r[:, None]

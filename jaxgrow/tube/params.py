@@ -42,7 +42,10 @@ class TubeParams:
         wall_weights: (n_theta,) reference outer boundary length per outer node.
         dhat: () barrier activation distance d̂ (units of B).
         wall_stiffness: () barrier stiffness κ_b (units of μ/B).
-        mu, kappa: () shear modulus and bulk-like modulus (units of μ, so mu = 1 by default).
+        mu, kappa: () shear modulus and bulk-like modulus (units of μ, so mu = 1 by default)
+            of the reference material (the outer layer of a layered tube).
+        stiffness: (E,) each element's moduli relative to (mu, kappa): element e has
+            μ_e = mu·stiffness_e and κ_e = kappa·stiffness_e (ones for a single-layer tube).
         force_scale: () μ·sqrt(|Ω₀|), the scale of the relative residual.
     """
 
@@ -54,7 +57,18 @@ class TubeParams:
     wall_stiffness: jax.Array
     mu: jax.Array
     kappa: jax.Array
+    stiffness: jax.Array
     force_scale: jax.Array
+
+    @property
+    def element_mu(self):
+        """(E,) shear modulus of each element."""
+        return self.mu * self.stiffness
+
+    @property
+    def element_kappa(self):
+        """(E,) bulk-like modulus of each element."""
+        return self.kappa * self.stiffness
 
 
 @jax.tree_util.register_dataclass
@@ -75,6 +89,8 @@ class TubeTopology:
         n_elements: E.
         pattern: :class:`~jaxgrow.energy.BlockPattern` of the element and wall blocks.
         rows, cols: the pattern's coordinates as device arrays.
+        growth_share: None (every element takes the load parameter g), or (E,) the share
+            s_e of each element: g_e = 1 + s_e (g − 1) (:func:`uniform_growth`).
     """
 
     triangles: jax.Array
@@ -84,27 +100,40 @@ class TubeTopology:
     pattern: object
     rows: jax.Array
     cols: jax.Array
+    growth_share: jax.Array | None = None
 
     @classmethod
-    def of(cls, mesh: AnnulusMesh) -> "TubeTopology":
+    def of(cls, mesh: AnnulusMesh, growth_share=None) -> "TubeTopology":
+        share = None if growth_share is None else jnp.asarray(growth_share, jnp.float64)
         pattern = block_pattern([mesh.triangles, mesh.outer_nodes[:, None]], mesh.n_nodes)
         return cls(triangles=jnp.asarray(mesh.triangles, dtype=jnp.int32),
                    outer_nodes=jnp.asarray(mesh.outer_nodes, dtype=jnp.int32),
                    inner_nodes=jnp.asarray(mesh.inner_nodes, dtype=jnp.int32),
                    n_elements=int(mesh.n_elements), pattern=pattern,
-                   rows=jnp.asarray(pattern.rows), cols=jnp.asarray(pattern.cols))
+                   rows=jnp.asarray(pattern.rows), cols=jnp.asarray(pattern.cols),
+                   growth_share=share)
 
 
-def uniform_growth(n_elements: int, g_r, g_theta=None) -> Growth:
-    """Growth field from scalars (uniform) or (E,) arrays; isotropic when g_theta is None."""
+def _shared(g, share):
+    """g_e = 1 + s_e (g − 1), exactly g where s_e = 1 and exactly 1 where s_e = 0."""
+    if share is None:
+        return g
+    return jnp.where(share == 1.0, g, 1.0 + share * (g - 1.0))
+
+
+def uniform_growth(n_elements: int, g_r, g_theta=None, share=None) -> Growth:
+    """Growth field from scalars (uniform) or (E,) arrays; isotropic when g_theta is None.
+    ``share`` (E,), optional: element e grows by 1 + s_e (g − 1) instead of g (a layered
+    tube whose layers grow differently; :class:`jaxgrow.layers.Layers`)."""
     g_theta = g_r if g_theta is None else g_theta
-    return Growth(g_r=jnp.broadcast_to(jnp.asarray(g_r, jnp.float64), (n_elements,)),
-                  g_theta=jnp.broadcast_to(jnp.asarray(g_theta, jnp.float64), (n_elements,)))
+    full = lambda v: jnp.broadcast_to(jnp.asarray(v, jnp.float64), (n_elements,))  # noqa: E731
+    return Growth(g_r=_shared(full(g_r), share), g_theta=_shared(full(g_theta), share))
 
 
 def make_params(mesh: AnnulusMesh, triangles, gap: float, mu: float, kappa_rel: float,
-                dhat_rel: float, stiffness_rel: float) -> TubeParams:
-    """Parameters for ``mesh`` and gap δ/h; ``triangles`` (E, 3) are the tube's connectivity.
+                dhat_rel: float, stiffness_rel: float, stiffness=None) -> TubeParams:
+    """Parameters for ``mesh`` and gap δ/h; ``triangles`` (E, 3) are the tube's connectivity;
+    ``stiffness`` (E,) the elements' relative moduli (default ones).
 
     The wall barrier is scaled on the outer element layer (see
     :func:`jaxgrow.contact.wall_barrier_parameters`); each outer node is weighted by half the
@@ -124,5 +153,6 @@ def make_params(mesh: AnnulusMesh, triangles, gap: float, mu: float, kappa_rel: 
         X=X, geom=geom, wall_radius=f(theory.confinement_radius(mesh.ab, gap)),
         wall_weights=f(weights), dhat=f(dhat), wall_stiffness=f(k_b), mu=f(mu),
         kappa=f(kappa_rel * mu),
+        stiffness=f(np.ones(mesh.n_elements) if stiffness is None else stiffness),
         force_scale=f(mu * math.sqrt(float(np.sum(mesh.element_areas())))),
     )

@@ -27,16 +27,17 @@ class TubePhysics:
     """Energy, Hessians and step bounds on one mesh topology (y (2N,) flat displacements,
     units of B; energies μB² per unit depth)."""
 
-    def __init__(self, mesh: AnnulusMesh):
+    def __init__(self, mesh: AnnulusMesh, growth_share=None):
         check_memory(mesh.n_dofs, what="mesh")  # ValueError before anything is compiled
         self.mesh = mesh
-        self.topo = TubeTopology.of(mesh)
+        self.topo = TubeTopology.of(mesh, growth_share)
         self.triangles, self.pattern = self.topo.triangles, self.topo.pattern
         self.outer_nodes, self.inner_nodes = self.topo.outer_nodes, self.topo.inner_nodes
 
     def growth(self, g_r, g_theta=None) -> Growth:
-        """Growth field: scalars (uniform) or (E,) arrays; isotropic when g_theta is None."""
-        return uniform_growth(self.mesh.n_elements, g_r, g_theta)
+        """Growth field: scalars or (E,) arrays of the load parameter; isotropic when g_theta is
+        None; each element takes its share of it (a layered tube, ``topo.growth_share``)."""
+        return uniform_growth(self.mesh.n_elements, g_r, g_theta, share=self.topo.growth_share)
 
     def energy(self, y, params: TubeParams, growth: Growth):
         """Total energy E(y) (scalar); +inf for an inverted element or a node beyond the wall."""

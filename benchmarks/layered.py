@@ -1,0 +1,149 @@
+"""Layered tubes: the finite-element solution against the closed form and the 1D calculation.
+
+Writes ``benchmarks/results/layered.json``:
+
+- ``axisymmetric``: A/B = 0.6, an inner layer of thickness fraction T = 0.2 and modulus ratio
+  M = μ_inner/μ_outer = 10, both layers growing or only the inner one; the FE inner radius at
+  g = 1.15 (64×8 and 128×16) against :func:`jaxgrow.theory.layered_state`.
+- ``rotation``: the second-order energy of a rigid rotation in the 1D calculation, interior
+  and wall parts (they must cancel on a frictionless circular wall).
+- ``single_layer_limit``: the 1D onset of a layered tube with M = 1 (both layers growing)
+  against the single-layer one.
+- ``wrinkling``: FE (128×16; the scan starts at 80 % of the 1D onset's g − 1) against 1D
+  wrinkling onsets for A/B ∈ {0.6, 0.7},
+  T ∈ {0.1, 0.3}, M ∈ {3, 30}, both growth cases; the FE mode against the 1D flat minimum
+  (modes whose onset lies within 0.1 % of the smallest).
+
+    .venv/bin/python benchmarks/layered.py [--only axisymmetric,rotation,single_layer_limit,wrinkling]
+        [--out benchmarks/results/layered.json] [--n-theta 128 --n-r 16]
+
+Each part is written as soon as it is done (``--only`` keeps the other parts of the file).
+"""
+
+from __future__ import annotations
+
+import jax
+
+jax.config.update("jax_enable_x64", True)  # before anything that solves is imported
+
+import argparse  # noqa: E402
+import itertools  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from jaxgrow import theory, wrinkling  # noqa: E402
+from jaxgrow.io import provenance, write_json  # noqa: E402
+from jaxgrow.layers import Layers  # noqa: E402
+from jaxgrow.mesh import annulus_mesh  # noqa: E402
+from jaxgrow.model import ConfinedTube  # noqa: E402
+from jaxgrow.stability import stability_report  # noqa: E402
+
+
+def axisymmetric():
+    out = []
+    for grow in ("both", "inner"):
+        layers = Layers.inner_layer(0.6, 0.2, 10.0, grow)
+        exact = theory.layered_state(1.15, 0.6, layers)
+        for n_theta, n_r in ((64, 8), (128, 16)):
+            t0 = time.perf_counter()
+            mesh = annulus_mesh(0.6, n_theta, n_r, interfaces=layers.radii)
+            path = ConfinedTube(mesh, layers=layers).grow(1.15, dg=0.05)
+            x = mesh.nodes + np.asarray(path.u[-1])
+            a_fe = float(np.mean(np.linalg.norm(x[mesh.inner_nodes], axis=1)))
+            out.append({"grow": grow, "ab": 0.6, "thickness": 0.2, "mu_ratio": 10.0,
+                        "g": 1.15, "n_theta": n_theta, "n_r": n_r, "status": path.status,
+                        "inner_radius_fe": a_fe, "inner_radius_closed_form": exact.a,
+                        "relative_error": a_fe / exact.a - 1.0,
+                        "contact_pressure_closed_form": exact.pressure,
+                        "wall_time_s": time.perf_counter() - t0})
+            print(out[-1], flush=True)
+    return out
+
+
+def rotation():
+    cases = []
+    for ab, layers, gap in ((0.6, None, 0.0), (0.6, Layers.inner_layer(0.6, 0.2, 10.0), 0.0),
+                            (0.7, Layers.inner_layer(0.7, 0.1, 30.0, "inner"), 0.0),
+                            (0.6, None, 0.5)):
+        g = 1.15 if gap == 0 else 1.35
+        interior, wall = wrinkling.rotation_energy(g, ab, gap, layers)
+        cases.append({"ab": ab, "gap": gap, "g": g,
+                      "layers": None if layers is None else layers.describe(),
+                      "interior": interior, "wall": wall,
+                      "relative_sum": (interior + wall) / abs(wall)})
+    return cases
+
+
+def single_layer_limit():
+    g1, n1, _ = wrinkling.wrinkling_onset(0.6, n_max=20)
+    out = {"single": {"g_w": g1, "mode": n1}, "layered_mu_1": []}
+    for T in (0.1, 0.3, 0.7):
+        g, n, _ = wrinkling.wrinkling_onset(0.6, n_max=20, layers=Layers.inner_layer(0.6, T, 1.0))
+        out["layered_mu_1"].append({"thickness": T, "g_w": g, "mode": n, "difference": g - g1})
+    return out
+
+
+def wrinkling_grid(n_theta, n_r, done):
+    rows = list(done)
+    have = {(r["ab"], r["thickness"], r["mu_ratio"], r["grow"]) for r in rows}
+    for ab, T, M, grow in itertools.product((0.6, 0.7), (0.1, 0.3), (3.0, 30.0),
+                                            ("both", "inner")):
+        if (ab, T, M, grow) in have:
+            continue
+        layers = Layers.inner_layer(ab, T, M, grow)
+        t0 = time.perf_counter()
+        try:
+            g_ode, _, _ = wrinkling.wrinkling_onset(ab, n_max=60, layers=layers)
+            # the FE scan starts at 80 % of the 1D onset's growth strain, reached by a plain
+            # growth path (the onset lies above it wherever the FE and the 1D calculation agree
+            # to better than 20 % of g − 1)
+            rep = stability_report(ab, n_theta=n_theta, n_r=n_r, n_max=60, layers=layers,
+                                   g_start=1.0 + 0.8 * (g_ode - 1.0))
+            row = {k: rep[k] for k in ("g_w", "mode", "g_w_ode", "mode_ode",
+                                       "relative_difference", "ode_modes_within_0.1_percent")}
+            row["mode_in_flat_minimum"] = rep["mode"] in rep["ode_modes_within_0.1_percent"]
+        except RuntimeError as exc:
+            row = {"error": str(exc)}
+        row.update({"ab": ab, "thickness": T, "mu_ratio": M, "grow": grow, "n_theta": n_theta,
+                    "n_r": n_r, "wall_time_s": time.perf_counter() - t0})
+        rows.append(row)
+        print(row, flush=True)
+        yield rows
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", default="axisymmetric,rotation,single_layer_limit,wrinkling")
+    ap.add_argument("--out", default="benchmarks/results/layered.json")
+    ap.add_argument("--n-theta", type=int, default=128)
+    ap.add_argument("--n-r", type=int, default=16)
+    args = ap.parse_args()
+    parts = args.only.split(",")
+    data = {}
+    if os.path.exists(args.out):
+        with open(args.out) as fh:
+            data = json.load(fh)
+    data["provenance"] = provenance()
+    data["command"] = "benchmarks/layered.py --only " + args.only
+
+    def save():
+        write_json(args.out, data)
+
+    for name, fn in (("axisymmetric", axisymmetric), ("rotation", rotation),
+                     ("single_layer_limit", single_layer_limit)):
+        if name in parts:
+            data[name] = fn()
+            save()
+    if "wrinkling" in parts:
+        done = [r for r in data.get("wrinkling", []) if "error" not in r
+                and r.get("n_theta") == args.n_theta and r.get("n_r") == args.n_r]
+        for rows in wrinkling_grid(args.n_theta, args.n_r, done):
+            data["wrinkling"] = rows
+            save()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,124 @@
+"""Radially layered tubes: the material layers' interfaces, moduli and growth.
+
+A layered tube A ≤ R ≤ B is split at reference radii A < C_1 < … < C_k < B into k + 1
+layers (inner first). Layer i has shear modulus μ_i = m_i·μ and bulk-like modulus
+κ_i = m_i·κ (the same κ/μ in every layer, so every layer is nearly incompressible), and grows
+isotropically by
+
+    g_i = 1 + s_i (g − 1),
+
+where g is the path's load parameter and s_i the layer's growth share (1: the layer grows with
+g; 0: it does not grow). The mucosa of an airway or a gut (a thin, stiff inner layer on a soft
+submucosa) is :meth:`Layers.inner_layer` with thickness fraction T = (C − A)/(B − A) and
+modulus ratio M = μ_inner/μ_outer; stresses are then in units of the outer layer's μ.
+
+The mesh puts a node ring on every interface (:func:`jaxgrow.mesh.annulus_mesh` with
+``interfaces=``), so no element straddles one and each element has one material.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+__all__ = ["Layers", "GROW_CHOICES"]
+
+#: ``--grow`` choices of a two-layer tube: both layers grow, or only the inner one.
+GROW_CHOICES = ("both", "inner")
+
+
+@dataclasses.dataclass(frozen=True)
+class Layers:
+    """Material layers of a tube (frozen configuration, lengths in units of B).
+
+    Attributes:
+        radii: (k,) increasing interface reference radii C_j/B.
+        mu: (k + 1,) each layer's moduli relative to the reference material (μ, κ).
+        share: (k + 1,) each layer's growth share s_i (g_i = 1 + s_i (g − 1)).
+    """
+
+    radii: tuple
+    mu: tuple
+    share: tuple
+
+    def __post_init__(self):
+        radii = tuple(float(c) for c in self.radii)
+        mu = tuple(float(m) for m in self.mu)
+        share = tuple(float(s) for s in self.share)
+        object.__setattr__(self, "radii", radii)
+        object.__setattr__(self, "mu", mu)
+        object.__setattr__(self, "share", share)
+        if len(mu) != len(radii) + 1 or len(share) != len(radii) + 1:
+            raise ValueError(f"{len(radii)} interfaces need {len(radii) + 1} moduli and growth "
+                             f"shares; got {len(mu)} and {len(share)}")
+        if any(not (math.isfinite(m) and m > 0) for m in mu):
+            raise ValueError(f"layer moduli must be finite and > 0; got {mu}")
+        if any(not (math.isfinite(s) and 0.0 <= s <= 1.0) for s in share):
+            raise ValueError(f"growth shares must lie in [0, 1]; got {share}")
+        if any(not math.isfinite(c) for c in radii) or list(radii) != sorted(set(radii)):
+            raise ValueError(f"interface radii must be finite and increasing; got {radii}")
+
+    @classmethod
+    def inner_layer(cls, ab: float, thickness: float, mu_ratio: float,
+                    grow: str = "both") -> "Layers":
+        """Two layers: an inner one of thickness fraction T = (C − A)/(B − A) in (0, 1) and
+        modulus μ_inner = M·μ_outer; ``grow`` "both" (both layers grow with g) or "inner"
+        (only the inner layer grows; the outer one keeps g = 1)."""
+        if not (math.isfinite(thickness) and 0.0 < thickness < 1.0):
+            raise ValueError(f"the inner layer's thickness fraction T must lie in (0, 1); "
+                             f"got {thickness}")
+        if not (math.isfinite(mu_ratio) and mu_ratio > 0):
+            raise ValueError(f"the modulus ratio μ_inner/μ_outer must be finite and > 0; "
+                             f"got {mu_ratio}")
+        if grow not in GROW_CHOICES:
+            raise ValueError(f"grow must be one of {GROW_CHOICES}; got {grow!r}")
+        c = ab + thickness * (1.0 - ab)
+        return cls(radii=(c,), mu=(float(mu_ratio), 1.0),
+                   share=(1.0, 1.0 if grow == "both" else 0.0))
+
+    @property
+    def n_layers(self) -> int:
+        return len(self.mu)
+
+    @property
+    def uniform_growth(self) -> bool:
+        """True when every layer takes the whole load parameter g."""
+        return all(s == 1.0 for s in self.share)
+
+    def bounds(self, ab: float) -> np.ndarray:
+        """(k + 2,) layer bounds A, C_1, …, C_k, B."""
+        return np.asarray([ab, *self.radii, 1.0], float)
+
+    def layer_growth(self, g) -> np.ndarray:
+        """(k + 1,) g_i = 1 + s_i (g − 1) (exactly g where s_i = 1)."""
+        return np.asarray([g if s == 1.0 else 1.0 + s * (g - 1.0) for s in self.share], float)
+
+    def check_mesh(self, mesh) -> None:
+        """Raise ``ValueError`` unless ``mesh`` has a node ring on each interface."""
+        have = mesh.interface_radii()
+        if len(have) != len(self.radii) or not np.allclose(have, self.radii, rtol=0,
+                                                             atol=1e-12):
+            raise ValueError(
+                f"the mesh's layer interfaces {tuple(float(c) for c in have)} are not the layers' "
+                f"{self.radii}: build it with annulus_mesh(..., interfaces=layers.radii)")
+        if not all(mesh.ab < c < 1.0 for c in self.radii):
+            raise ValueError(f"layer interfaces {self.radii} must lie inside (A, B)")
+
+    def element_values(self, mesh):
+        """((E,) relative moduli, (E,) growth shares) of ``mesh``'s elements."""
+        self.check_mesh(mesh)
+        layer = mesh.material_layer()
+        return np.asarray(self.mu)[layer], np.asarray(self.share)[layer]
+
+    def tube_arrays(self, mesh):
+        """((E,) relative moduli, (E,) growth shares or None where every layer grows with g):
+        what :class:`jaxgrow.model.ConfinedTube` needs."""
+        stiffness, share = self.element_values(mesh)
+        return stiffness, (None if self.uniform_growth else share)
+
+    def describe(self) -> dict:
+        """JSON-ready description (for results files)."""
+        return {"interfaces": list(self.radii), "mu_relative": list(self.mu),
+                "growth_share": list(self.share)}
