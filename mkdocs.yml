@@ -43,6 +43,7 @@ nav:
       - Refusals: refusals.md
       - Self-contact and events: guide/self-contact.md
       - Continuation and stability: guide/stability.md
+      - Layered tubes and elastic confinement: guide/layers.md
       - Sweeps and phase diagrams: guide/sweeps.md
       - Inverse estimation: guide/inverse.md
       - Solvers and performance: guide/solvers.md
@@ -58,6 +59,7 @@ nav:
       - api/cli.md
       - api/theory.md
       - api/mesh.md
+      - api/layers.md
       - api/equilibrium.md
       - api/growth_fields.md
       - api/inverse.md
@@ -73,6 +75,7 @@ nav:
       - notebooks/bifurcation.ipynb
       - notebooks/inverse_growth.ipynb
       - notebooks/phase_diagram.ipynb
+      - notebooks/layered_tubes.ipynb
   - Development notes:
       - notes/index.md
       - notes/self-contact.md

@@ -9,12 +9,14 @@ Writes ``benchmarks/results/layered.json``:
   and wall parts (they must cancel on a frictionless circular wall).
 - ``single_layer_limit``: the 1D onset of a layered tube with M = 1 (both layers growing)
   against the single-layer one.
-- ``wrinkling``: FE (128×16; the scan starts at 80 % of the 1D onset's g − 1) against 1D
-  wrinkling onsets for A/B ∈ {0.6, 0.7},
+- ``convergence``: one thin-layer case (A/B 0.6, T = 0.1, M = 3) on 128×16 (4 and 8 cells
+  across the layer), 256×16 and 256×32.
+- ``wrinkling``: per mesh ("256x16": ``--n-theta 256 --n-r 16``), FE (the scan starts at
+  80 % of the 1D onset's g − 1) against 1D wrinkling onsets for A/B ∈ {0.6, 0.7},
   T ∈ {0.1, 0.3}, M ∈ {3, 30}, both growth cases; the FE mode against the 1D flat minimum
   (modes whose onset lies within 0.1 % of the smallest).
 
-    .venv/bin/python benchmarks/layered.py [--only axisymmetric,rotation,single_layer_limit,wrinkling]
+    .venv/bin/python benchmarks/layered.py [--only axisymmetric,rotation,single_layer_limit,convergence,wrinkling]
         [--out benchmarks/results/layered.json] [--n-theta 128 --n-r 16]
 
 Each part is written as soon as it is done (``--only`` keeps the other parts of the file).
@@ -86,11 +88,38 @@ def single_layer_limit():
     return out
 
 
+def convergence():
+    """A/B 0.6, T = 0.1, M = 3, both growing: the FE onset on four meshes (the first with the
+    inner layer's 4 default cells, the second with 8), against the 1D onset."""
+    import functools
+
+    import jaxgrow.stability as stab
+
+    layers = Layers.inner_layer(0.6, 0.1, 3.0)
+    g_ode, n_ode, _ = wrinkling.wrinkling_onset(0.6, n_max=60, layers=layers)
+    rows = []
+    for n_theta, n_r, cells in ((128, 16, 4), (128, 16, 8), (256, 16, 4), (256, 32, 4)):
+        t0 = time.perf_counter()
+        mesh_fn = stab.annulus_mesh
+        stab.annulus_mesh = functools.partial(mesh_fn, min_layer_cells=cells)
+        try:
+            fe = stab.fe_wrinkling(0.6, n_theta=n_theta, n_r=n_r, layers=layers, g_start=1.07)
+        finally:
+            stab.annulus_mesh = mesh_fn
+        rows.append({"n_theta": n_theta, "n_r": n_r, "min_layer_cells": cells,
+                     "g_w": fe["g_w"], "mode": fe["mode"], "fe_over_ode_minus_1": fe["g_w"] / g_ode - 1,
+                     "wall_time_s": time.perf_counter() - t0})
+        print(rows[-1], flush=True)
+    return {"ab": 0.6, "thickness": 0.1, "mu_ratio": 3.0, "grow": "both", "g_w_ode": g_ode,
+            "mode_ode": n_ode, "meshes": rows}
+
+
 def wrinkling_grid(n_theta, n_r, done):
     rows = list(done)
     have = {(r["ab"], r["thickness"], r["mu_ratio"], r["grow"]) for r in rows}
-    for ab, T, M, grow in itertools.product((0.6, 0.7), (0.1, 0.3), (3.0, 30.0),
-                                            ("both", "inner")):
+    cases = [(ab, T, M, grow) for grow in ("both", "inner") for ab, T, M in
+             itertools.product((0.6, 0.7), (0.1, 0.3), (3.0, 30.0))]
+    for ab, T, M, grow in cases:
         if (ab, T, M, grow) in have:
             continue
         layers = Layers.inner_layer(ab, T, M, grow)
@@ -116,7 +145,8 @@ def wrinkling_grid(n_theta, n_r, done):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", default="axisymmetric,rotation,single_layer_limit,wrinkling")
+    ap.add_argument("--only", default="axisymmetric,rotation,single_layer_limit,convergence,"
+                    "wrinkling")
     ap.add_argument("--out", default="benchmarks/results/layered.json")
     ap.add_argument("--n-theta", type=int, default=128)
     ap.add_argument("--n-r", type=int, default=16)
@@ -133,15 +163,16 @@ def main():
         write_json(args.out, data)
 
     for name, fn in (("axisymmetric", axisymmetric), ("rotation", rotation),
-                     ("single_layer_limit", single_layer_limit)):
+                     ("single_layer_limit", single_layer_limit), ("convergence", convergence)):
         if name in parts:
             data[name] = fn()
             save()
     if "wrinkling" in parts:
-        done = [r for r in data.get("wrinkling", []) if "error" not in r
-                and r.get("n_theta") == args.n_theta and r.get("n_r") == args.n_r]
+        key = f"{args.n_theta}x{args.n_r}"
+        grids = data.setdefault("wrinkling", {})
+        done = [r for r in grids.get(key, []) if "error" not in r]
         for rows in wrinkling_grid(args.n_theta, args.n_r, done):
-            data["wrinkling"] = rows
+            grids[key] = rows
             save()
 
 

@@ -23,10 +23,47 @@ import math
 
 import numpy as np
 
-__all__ = ["Layers", "GROW_CHOICES"]
+__all__ = ["Layers", "GROW_CHOICES", "fitted_radial_positions"]
 
 #: ``--grow`` choices of a two-layer tube: both layers grow, or only the inner one.
 GROW_CHOICES = ("both", "inner")
+
+
+def fitted_radial_positions(ab: float, n_r: int, grading: float, interfaces=(),
+                            min_layer_cells: int = 4):
+    """(R (n_r + 1,), rings): the graded radii R_j = A + h (j/n_r)^grading with one node ring
+    moved onto each interface radius (``rings``: their indices) and the cells between two
+    fixed rings rescaled affinely, which keeps the grading inside each layer.
+
+    Each interface takes the ring nearest to it, moved where needed so that every layer has at
+    least min(``min_layer_cells``, n_r // (k + 1)) cells (k interfaces): a thin stiff layer
+    bends, and linear triangles need several cells across it. ``ValueError`` when an interface
+    lies outside (A, B) or n_r cannot give every layer a cell."""
+    s = (np.arange(n_r + 1) / n_r) ** grading
+    R = ab + (1.0 - ab) * s
+    radii = [float(c) for c in interfaces]
+    if not radii:
+        return R, ()
+    if any(not (np.isfinite(c) and ab < c < 1.0) for c in radii) or radii != sorted(set(radii)):
+        raise ValueError(f"layer interfaces must be increasing radii inside (A, B) = ({ab:g}, 1); "
+                         f"got {tuple(radii)}")
+    k = len(radii)
+    m = min(int(min_layer_cells), n_r // (k + 1))
+    if m < 1:
+        raise ValueError(f"n_r = {n_r} cells cannot give each of {k + 1} layers a cell; "
+                         "raise n_r")
+    rings, prev = [], 0
+    for i, c in enumerate(radii):
+        j = int(np.argmin(np.abs(R - c)))
+        j = min(max(j, prev + m), n_r - m * (k - i))
+        rings.append(j)
+        prev = j
+    fixed_j, fixed_r = [0] + rings + [n_r], [ab] + radii + [1.0]
+    out = R.copy()
+    for (j0, r0), (j1, r1) in zip(zip(fixed_j, fixed_r), zip(fixed_j[1:], fixed_r[1:])):
+        t = (R[j0:j1 + 1] - R[j0]) / (R[j1] - R[j0])
+        out[j0:j1 + 1] = r0 + (r1 - r0) * t
+    return out, tuple(rings)
 
 
 @dataclasses.dataclass(frozen=True)

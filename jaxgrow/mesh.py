@@ -35,8 +35,10 @@ import dataclasses
 
 import numpy as np
 
+from .layers import fitted_radial_positions
+
 __all__ = ["AnnulusMesh", "annulus_mesh", "banded_annulus_mesh", "angular_positions",
-           "radial_positions", "fitted_radial_positions", "PATTERNS", "MIN_N_THETA", "MIN_N_R", "MAX_CLUSTERING"]
+           "radial_positions", "PATTERNS", "MIN_N_THETA", "MIN_N_R", "MAX_CLUSTERING"]
 
 PATTERNS = ("crossed", "alternating", "one-way")
 #: Coarsest resolution accepted: below it the mesh does not resolve the base state.
@@ -222,31 +224,6 @@ def radial_positions(ab: float, n_r: int, grading: float = 1.0) -> np.ndarray:
     return ab + (1.0 - ab) * s
 
 
-def fitted_radial_positions(ab: float, n_r: int, grading: float, interfaces=()):
-    """(R (n_r + 1,), rings): :func:`radial_positions` with the nearest node ring moved onto
-    each interface radius (``rings``: their indices) and the cells between two fixed rings
-    rescaled affinely, keeping the grading in each layer. ``ValueError`` when an interface lies
-    outside (A, B) or two interfaces (or one and a surface) would need the same ring."""
-    R = radial_positions(ab, n_r, grading)
-    radii = [float(c) for c in interfaces]
-    if not radii:
-        return R, ()
-    if any(not (np.isfinite(c) and ab < c < 1.0) for c in radii) or radii != sorted(set(radii)):
-        raise ValueError(f"layer interfaces must be increasing radii inside (A, B) = ({ab:g}, 1); "
-                         f"got {tuple(radii)}")
-    rings = [int(np.argmin(np.abs(R[1:-1] - c))) + 1 for c in radii]
-    if len(set(rings)) < len(rings):
-        raise ValueError(f"n_r = {n_r} cells cannot put a node ring on each layer interface "
-                         f"{tuple(radii)}; raise n_r")
-    fixed_j = [0] + rings + [n_r]
-    fixed_r = [ab] + radii + [1.0]
-    out = R.copy()
-    for (j0, r0), (j1, r1) in zip(zip(fixed_j, fixed_r), zip(fixed_j[1:], fixed_r[1:])):
-        s = (R[j0:j1 + 1] - R[j0]) / (R[j1] - R[j0])
-        out[j0:j1 + 1] = r0 + (r1 - r0) * s
-    return out, tuple(rings)
-
-
 def annulus_mesh(
     ab: float,
     n_theta: int = 128,
@@ -255,6 +232,7 @@ def annulus_mesh(
     grading: float = 1.5,
     clustering: float = 0.0,
     interfaces=(),
+    min_layer_cells: int = 4,
 ) -> AnnulusMesh:
     """Structured annulus mesh with outer radius B = 1 and inner radius A = ab.
 
@@ -268,7 +246,8 @@ def annulus_mesh(
         clustering: angular clustering c in [0, 0.9] toward Θ = 0 (default 0, uniform); the
             cells at Θ = 0 are 1 − c times as wide as uniform ones (:func:`angular_positions`).
         interfaces: increasing reference radii C/B in (A, B) of layer interfaces; each gets a
-            node ring (:func:`fitted_radial_positions`), so no element straddles one.
+            node ring, at least ``min_layer_cells`` cells apart where n_r allows
+            (:func:`jaxgrow.layers.fitted_radial_positions`), so no element straddles one.
 
     Returns:
         An :class:`AnnulusMesh`. Element count: 4·n_theta·n_r (crossed) or 2·n_theta·n_r.
@@ -292,7 +271,7 @@ def annulus_mesh(
         raise ValueError(f"clustering must lie in [0, {MAX_CLUSTERING}]; got {clustering}")
     n_theta, n_r = int(n_theta), int(n_r)
 
-    R, rings = fitted_radial_positions(ab, n_r, grading, interfaces)
+    R, rings = fitted_radial_positions(ab, n_r, grading, interfaces, min_layer_cells)
     theta = angular_positions(n_theta, clustering)
     ring = np.stack(
         [np.outer(R, np.cos(theta)).ravel(), np.outer(R, np.sin(theta)).ravel()], axis=1

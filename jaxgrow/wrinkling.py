@@ -25,17 +25,28 @@ r²/(g²R), and the Θ-average gives per mode n ≥ 1
 
 plus a wall term. The outer surface is held on the wall bilaterally and slides without
 friction, U(B) = 0; but the wall is curved, so a tangential displacement δu_θ at fixed
-|x| = Rc needs the second-order radial displacement −δu_θ²/Rc, on which the contact pressure
-p_c = −σrr(Rc) does work: δ²E gains ∮ p_c δu_θ²/Rc ds = π p_c V(B)² (stabilising; the FE
-barrier's Hessian carries the same term as its tangential stiffness force/|x|).
+|x| = Rc needs the second-order radial displacement −δu_θ²/(2Rc), on which the contact
+pressure p_c = −σrr(Rc) does work: the second-order energy gains
+½ ∮ p_c δu_θ²/Rc ds = (π/2) p_c V(B)² (stabilising; the FE barrier's Hessian carries the same
+term as its tangential stiffness force/|x|). The coefficient is checked by a rigid rotation
+δu = r e_θ, which costs nothing on a frictionless circular wall: the interior part of its
+second variation, −π Rc² p_c, and the wall part cancel (:func:`rotation_energy`).
 
 The Euler–Lagrange equations of Q_n are the incremental equilibrium equations of the base
 state for mode n (a fourth-order ODE in U); the natural boundary conditions are zero
-incremental traction on R = A and, on R = B, zero incremental shear traction including the
-wall term.
+incremental traction on R = A and, on R = B, an incremental shear traction balanced by the
+wall term (not zero: the wall's normal turns as the surface slides).
 
-**Discretisation.** U = Σ_k c_k (1 − ξ) P_k(ξ) (Legendre polynomials on ξ ∈ [−1, 1] mapped to
-[A, B]; the factor imposes U(B) = 0), Gauss–Legendre quadrature; Q_n = cᵀ K c and the mass
+**Layered tubes.** Each layer i has its μ_i, growth g_i and q_i = μ_i λr² − σrr on the
+layered closed-form state (:func:`jaxgrow.theory.layered_state`); Q_n is the sum of the
+layers' integrals. U and V are continuous across each interface; V = −(βU′ + U)/n with the
+layer's β = r²/(g_i² R), so U′ jumps where the growth does. The incremental traction is
+continuous as the natural condition.
+
+**Discretisation.** U = Σ_k c_k (1 − ξ) P_k(ξ) in the outermost layer (Legendre polynomials
+on ξ ∈ [−1, 1] mapped to the layer; the factor imposes U(B) = 0) and U = Σ_k c_k P_k(ξ) in
+the others, Gauss–Legendre quadrature; the interface conditions are imposed on the
+coefficients through the null space of their constraint rows; Q_n = cᵀ K c and the mass
 M = ∫ (U² + V²) R dR. The state is stable for mode n when the smallest eigenvalue ω_n of
 K c = ω M c is positive; g_w(n) is the first g at which it vanishes (bisection), and the
 wrinkling onset is g_w = min_n g_w(n).

@@ -204,6 +204,9 @@ def test_docs_page_examples_run(page):
     elif name == "stability.md":
         (fold,) = ns["path"].folds
         assert abs(fold["g"] - 1.92847) < 1e-4 and fold["kind"] == "max"  # pin: the guide's value
+    elif name == "layers.md":
+        status, a_fe, a_exact = out.split()[:3]
+        assert status == "converged" and abs(float(a_fe) / float(a_exact) - 1) < 3e-3
     elif name == "inverse.md":
         res, truth = ns["res"], ns["truth"]
         for key, t in truth.items():  # the example's own claim: within 2σ of the truth

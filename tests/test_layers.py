@@ -39,12 +39,22 @@ def test_mesh_without_interfaces_is_unchanged():
     assert np.array_equal(a.nodes, b.nodes) and b.interface_rings == () and b.ring_radii is None
 
 
-@pytest.mark.parametrize("interfaces, match", [((0.55,), "inside"), ((1.0,), "inside"),
-                                               ((0.7, 0.65), "increasing"),
-                                               ((0.601, 0.602), "cannot put")])
-def test_mesh_refuses_bad_interfaces(interfaces, match):
+@pytest.mark.parametrize("interfaces, n_r, match", [
+    ((0.55,), 4, "inside"), ((1.0,), 4, "inside"), ((0.7, 0.65), 4, "increasing"),
+    ((0.61, 0.62, 0.63), 3, "cannot give")])
+def test_mesh_refuses_bad_interfaces(interfaces, n_r, match):
     with pytest.raises(ValueError, match=match):
-        annulus_mesh(AB, 32, 4, interfaces=interfaces)
+        annulus_mesh(AB, 32, n_r, interfaces=interfaces)
+
+
+def test_thin_layers_get_their_minimum_of_cells():
+    """T = 0.02: the nearest graded ring is the first; the layer still gets 4 cells (and so
+    does a layer between two close interfaces)."""
+    mesh = annulus_mesh(AB, 32, 16, interfaces=(0.608, 0.7))
+    layer = mesh.material_layer()
+    counts = [len(set(mesh.element_layer[layer == i])) for i in range(3)]
+    assert counts == [4, 4, 8] or (min(counts) >= 4 and sum(counts) == 16)
+    assert np.all(mesh.element_areas() > 0)
 
 
 def test_layers_need_a_fitted_mesh():

@@ -11,7 +11,7 @@ from nbclient import NotebookClient
 NOTEBOOKS = sorted((pathlib.Path(__file__).parent.parent / "notebooks").glob("*.ipynb"))
 #: notebooks over ~45 s at small size run in the slow tier (the default tier has 8 minutes in
 #: all; bifurcation.ipynb took 64 s)
-SLOW = {"bifurcation.ipynb", "inverse_growth.ipynb", "phase_diagram.ipynb"}
+SLOW = {"bifurcation.ipynb", "inverse_growth.ipynb", "layered_tubes.ipynb", "phase_diagram.ipynb"}
 
 
 @pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.name in SLOW

@@ -124,7 +124,7 @@ def _validate_mesh(args):
     if not 1.0 <= args.grading <= 4.0:
         raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
     if args.layers is not None:
-        from ..mesh import fitted_radial_positions
+        from ..layers import fitted_radial_positions
 
         try:
             fitted_radial_positions(args.ab, args.n_r, args.grading, args.layers.radii)

@@ -75,7 +75,7 @@ def run(args) -> int:
 
 def _check_layer_mesh(args, layers):
     """UsageError unless the FE mesh can put a node ring on the layer interface."""
-    from ..mesh import fitted_radial_positions
+    from ..layers import fitted_radial_positions
 
     try:
         fitted_radial_positions(args.ab, args.n_r, 1.5, layers.radii)
