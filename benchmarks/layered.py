@@ -11,6 +11,10 @@ Writes ``benchmarks/results/layered.json``:
   against the single-layer one.
 - ``convergence``: one thin-layer case (A/B 0.6, T = 0.1, M = 3) on 128×16 (4 and 8 cells
   across the layer), 256×16 and 256×32.
+- ``fold``: a forward run past wrinkling (A/B 0.7, T = 0.1, M = 30, 256×16, imperfection
+  0.005 h, self-contact) to g = 1.2: the fold count of every state against the 1D mode, and
+  every state through the independent checker (``--only fold``, not in the default list;
+  written to ``layered_fold.json``).
 - ``wrinkling``: per mesh ("256x16": ``--n-theta 256 --n-r 16``), FE (the scan starts at
   80 % of the 1D onset's g − 1) against 1D wrinkling onsets for A/B ∈ {0.6, 0.7},
   T ∈ {0.1, 0.3}, M ∈ {3, 30}, both growth cases; the FE mode against the 1D flat minimum
@@ -32,6 +36,7 @@ import argparse  # noqa: E402
 import itertools  # noqa: E402
 import json  # noqa: E402
 import os  # noqa: E402
+import sys  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -114,6 +119,47 @@ def convergence():
             "mode_ode": n_ode, "meshes": rows}
 
 
+def fold_count(mesh, u):
+    """Dominant Fourier mode of the deformed inner radius r(Θ) (the number of folds), and the
+    three strongest modes with their amplitudes relative to the first."""
+    x = mesh.nodes + np.asarray(u).reshape(-1, 2)
+    inner = np.asarray(mesh.inner_nodes)
+    th = np.arctan2(mesh.nodes[inner, 1], mesh.nodes[inner, 0])
+    r = np.linalg.norm(x[inner][np.argsort(th)], axis=1)
+    spec = np.abs(np.fft.rfft(r - r.mean()))
+    top = np.argsort(spec[1:])[::-1][:3] + 1
+    return int(top[0]), [[int(k), float(spec[k] / spec[top[0]])] for k in top]
+
+
+def fold(g_max=1.2, dg=0.005, n_theta=256, n_r=16):
+    """A/B 0.7, T = 0.1, M = 30, both growing, imperfection 0.005 h (seed 0), self-contact: the
+    fold count along the path against the 1D mode and its flat minimum; every accepted state
+    through the independent checker."""
+    from jaxgrow.check import check_mesh_state
+    from jaxgrow.contact_tube import ContactTube
+
+    layers = Layers.inner_layer(0.7, 0.1, 30.0)
+    g_ode, n_ode, table = wrinkling.wrinkling_onset(0.7, n_max=40, layers=layers)
+    flat = sorted(n for n, g in table.items() if g is not None and g <= g_ode * (1 + 1e-3))
+    mesh = annulus_mesh(0.7, n_theta, n_r, interfaces=layers.radii).with_imperfection(0.005, seed=0)
+    t0 = time.perf_counter()
+    tube = ContactTube(mesh, layers=layers)
+    path = tube.grow(g_max, dg=dg, progress=lambda s: print(s, flush=True))
+    events, phase = tube.events(path)
+    states = []
+    for k, (g, u) in enumerate(zip(path.g, path.u)):
+        chk = check_mesh_state(mesh, u, float(tube.params.wall_radius))
+        n, top = fold_count(mesh, u)
+        states.append({"g": g, "folds": n, "modes": top, "valid": bool(chk.valid),
+                       "newton_iterations": path.newton_iterations[k],
+                       "self_contacts_inner": int(path.extra["active_inner_contacts"][k])})
+    return {"ab": 0.7, "thickness": 0.1, "mu_ratio": 30.0, "grow": "both", "imperfection": 0.005,
+            "seed": 0, "n_theta": n_theta, "n_r": n_r, "g_w_ode": g_ode, "mode_ode": n_ode,
+            "ode_flat_minimum": flat, "status": str(path.status), "message": path.message,
+            "events": events, "phase": phase, "all_valid": all(s["valid"] for s in states),
+            "states": states, "wall_time_s": time.perf_counter() - t0}
+
+
 def wrinkling_grid(n_theta, n_r, done):
     rows = list(done)
     have = {(r["ab"], r["thickness"], r["mu_ratio"], r["grow"]) for r in rows}
@@ -147,6 +193,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", default="axisymmetric,rotation,single_layer_limit,convergence,"
                     "wrinkling")
+    ap.add_argument("--fold-out", default="benchmarks/results/layered_fold.json",
+                    help="where --only fold writes (its own file: a long run)")
     ap.add_argument("--out", default="benchmarks/results/layered.json")
     ap.add_argument("--n-theta", type=int, default=128)
     ap.add_argument("--n-r", type=int, default=16)
@@ -157,7 +205,10 @@ def main():
         with open(args.out) as fh:
             data = json.load(fh)
     data["provenance"] = provenance()
-    data["command"] = "benchmarks/layered.py --only " + args.only
+    data.setdefault("commands", {})
+    for part in parts:
+        name = f"wrinkling/{args.n_theta}x{args.n_r}" if part == "wrinkling" else part
+        data["commands"][name] = " ".join(["benchmarks/layered.py", *sys.argv[1:]])
 
     def save():
         write_json(args.out, data)
@@ -167,6 +218,9 @@ def main():
         if name in parts:
             data[name] = fn()
             save()
+    if "fold" in parts:
+        write_json(args.fold_out, {"provenance": provenance(),
+                                   "command": "benchmarks/layered.py --only fold", **fold()})
     if "wrinkling" in parts:
         key = f"{args.n_theta}x{args.n_r}"
         grids = data.setdefault("wrinkling", {})
