@@ -53,12 +53,12 @@ def run(args) -> int:
     if layers is None and mu_c is None:
         return _print(args, _single(args))
     crit = theory.layered_critical_g(args.ab, layers, args.gap)
-    out = {"ab": args.ab, "gap": args.gap, **crit}
-    if mu_c is not None:
-        # an elastic confinement yields: the lumen closes later than in a rigid wall, and the
-        # rigid-wall crease growth is no longer the onset
-        out = {"ab": args.ab, "gap": args.gap, "g_contact": crit["g_contact"]}
-        out["confinement"] = {"kind": args.confinement, "mu_over_mu": mu_c, "outer_radius": outer}
+    if mu_c is None:
+        out = {"ab": args.ab, "gap": args.gap, **crit}
+    else:  # the confinement yields: the rigid wall's crease and closure g do not apply
+        out = {"ab": args.ab, "gap": args.gap, "g_contact": crit["g_contact"],
+               "confinement": {"kind": args.confinement, "mu_over_mu": mu_c,
+                               "outer_radius": outer}}
     if layers is not None:
         out["layers"] = layers.describe()
     if args.g is not None:
