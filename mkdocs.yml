@@ -60,6 +60,7 @@ nav:
       - api/theory.md
       - api/mesh.md
       - api/layers.md
+      - api/confinement.md
       - api/equilibrium.md
       - api/growth_fields.md
       - api/inverse.md

@@ -5,6 +5,10 @@ Writes ``benchmarks/results/layered.json``:
 - ``axisymmetric``: A/B = 0.6, an inner layer of thickness fraction T = 0.2 and modulus ratio
   M = μ_inner/μ_outer = 10, both layers growing or only the inner one; the FE inner radius at
   g = 1.15 (64×8 and 128×16) against :func:`jaxgrow.theory.layered_state`.
+- ``confinement``: the tube bonded in an elastic annulus B ≤ R ≤ D = 4 (one material, and
+  T = 0.2, M = 10), μ_c/μ ∈ {1, 10⁴}: the FE inner radius at g = 1.15 against the compliant
+  closed form, and for μ_c/μ = 10⁴ against the rigid wall's FE on the same tube mesh
+  (``--only confinement``).
 - ``rotation``: the second-order energy of a rigid rotation in the 1D calculation, interior
   and wall parts (they must cancel on a frictionless circular wall).
 - ``single_layer_limit``: the 1D onset of a layered tube with M = 1 (both layers growing)
@@ -67,6 +71,42 @@ def axisymmetric():
                         "contact_pressure_closed_form": exact.pressure,
                         "wall_time_s": time.perf_counter() - t0})
             print(out[-1], flush=True)
+    return out
+
+
+def confinement():
+    """The tube bonded in an elastic annulus (D = 4): FE against the compliant closed form, and
+    a stiff one (μ_c/μ = 10⁴) against the rigid wall's FE on the same tube mesh."""
+    from jaxgrow.confinement import BondedTube, Confinement, confined_mesh
+
+    out = []
+    for mu_c, lay in itertools.product((1.0, 1e4), (None, (0.2, 10.0))):
+        layers = None if lay is None else Layers.inner_layer(0.6, *lay)
+        c = Confinement(mu_c, 4.0)
+        exact = theory.layered_state(1.15, 0.6, layers, 0.0, mu_c, 4.0)
+        rigid_exact = theory.layered_state(1.15, 0.6, layers)
+        for n_theta, n_r in ((64, 8), (128, 16)):
+            t0 = time.perf_counter()
+            mesh = confined_mesh(0.6, c, n_theta, n_r, layers=layers)
+            path = BondedTube(mesh, c, layers=layers).grow(1.15, dg=0.05)
+            row = {"mu_confinement": mu_c, "outer": 4.0, "ab": 0.6, "g": 1.15,
+                   "layers": None if layers is None else {"thickness": lay[0],
+                                                          "mu_ratio": lay[1]},
+                   "n_theta": n_theta, "n_r": n_r, "confinement_cells": c.radial_cells(n_theta),
+                   "status": path.status, "inner_radius_fe": path.inner_radius[-1],
+                   "inner_radius_closed_form": exact.a,
+                   "relative_error": path.inner_radius[-1] / exact.a - 1.0,
+                   "inner_radius_rigid_closed_form": rigid_exact.a,
+                   "newton_iterations": path.newton_iterations[1:],
+                   "wall_time_s": time.perf_counter() - t0}
+            if mu_c >= 1e4:
+                imesh = annulus_mesh(0.6, n_theta, n_r, interfaces=() if layers is None
+                                     else layers.radii)
+                rigid = ConfinedTube(imesh, layers=layers).grow(1.15, dg=0.05)
+                row["inner_radius_rigid_fe"] = rigid.inner_radius[-1]
+                row["relative_to_rigid_fe"] = path.inner_radius[-1] / rigid.inner_radius[-1] - 1
+            out.append(row)
+            print(row, flush=True)
     return out
 
 
@@ -213,7 +253,8 @@ def main():
     def save():
         write_json(args.out, data)
 
-    for name, fn in (("axisymmetric", axisymmetric), ("rotation", rotation),
+    for name, fn in (("axisymmetric", axisymmetric), ("confinement", confinement),
+                     ("rotation", rotation),
                      ("single_layer_limit", single_layer_limit), ("convergence", convergence)):
         if name in parts:
             data[name] = fn()

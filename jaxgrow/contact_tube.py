@@ -240,7 +240,7 @@ class ContactTube(ConfinedTube):
         # the pair barrier does not depend on g: ∂²E/∂y∂g is that of the tube energy
         dgrad = self.growth_rate_of_gradient(y, params, g)
         H = self.contact_hessian(y, params, self.growth(g), contact)
-        return tf.project_rotation(y, self._linear_solve(H, -dgrad), params)
+        return tf.project_rigid(y, self._linear_solve(H, -dgrad), params, self.free_body)
 
     def contact_tangent(self, y, g, params=None, contact=None):
         """dy/dg at a converged state with self-contact (candidates built at y if not given)."""
@@ -348,7 +348,7 @@ def _prox_problem(tube):
     def project(y, p, a):
         # the rate term is not rotation invariant (it holds the tube where it was), so
         # its gradient has a component along the rotation: keep it in the step there
-        return jnp.where(a[4][0] > 0, p, tf.project_rotation(y, p, a[0]))
+        return jnp.where(a[4][0] > 0, p, tf.project_rigid(y, p, a[0], tube.free_body))
 
     return tube.contact_problem._replace(
         value=value, value_and_grad=jax.value_and_grad(value), project=project,

@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .material import grown_energy_density
+from .material import grown_energy_density, grown_energy_density_near_identity
 
 __all__ = [
     "ElementGeometry",
@@ -96,6 +96,14 @@ def element_energy_u(ue, dm_inv, area, e_r, g_r, g_theta, mu, kappa):
     return area * grown_energy_density(F, g_r, g_theta, e_r, mu, kappa)
 
 
+def element_energy_u_near_identity(ue, dm_inv, area, e_r, g_r, g_theta, mu, kappa):
+    """:func:`element_energy_u` through the displacement gradient D = Du·Dm⁻¹ without forming
+    F = I + D (:func:`jaxgrow.material.grown_energy_density_near_identity`): the same energy,
+    with round-off relative to the strain instead of to 1."""
+    du = jnp.stack([ue[1] - ue[0], ue[2] - ue[0]], axis=-1)
+    return area * grown_energy_density_near_identity(du @ dm_inv, g_r, g_theta, e_r, mu, kappa)
+
+
 _PER_ELEMENT = (0, 0, 0, 0, 0, 0, 0, 0)
 
 
@@ -121,14 +129,19 @@ def _hessians(one, v, triangles, geom, g_r, g_theta, mu, kappa):
         v[triangles].reshape(-1, 6), geom.dm_inv, geom.area, geom.e_r, g_r, g_theta, mu, kappa)
 
 
-def element_energies_u(u, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
-    """(E,) element energies from nodal displacements u (N, 2); g_r, g_theta (E,)."""
-    return _energies(element_energy_u, u, triangles, geom, g_r, g_theta, mu, kappa)
+def element_energies_u(u, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa,
+                       near_identity: bool = False):
+    """(E,) element energies from nodal displacements u (N, 2); g_r, g_theta (E,);
+    ``near_identity``: through :func:`element_energy_u_near_identity`."""
+    one = element_energy_u_near_identity if near_identity else element_energy_u
+    return _energies(one, u, triangles, geom, g_r, g_theta, mu, kappa)
 
 
-def element_hessians_u(u, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
+def element_hessians_u(u, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa,
+                       near_identity: bool = False):
     """(E, 6, 6) element Hessians (autodiff) from displacements; local dof 2a + d."""
-    return _hessians(element_energy_u, u, triangles, geom, g_r, g_theta, mu, kappa)
+    one = element_energy_u_near_identity if near_identity else element_energy_u
+    return _hessians(one, u, triangles, geom, g_r, g_theta, mu, kappa)
 
 
 def element_energies(x, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):

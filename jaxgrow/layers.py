@@ -140,8 +140,10 @@ class Layers:
             raise ValueError(
                 f"the mesh's layer interfaces {tuple(float(c) for c in have)} are not the layers' "
                 f"{self.radii}: build it with annulus_mesh(..., interfaces=layers.radii)")
-        if not all(mesh.ab < c < 1.0 for c in self.radii):
-            raise ValueError(f"layer interfaces {self.radii} must lie inside (A, B)")
+        outer = float(mesh.layer_radii()[-1])
+        if not all(mesh.ab < c < outer for c in self.radii):
+            raise ValueError(f"layer interfaces {self.radii} must lie inside the mesh's "
+                             f"({mesh.ab:g}, {outer:g})")
 
     def element_values(self, mesh):
         """((E,) relative moduli, (E,) growth shares) of ``mesh``'s elements."""

@@ -20,6 +20,8 @@ __all__ = [
     "neo_hookean",
     "growth_tensor",
     "grown_energy_density",
+    "neo_hookean_near_identity",
+    "grown_energy_density_near_identity",
     "cauchy_stress",
     "von_mises",
 ]
@@ -64,6 +66,31 @@ def grown_energy_density(F, g_r, g_theta, e_r, mu, kappa):
     """
     Fe = F @ _inv_growth(g_r, g_theta, e_r)
     return g_r * g_theta * neo_hookean(Fe, mu, kappa)
+
+
+def neo_hookean_near_identity(He, mu, kappa):
+    """:func:`neo_hookean` of Fe = I + He, evaluated from He (..., 2, 2) without forming Fe:
+
+        I1 − 3 = 2 tr He + |He|²,  J = 1 + tr He + det He,  ln J = log1p(tr He + det He),
+
+    so the round-off of W is ε·|He|·(μ + κ|ln J|) instead of ε·(μ + κ|ln J|): what a stiff
+    material that barely deforms (a confinement of μ_c/μ ~ 10⁴) needs for Newton's line search
+    to see energy changes of ~10⁻¹³ μB². +inf if J ≤ 0."""
+    t = He[..., 0, 0] + He[..., 1, 1]
+    jm1 = t + _det2(He)
+    ok = jm1 > -1.0
+    logJ = jnp.log1p(jnp.where(ok, jm1, 0.0))
+    W = 0.5 * mu * (2.0 * t + jnp.sum(He**2, axis=(-2, -1)) - 2.0 * logJ) + 0.5 * kappa * logJ**2
+    return jnp.where(ok, W, jnp.inf)
+
+
+def grown_energy_density_near_identity(D, g_r, g_theta, e_r, mu, kappa):
+    """:func:`grown_energy_density` of F = I + D from the displacement gradient D (..., 2, 2):
+    He = Fe − I = D·G⁻¹ + (G⁻¹ − I) with G⁻¹ − I = (1/g_r − 1) e_R⊗e_R + (1/g_θ − 1) e_θ⊗e_θ,
+    then :func:`neo_hookean_near_identity`."""
+    inv = _inv_growth(g_r, g_theta, e_r)
+    He = D @ inv + growth_tensor(1.0 / g_r - 1.0, 1.0 / g_theta - 1.0, e_r)
+    return g_r * g_theta * neo_hookean_near_identity(He, mu, kappa)
 
 
 def cauchy_stress(F, g_r, g_theta, e_r, mu, kappa):

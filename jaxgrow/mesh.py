@@ -224,6 +224,17 @@ def radial_positions(ab: float, n_r: int, grading: float = 1.0) -> np.ndarray:
     return ab + (1.0 - ab) * s
 
 
+def _explicit_rings(ab, radii, interfaces):
+    """(R, rings) of explicit ring radii: R[0] = ab, increasing; each interface one of them."""
+    R = np.asarray(radii, float)
+    if R.ndim != 1 or len(R) < 3 or R[0] != ab or np.any(np.diff(R) <= 0):
+        raise ValueError("radii must be ≥ 3 increasing ring radii starting at A/B")
+    rings = tuple(int(np.argmin(np.abs(R - c))) for c in interfaces)
+    if any(abs(R[j] - c) > 1e-12 or j in (0, len(R) - 1) for j, c in zip(rings, interfaces)):
+        raise ValueError(f"every interface {tuple(interfaces)} must be an inner ring of radii")
+    return R, rings
+
+
 def annulus_mesh(
     ab: float,
     n_theta: int = 128,
@@ -233,6 +244,7 @@ def annulus_mesh(
     clustering: float = 0.0,
     interfaces=(),
     min_layer_cells: int = 4,
+    radii=None,
 ) -> AnnulusMesh:
     """Structured annulus mesh with outer radius B = 1 and inner radius A = ab.
 
@@ -248,6 +260,9 @@ def annulus_mesh(
         interfaces: increasing reference radii C/B in (A, B) of layer interfaces; each gets a
             node ring, at least ``min_layer_cells`` cells apart where n_r allows
             (:func:`jaxgrow.layers.fitted_radial_positions`), so no element straddles one.
+        radii: explicit (n_r + 1,) increasing ring radii from A (replaces ``n_r``, ``grading``
+            and the outer radius 1; ``interfaces`` must then be rings of it), e.g. a tube with
+            its confinement (:mod:`jaxgrow.confinement`).
 
     Returns:
         An :class:`AnnulusMesh`. Element count: 4·n_theta·n_r (crossed) or 2·n_theta·n_r.
@@ -271,7 +286,11 @@ def annulus_mesh(
         raise ValueError(f"clustering must lie in [0, {MAX_CLUSTERING}]; got {clustering}")
     n_theta, n_r = int(n_theta), int(n_r)
 
-    R, rings = fitted_radial_positions(ab, n_r, grading, interfaces, min_layer_cells)
+    if radii is None:
+        R, rings = fitted_radial_positions(ab, n_r, grading, interfaces, min_layer_cells)
+    else:
+        R, rings = _explicit_rings(ab, radii, interfaces)
+        n_r = len(R) - 1
     theta = angular_positions(n_theta, clustering)
     ring = np.stack(
         [np.outer(R, np.cos(theta)).ravel(), np.outer(R, np.sin(theta)).ravel()], axis=1
@@ -339,7 +358,7 @@ def annulus_mesh(
         pattern=pattern,
         grading=float(grading),
         clustering=float(clustering),
-        ring_radii=R if rings else None,
+        ring_radii=R if rings or radii is not None else None,
         interface_rings=rings,
     )
     if np.any(mesh.element_areas() <= 0):

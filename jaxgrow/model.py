@@ -131,7 +131,7 @@ class ConfinedTube(TubePhysics):
             max_step=lambda y, p, a: tf.newton_max_step_clipped(topo, y, p, a[0]),
             retract=lambda y, p, alpha, a: tf.retract_clipped(topo, y, p, alpha, a[0]),
             clipped=True,
-            project=lambda y, p, a: tf.project_rotation(y, p, a[0]),
+            project=lambda y, p, a: tf.project_rigid(y, p, a[0], self.free_body),
         )
 
     # ------------------------------------------------------------------ solves
@@ -160,7 +160,7 @@ class ConfinedTube(TubePhysics):
         H·t = −∂²E/∂y∂g, rigid rotation projected out."""
         dgrad = self.growth_rate_of_gradient(y, params, g)
         t = self._sparse_solve(self.hessian(y, params, self.growth(g)), -dgrad)
-        return tf.project_rotation(y, t, params)
+        return tf.project_rigid(y, t, params, self.free_body)
 
     def tangent(self, y, g: float, params: TubeParams | None = None):
         """dy/dg of the equilibrium path at a converged state y(g) (jitted
@@ -226,7 +226,7 @@ class ConfinedTube(TubePhysics):
             linear_solve=self._sparse_solve,
             residual_scale=lambda a: a[0].force_scale,
             max_step=lambda y, p, a: self.max_step(y, p, a[0]),
-            project=lambda y, p, a: tf.project_rotation(y, p, a[0]),
+            project=lambda y, p, a: tf.project_rigid(y, p, a[0], self.free_body),
         )
 
     def follow(self, g_max: float, ds: float = 0.01, ds_min: float = 1e-6, ds_max: float = 0.05,

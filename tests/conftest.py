@@ -15,6 +15,13 @@ instead: each xdist worker then uses its own subfolder of it (``gw0``, ``gw1``),
 test processes write one folder at once. ``.ci/run`` does this, so that its three tiers, run
 one after another from one clean clone, share what they compiled.
 
+Under pytest-xdist each worker (and every subprocess it starts) runs PARDISO and MKL on one
+thread unless MKL_NUM_THREADS is set: two workers with two threads each on a 2-core machine
+oversubscribe it (PARDISO's reproducible mode synchronises its threads), and a pair of CLI runs
+side by side then takes ~20 % longer than with one thread each. The thread count is part of
+PARDISO's reproducibility contract (the same count, the same bits), so a test's numbers are
+those of a one-thread run.
+
 Where the test extra is installed, every package of it must be there: a missing one (a wheel
 that failed to install) stops the session with a message naming it, instead of turning the
 tests that need it into skips.
@@ -27,6 +34,10 @@ import shutil
 import tempfile
 
 import pytest
+
+if os.environ.get("PYTEST_XDIST_WORKER") and "MKL_NUM_THREADS" not in os.environ:
+    os.environ["MKL_NUM_THREADS"] = "1"
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 _KEEP = os.environ.get("JAXGROW_TEST_XLA_CACHE")
 if _KEEP:

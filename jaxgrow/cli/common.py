@@ -83,6 +83,43 @@ def layers_from_args(args):
     return Layers.inner_layer(args.ab, args.inner_layer, mu_ratio, args.grow or "both")
 
 
+#: ``--confinement`` choices
+CONFINEMENTS = ("rigid", "elastic", "bonded")
+
+
+def add_confinement(parser, kinds_help: str, choices=CONFINEMENTS):
+    """``--confinement``, ``--mu-confinement``, ``--confinement-outer``."""
+    parser.add_argument("--confinement", choices=choices, default="rigid",
+                        help="rigid wall (default), or an elastic annulus Rc ≤ R ≤ D around the "
+                        "tube " + kinds_help)
+    parser.add_argument("--mu-confinement", type=number(), default=None, metavar="M",
+                        help="μ_c/μ of an elastic confinement, > 0")
+    parser.add_argument("--confinement-outer", type=number(), default=None, metavar="D",
+                        help="outer reference radius D/B of an elastic confinement, > 1 + gap")
+
+
+def confinement_from_args(args):
+    """(μ_c/μ, D/B) of an elastic confinement, or (None, None) for the rigid wall;
+    ``UsageError`` for missing or out-of-range values."""
+    from .. import theory
+
+    if args.confinement == "rigid":
+        if args.mu_confinement is not None or args.confinement_outer is not None:
+            raise UsageError("--mu-confinement and --confinement-outer describe an elastic "
+                             "confinement: give --confinement elastic (or bonded) too")
+        return None, None
+    if args.mu_confinement is None or args.confinement_outer is None:
+        raise UsageError(f"--confinement {args.confinement} needs --mu-confinement and "
+                         "--confinement-outer")
+    if not (math.isfinite(args.mu_confinement) and args.mu_confinement > 0):
+        raise UsageError(f"--mu-confinement must be > 0; got {args.mu_confinement}")
+    rc = float(theory.confinement_radius(args.ab, args.gap))
+    if not (math.isfinite(args.confinement_outer) and args.confinement_outer > rc):
+        raise UsageError(f"--confinement-outer (D/B) must exceed the confinement's inner radius "
+                         f"{rc:g} (1 + gap·(1 − A/B)); got {args.confinement_outer}")
+    return args.mu_confinement, args.confinement_outer
+
+
 def add_run_options(parser, out_help, quick_help, jobs_help):
     """``--out``, ``--overwrite``, ``--quick``, ``--quiet`` and ``--jobs`` of ``figures`` and
     ``paper``."""

@@ -14,8 +14,8 @@ from ..model import ConfinedTube
 from ..resources import format_bytes
 from ..solvers.backends import LINEAR_SOLVERS
 from ..solvers.linear import DENSE_MAX_UNKNOWNS
-from .common import (KAPPA_RANGE, UsageError, add_geometry, add_layers, add_overwrite,
-                     check_geometry, layers_from_args,
+from .common import (KAPPA_RANGE, UsageError, add_confinement, add_geometry, add_layers,
+                     add_overwrite, check_geometry, confinement_from_args, layers_from_args,
                      check_memory, check_mesh, number, progress_printer)
 from .outputs import prepare_out
 
@@ -73,6 +73,8 @@ def add_parser(subparsers):
     g = subparsers.add_parser("grow", help="finite-element growth path, writes summary.json and final.vtu")
     add_geometry(g)
     add_layers(g)
+    add_confinement(g, "(bonded: glued to the tube at R = B, its outer surface free; the "
+                    "finite-element model of a frictionless one is not built: elastic is refused)")
     g.add_argument("--g-max", type=number(), required=True, help="final growth ratio, in (1, g_close)")
     g.add_argument("--steps", type=number(int), help="growth steps from g=1 (default: increments of 0.01)")
     g.add_argument("--n-theta", type=number(int), default=128, help="cells around (default 128)")
@@ -121,6 +123,8 @@ def add_parser(subparsers):
 
 def _validate_mesh(args):
     args.n_dofs = check_mesh(args.n_theta, args.n_r, even=args.pattern == "alternating")
+    if args.bonded is not None:
+        args.n_dofs = 2 * args.n_theta * (args.n_r + 1 + args.bonded.radial_cells(args.n_theta))
     if not 1.0 <= args.grading <= 4.0:
         raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
     if args.layers is not None:
@@ -145,12 +149,52 @@ def _snapshot_values(args) -> list:
     return values
 
 
+def _bonded_confinement(args):
+    """The :class:`jaxgrow.confinement.Confinement` of ``--confinement bonded``, or None."""
+    mu_c, outer = confinement_from_args(args)
+    if args.confinement == "elastic":
+        raise UsageError("--confinement elastic (frictionless contact with an elastic annulus) "
+                         "has a closed form (jaxgrow theory --confinement elastic) but no "
+                         "finite-element model yet; --confinement bonded glues the tube to it")
+    if mu_c is None:
+        return None
+    if args.gap != 0:
+        raise UsageError("--confinement bonded glues the tube to the confinement: --gap must be 0")
+    from ..confinement import Confinement
+
+    return Confinement(mu_c, outer)
+
+
+#: the largest --g-max of a bonded run whose lumen stays open
+BONDED_G_MAX = 4.0
+
+
+def _bonded_g_close(args):
+    """g at which the lumen of the bonded tube closes (closed form, a ≤ 10⁻³ A; bisection),
+    or None where it stays open up to BONDED_G_MAX."""
+    def closed(g):
+        return theory.layered_state(g, args.ab, args.layers, 0.0, args.bonded.mu,
+                                    args.bonded.outer).a <= 1e-3 * args.ab
+
+    lo, hi = 1.0, BONDED_G_MAX
+    if not closed(hi):
+        return None
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if closed(mid) else (mid, hi)
+    return hi
+
+
 def _validate(args):
     """Check the arguments; sets ``args.steps`` (when not given) and ``args.snapshot_g``."""
     check_geometry(args.ab, args.gap)
     args.layers = layers_from_args(args)
+    args.bonded = _bonded_confinement(args)
     args.critical_g = theory.layered_critical_g(args.ab, args.layers, args.gap)
     g_close = args.critical_g["g_close"]
+    if args.bonded is not None:  # the rigid wall's contact and crease g do not apply
+        args.critical_g = {"g_close": _bonded_g_close(args)}
+        g_close = args.critical_g["g_close"] or BONDED_G_MAX
     if not 1.0 < args.g_max < g_close:
         raise UsageError(f"--g-max must lie in (1, g_close={g_close:.5f}) for --ab {args.ab} "
                          f"--gap {args.gap}; got {args.g_max}")
@@ -218,7 +262,13 @@ def _solve(args, mesh, progress):
     """(tube, path) of the run the arguments ask for."""
     kw = dict(gap=args.gap, kappa=args.kappa, linear_solver=args.linear_solver,
               layers=args.layers)
-    if args.self_contact:
+    if args.bonded is not None:
+        from ..confinement import BondedContactTube, BondedTube
+
+        del kw["gap"]
+        tube = (BondedContactTube(mesh, args.bonded, rate=args.rate, inertia=args.inertia, **kw)
+                if args.self_contact else BondedTube(mesh, args.bonded, **kw))
+    elif args.self_contact:
         from ..contact_tube import ContactTube
 
         tube = ContactTube(mesh, rate=args.rate, inertia=args.inertia, **kw)
@@ -270,6 +320,8 @@ def _summary(args, tube, path, snapshot_files) -> dict:
                      "grading": mesh.grading, "n_nodes": mesh.n_nodes, "n_elements": mesh.n_elements,
                      "n_dofs": mesh.n_dofs},
             "layers": None if args.layers is None else args.layers.describe(),
+            "confinement": ({"kind": "rigid"} if args.bonded is None
+                            else args.bonded.describe(args.n_theta)),
             "kappa_over_mu": args.kappa, "mu": 1.0, "wall_radius": float(p.wall_radius),
             "barrier_dhat": float(p.dhat), "barrier_stiffness": float(p.wall_stiffness),
             "newton_rtol": tube.options.rtol, "linear_solver": tube.linear_solver,
@@ -283,8 +335,15 @@ def _summary(args, tube, path, snapshot_files) -> dict:
 
 def run(args) -> int:
     _validate(args)
-    mesh = annulus_mesh(args.ab, args.n_theta, args.n_r, pattern=args.pattern, grading=args.grading,
-                        interfaces=() if args.layers is None else args.layers.radii)
+    if args.bonded is not None:
+        from ..confinement import confined_mesh
+
+        mesh = confined_mesh(args.ab, args.bonded, args.n_theta, args.n_r, args.grading,
+                             args.pattern, args.layers)
+    else:
+        mesh = annulus_mesh(args.ab, args.n_theta, args.n_r, pattern=args.pattern,
+                            grading=args.grading,
+                            interfaces=() if args.layers is None else args.layers.radii)
     if args.imperfection > 0:
         mesh = mesh.with_imperfection(args.imperfection, mode=args.mode, seed=args.seed)
     progress = progress_printer(args.quiet, g_range=(1.0, args.g_max))

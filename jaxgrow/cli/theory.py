@@ -5,51 +5,25 @@ from __future__ import annotations
 import json
 
 from .. import theory
-from .common import UsageError, add_geometry, add_layers, check_geometry, layers_from_args, number
-
-CONFINEMENTS = ("rigid", "elastic", "bonded")
+from .common import (UsageError, add_confinement, add_geometry, add_layers, check_geometry,
+                     confinement_from_args, layers_from_args, number)
 
 
 def add_parser(subparsers):
     t = subparsers.add_parser("theory", help="closed-form base state and critical growth ratios")
     add_geometry(t, "A/B, inner/outer radius, in (0, 1)")
     add_layers(t)
-    t.add_argument("--confinement", choices=CONFINEMENTS, default="rigid",
-                   help="rigid wall (default), or an elastic annulus Rc ≤ R ≤ D around the tube "
-                   "(frictionless or bonded: the same axisymmetric state)")
-    t.add_argument("--mu-confinement", type=number(), default=None, metavar="M",
-                   help="μ_c/μ of an elastic confinement, > 0")
-    t.add_argument("--confinement-outer", type=number(), default=None, metavar="D",
-                   help="outer reference radius D/B of an elastic confinement, > 1 + gap")
+    add_confinement(t, "(frictionless or bonded: the same axisymmetric state)")
     t.add_argument("--g", type=number(), help="growth ratio at which to evaluate the base state")
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(func=run)
     return t
 
 
-def _confinement(args):
-    """(μ_c, D) of an elastic confinement, or (None, None) for the rigid wall."""
-    if args.confinement == "rigid":
-        if args.mu_confinement is not None or args.confinement_outer is not None:
-            raise UsageError("--mu-confinement and --confinement-outer describe an elastic "
-                             "confinement: give --confinement elastic (or bonded) too")
-        return None, None
-    if args.mu_confinement is None or args.confinement_outer is None:
-        raise UsageError(f"--confinement {args.confinement} needs --mu-confinement and "
-                         "--confinement-outer")
-    if not args.mu_confinement > 0:
-        raise UsageError(f"--mu-confinement must be > 0; got {args.mu_confinement}")
-    rc = float(theory.confinement_radius(args.ab, args.gap))
-    if not args.confinement_outer > rc:
-        raise UsageError(f"--confinement-outer (D/B) must exceed the confinement's inner radius "
-                         f"{rc:g} (1 + gap·(1 − A/B)); got {args.confinement_outer}")
-    return args.mu_confinement, args.confinement_outer
-
-
 def run(args) -> int:
     check_geometry(args.ab, args.gap)
     layers = layers_from_args(args)
-    mu_c, outer = _confinement(args)
+    mu_c, outer = confinement_from_args(args)
     if layers is None and mu_c is None:
         return _print(args, _single(args))
     crit = theory.layered_critical_g(args.ab, layers, args.gap)

@@ -61,8 +61,12 @@ def record_state(tube, steps, memory, path: GrowthPath, g, y, params, extra, pro
     ab, rc = tube.mesh.ab, float(params.wall_radius)
     gap_now = (rc - 1.0) / (1.0 - ab)
     layers = getattr(tube, "layers", None)
-    a_theory = (theory.inner_radius(g, ab, gap_now) if layers is None
-                else theory.layered_state(g, ab, layers, gap_now).a)
+    closed_form = getattr(tube, "inner_radius_closed_form", None)
+    if closed_form is not None:  # a model with its own closed form (a compliant confinement)
+        a_theory = closed_form(g)
+    else:
+        a_theory = (theory.inner_radius(g, ab, gap_now) if layers is None
+                    else theory.layered_state(g, ab, layers, gap_now).a)
     path.inner_radius_theory.append(float(a_theory))
     path.newton_iterations.append(int(iterations))
     path.residual.append(float(residual))

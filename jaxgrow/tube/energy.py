@@ -27,7 +27,7 @@ def tube_energy(topo: TubeTopology, y, params: TubeParams, growth: Growth):
     u = y.reshape(-1, 2)
     x = params.X + u
     e_el = element_energies_u(u, topo.triangles, params.geom, growth.g_r, growth.g_theta,
-                              params.element_mu, params.element_kappa)
+                              params.element_mu, params.element_kappa, topo.near_identity)
     e_wall = wall_energy(x[topo.outer_nodes], params.wall_weights, params.wall_radius,
                          params.dhat, params.wall_stiffness)
     return jnp.sum(e_el) + e_wall
@@ -38,7 +38,7 @@ def hessian_blocks(topo: TubeTopology, y, params: TubeParams, growth: Growth):
     u = y.reshape(-1, 2)
     x = params.X + u
     h_el = element_hessians_u(u, topo.triangles, params.geom, growth.g_r, growth.g_theta,
-                              params.element_mu, params.element_kappa)
+                              params.element_mu, params.element_kappa, topo.near_identity)
 
     def node_wall(xi, wi):
         return wall_energy(xi[None], wi[None], params.wall_radius, params.dhat,

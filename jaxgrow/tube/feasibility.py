@@ -20,6 +20,7 @@ from ..contact import (clip_to_wall, inversion_max_step, polar_step, wall_max_st
 from .params import TubeParams, TubeTopology
 
 __all__ = ["FeasibilityOptions", "rotation_generator", "project_out", "project_rotation",
+           "project_rigid",
            "max_step", "retract", "retract_clipped", "newton_max_step",
            "newton_max_step_clipped", "initial_displacement"]
 
@@ -52,6 +53,17 @@ def project_out(v, t):
 def project_rotation(y, p, params: TubeParams):
     """p with its component along the rigid rotation at y removed."""
     return project_out(p, rotation_generator(y, params.X))
+
+
+def project_rigid(y, p, params: TubeParams, translation: bool = False):
+    """p with its rigid-rotation component removed, and with ``translation`` its rigid
+    translations too (a body no wall holds: its mean nodal step is zero, then the rotation
+    about the centroid is projected out)."""
+    if not translation:
+        return project_rotation(y, p, params)
+    q = p.reshape(-1, 2)
+    r = rotation_generator(y, params.X).reshape(-1, 2)
+    return project_out((q - q.mean(axis=0)).ravel(), (r - r.mean(axis=0)).ravel())
 
 
 def max_step(topo: TubeTopology, y, p, params: TubeParams):

@@ -47,6 +47,8 @@ class TubeParams:
         stiffness: (E,) each element's moduli relative to (mu, kappa): element e has
             μ_e = mu·stiffness_e and κ_e = kappa·stiffness_e (ones for a single-layer tube).
         force_scale: () μ·sqrt(|Ω₀|), the scale of the relative residual.
+        bulk_stiffness: (E,) or None: each element's κ relative to ``kappa`` where it differs
+            from ``stiffness`` (a stiff confinement's capped κ, :mod:`jaxgrow.confinement`).
     """
 
     X: jax.Array
@@ -59,6 +61,7 @@ class TubeParams:
     kappa: jax.Array
     stiffness: jax.Array
     force_scale: jax.Array
+    bulk_stiffness: jax.Array | None = None
 
     @property
     def element_mu(self):
@@ -68,7 +71,8 @@ class TubeParams:
     @property
     def element_kappa(self):
         """(E,) bulk-like modulus of each element."""
-        return self.kappa * self.stiffness
+        rel = self.stiffness if self.bulk_stiffness is None else self.bulk_stiffness
+        return self.kappa * rel
 
 
 @jax.tree_util.register_dataclass
@@ -91,6 +95,9 @@ class TubeTopology:
         rows, cols: the pattern's coordinates as device arrays.
         growth_share: None (every element takes the load parameter g), or (E,) the share
             s_e of each element: g_e = 1 + s_e (g − 1) (:func:`uniform_growth`).
+        near_identity: element energies from the displacement gradient without forming F
+            (:func:`jaxgrow.energy.element_energy_u_near_identity`; for stiff, barely
+            strained materials).
     """
 
     triangles: jax.Array
@@ -101,9 +108,11 @@ class TubeTopology:
     rows: jax.Array
     cols: jax.Array
     growth_share: jax.Array | None = None
+    near_identity: bool = False
 
     @classmethod
-    def of(cls, mesh: AnnulusMesh, growth_share=None) -> "TubeTopology":
+    def of(cls, mesh: AnnulusMesh, growth_share=None,
+           near_identity: bool = False) -> "TubeTopology":
         share = None if growth_share is None else jnp.asarray(growth_share, jnp.float64)
         pattern = block_pattern([mesh.triangles, mesh.outer_nodes[:, None]], mesh.n_nodes)
         return cls(triangles=jnp.asarray(mesh.triangles, dtype=jnp.int32),
@@ -111,7 +120,7 @@ class TubeTopology:
                    inner_nodes=jnp.asarray(mesh.inner_nodes, dtype=jnp.int32),
                    n_elements=int(mesh.n_elements), pattern=pattern,
                    rows=jnp.asarray(pattern.rows), cols=jnp.asarray(pattern.cols),
-                   growth_share=share)
+                   growth_share=share, near_identity=bool(near_identity))
 
 
 def _shared(g, share):

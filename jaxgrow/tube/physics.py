@@ -27,10 +27,17 @@ class TubePhysics:
     """Energy, Hessians and step bounds on one mesh topology (y (2N,) flat displacements,
     units of B; energies μB² per unit depth)."""
 
+    #: True for a body that no wall holds (its outer surface traction free): rigid
+    #: translations are then zero modes as well as the rotation, and steps and tangents lose
+    #: them (:func:`jaxgrow.tube.feasibility.project_rigid`).
+    free_body: bool = False
+    #: element energies through the displacement gradient (``TubeTopology.near_identity``)
+    near_identity: bool = False
+
     def __init__(self, mesh: AnnulusMesh, growth_share=None):
         check_memory(mesh.n_dofs, what="mesh")  # ValueError before anything is compiled
         self.mesh = mesh
-        self.topo = TubeTopology.of(mesh, growth_share)
+        self.topo = TubeTopology.of(mesh, growth_share, self.near_identity)
         self.triangles, self.pattern = self.topo.triangles, self.topo.pattern
         self.outer_nodes, self.inner_nodes = self.topo.outer_nodes, self.topo.inner_nodes
 

@@ -1,0 +1,173 @@
+"""Compliant confinement: the tube bonded inside an elastic annulus B ≤ R ≤ D.
+
+A tumour grown in agarose gel, or a duct in its stroma, pushes a compliant confinement rather
+than a rigid wall. The confinement here is a neo-Hookean annulus of shear modulus μ_c = m·μ
+(κ_c/μ_c = κ/μ, so it is as nearly incompressible as the tube), reference radii B ≤ R ≤ D,
+that does not grow (growth share 0) and whose outer surface R = D is traction free. In the
+FE model it is one more material layer of the mesh, so the tube and the confinement share
+the node ring R = B: they are **bonded** (no sliding, no separation). The axisymmetric state is
+that of a frictionless elastic confinement too (no shear acts on a circle), which
+:func:`jaxgrow.theory.layered_state` gives in closed form with ``mu_confinement=m`` and
+``confinement_outer=D``; as m → ∞ it is the rigid wall's.
+
+A frictionless elastic confinement (the tube free to slide on, or leave, the confinement's
+inner surface) needs contact between the two bodies; this module's model is the bonded one.
+
+Mesh: the tube's rings are those of :func:`jaxgrow.mesh.annulus_mesh` (graded toward A,
+an interface ring per layer); the confinement's rings are spaced geometrically,
+R_k = D^{k/n_c}, so its cells keep the aspect ratio of the tube's outermost ones as they
+widen with R. The default n_c makes them square: n_c = ⌈ln D / (2π/n_θ)⌉.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from . import theory
+from .contact_tube import ContactTube
+from .layers import Layers, fitted_radial_positions
+from .mesh import AnnulusMesh, annulus_mesh
+from .model import ConfinedTube
+
+__all__ = ["Confinement", "CONFINEMENT_CHOICES", "confined_radial_positions",
+           "confined_mesh", "BondedTube", "BondedContactTube", "FREE_WALL_RADIUS", "KAPPA_CAP"]
+
+#: ``--confinement`` choices: a rigid wall, a frictionless elastic annulus, a bonded one.
+CONFINEMENT_CHOICES = ("rigid", "elastic", "bonded")
+
+#: Largest κ_c/κ of the confinement: κ_c = κ·min(μ_c/μ, KAPPA_CAP). A stiffer κ_c puts the
+#: Hessian's condition number past what Newton resolves (with κ/μ = 3·10⁴ its residual stalls
+#: at ~4·10⁻⁷ for μ_c/μ = 10⁴); the capped confinement is still nearly incompressible:
+#: κ_c/μ_c ≥ 3·10³ (Poisson's ratio ≥ 0.4998) up to μ_c/μ = 10⁴ at κ/μ = 3·10⁴.
+KAPPA_CAP = 1e3
+
+#: Radius (units of D) of the model's rigid wall, far enough that its barrier (range d̂ ≪ D)
+#: never acts: the outer surface R = D is then traction free.
+FREE_WALL_RADIUS = 1e3
+
+
+@dataclasses.dataclass(frozen=True)
+class Confinement:
+    """An elastic confinement B ≤ R ≤ D (frozen configuration).
+
+    Attributes:
+        mu: μ_c/μ (relative to the tube's outer layer), finite and > 0.
+        outer: D/B > 1, the confinement's outer radius.
+        cells: radial cells across the confinement (None: square cells, see the module doc).
+    """
+
+    mu: float
+    outer: float = 4.0
+    cells: int | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "mu", float(self.mu))
+        object.__setattr__(self, "outer", float(self.outer))
+        if not (math.isfinite(self.mu) and self.mu > 0):
+            raise ValueError(f"the confinement's modulus ratio μ_c/μ must be finite and > 0; "
+                             f"got {self.mu}")
+        if not (math.isfinite(self.outer) and self.outer > 1.0):
+            raise ValueError(f"the confinement's outer radius D/B must be > 1; got {self.outer}")
+        if self.cells is not None and (int(self.cells) != self.cells or self.cells < 1):
+            raise ValueError(f"the confinement's radial cells must be an integer ≥ 1; "
+                             f"got {self.cells}")
+
+    def radial_cells(self, n_theta: int) -> int:
+        """n_c: the given ``cells``, else ⌈ln D / (2π/n_θ)⌉ (square cells)."""
+        if self.cells is not None:
+            return int(self.cells)
+        return max(1, math.ceil(math.log(self.outer) / (2.0 * math.pi / n_theta) - 1e-9))
+
+    def material_layers(self, ab: float, layers: Layers | None = None) -> Layers:
+        """The mesh's layers: the tube's (``layers``, None: one material) and the confinement
+        (modulus ``mu``, growth share 0) outside the interface R = B = 1."""
+        tube = Layers(radii=(), mu=(1.0,), share=(1.0,)) if layers is None else layers
+        return Layers(radii=(*tube.radii, 1.0), mu=(*tube.mu, self.mu),
+                      share=(*tube.share, 0.0))
+
+    def describe(self, n_theta: int) -> dict:
+        """JSON-ready description (for results files)."""
+        return {"kind": "bonded", "mu_relative": self.mu, "outer": self.outer,
+                "cells": self.radial_cells(n_theta)}
+
+
+def confined_radial_positions(ab: float, n_r: int, grading: float, confinement: Confinement,
+                              n_theta: int, interfaces=()) -> np.ndarray:
+    """(n_r + n_c + 1,) ring radii: the tube's n_r graded cells A ≤ R ≤ 1 (with ``interfaces``,
+    :func:`jaxgrow.layers.fitted_radial_positions`), then R_k = D^{k/n_c}, k = 1 … n_c."""
+    tube, _ = fitted_radial_positions(ab, n_r, grading, interfaces)
+    n_c = confinement.radial_cells(n_theta)
+    k = np.arange(1, n_c + 1)
+    return np.concatenate([tube, confinement.outer ** (k / n_c)])
+
+
+def confined_mesh(ab: float, confinement: Confinement, n_theta: int = 128, n_r: int = 16,
+                  grading: float = 1.5, pattern: str = "alternating",
+                  layers: Layers | None = None) -> AnnulusMesh:
+    """The tube A ≤ R ≤ 1 and its confinement 1 ≤ R ≤ D as one mesh (units of B), with a
+    node ring on every interface of ``confinement.material_layers(ab, layers)``."""
+    tube_interfaces = () if layers is None else layers.radii
+    R = confined_radial_positions(ab, n_r, grading, confinement, n_theta, tube_interfaces)
+    return annulus_mesh(ab, n_theta, len(R) - 1, pattern=pattern, grading=grading,
+                        interfaces=(*tube_interfaces, 1.0), radii=R)
+
+
+class _Bonded:
+    """The bonded-confinement part of :class:`BondedTube` and :class:`BondedContactTube`:
+    the confinement as the outermost material layer, the rigid wall moved out of reach."""
+
+    free_body = True
+    near_identity = True
+
+    def __init__(self, mesh: AnnulusMesh, confinement: Confinement,
+                 layers: Layers | None = None, **kwargs):
+        if "gap" in kwargs:
+            raise TypeError("a bonded confinement has no gap to its tube")
+        self.confinement, self.tube_layers = confinement, layers
+        outer = float(mesh.layer_radii()[-1])
+        if abs(outer - confinement.outer) > 1e-12:
+            raise ValueError(f"the mesh's outer radius {outer:g} is not the confinement's "
+                             f"D = {confinement.outer:g}: build it with confined_mesh")
+        gap = (FREE_WALL_RADIUS * confinement.outer - 1.0) / (1.0 - mesh.ab)
+        full = confinement.material_layers(mesh.ab, layers)
+        stiffness, _ = full.element_values(mesh)
+        outside = mesh.material_layer() == full.n_layers - 1
+        self._bulk = np.where(outside, min(confinement.mu, KAPPA_CAP), stiffness)
+        super().__init__(mesh, gap=gap, layers=full, **kwargs)
+
+    def make_params(self, mesh: AnnulusMesh | None = None, gap: float | None = None):
+        """:meth:`jaxgrow.model.ConfinedTube.make_params` with the confinement's capped κ."""
+        return dataclasses.replace(super().make_params(mesh, gap),
+                                   bulk_stiffness=jnp.asarray(self._bulk, jnp.float64))
+
+    def inner_radius_closed_form(self, g: float) -> float:
+        """a/B of the closed-form axisymmetric state (:func:`jaxgrow.theory.layered_state`)."""
+        return float(theory.layered_state(g, self.mesh.ab, self.tube_layers, 0.0,
+                                          self.confinement.mu, self.confinement.outer).a)
+
+
+class BondedTube(_Bonded, ConfinedTube):
+    """A (possibly layered) tube bonded inside an elastic confinement (the module doc).
+
+    Args:
+        mesh: :func:`confined_mesh` of the same ``confinement`` and ``layers``.
+        confinement: the :class:`Confinement`.
+        layers: the tube's own layers (:class:`jaxgrow.layers.Layers`) or None.
+        **kwargs: :class:`jaxgrow.model.ConfinedTube`'s options (no ``gap``).
+    """
+
+
+class BondedContactTube(_Bonded, ContactTube):
+    """:class:`BondedTube` with self-contact of the boundary
+    (:class:`jaxgrow.contact_tube.ContactTube`'s options in ``kwargs``). Its events have no
+    detachment: a bonded tube cannot leave its confinement."""
+
+    def events(self, path, closure_fraction: float = 0.01, crease_angle_deg: float = 90.0,
+               **_):
+        return super().events(path, detach_threshold=math.inf,
+                              closure_fraction=closure_fraction,
+                              crease_angle_deg=crease_angle_deg)

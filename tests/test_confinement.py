@@ -1,0 +1,181 @@
+"""Compliant (bonded) confinement: the near-identity energy against the standard one, the
+rigid-body projection, the confined mesh, and the FE tube in an elastic annulus against the
+closed form of jaxgrow.theory.layered_state and against the rigid wall."""
+
+import numpy as np
+import pytest
+
+from jaxgrow import theory
+from jaxgrow.confinement import Confinement, confined_mesh
+from jaxgrow.layers import Layers
+
+AB = 0.6
+
+
+@pytest.fixture(scope="module")
+def x64():
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+
+
+def test_near_identity_energy_equals_the_standard_form(x64):
+    """Two formulas of det(G)·W(F·G⁻¹): from F and from D = F − I, on random strains and
+    growth (isotropic, anisotropic and none)."""
+    import jax.numpy as jnp
+
+    from jaxgrow.material import grown_energy_density, grown_energy_density_near_identity
+
+    rng = np.random.default_rng(0)
+    D = jnp.asarray(0.2 * rng.standard_normal((200, 2, 2)))
+    ang = rng.uniform(0, 2 * np.pi, 200)
+    e_r = jnp.asarray(np.stack([np.cos(ang), np.sin(ang)], 1))
+    for g_r, g_t in [(1.0, 1.0), (1.2, 1.2), (1.3, 0.9)]:
+        gr, gt = jnp.full(200, g_r), jnp.full(200, g_t)
+        w0 = grown_energy_density(jnp.eye(2) + D, gr, gt, e_r, 1.0, 3e4)
+        w1 = grown_energy_density_near_identity(D, gr, gt, e_r, 1.0, 3e4)
+        assert np.allclose(w1, w0, rtol=1e-9, atol=0)
+
+
+def test_near_identity_energy_resolves_small_strains(x64):
+    """At a strain of 1e-7 the standard form's round-off (~ε·κ) swamps W ≈ μ|D|²; the
+    near-identity form matches the small-strain energy μ(|D|² + tr D²)/2 + … to 1e-6."""
+    import jax.numpy as jnp
+
+    from jaxgrow.material import grown_energy_density_near_identity
+
+    D = 1e-7 * jnp.asarray([[0.3, 0.8], [-0.2, -0.3]])  # trace-free: W = μ/2 |D + Dᵀ|²/2…
+    one = jnp.asarray(1.0)
+    w = float(grown_energy_density_near_identity(D, one, one, jnp.asarray([1.0, 0.0]),
+                                                 1.0, 3e4))
+    eps = 0.5 * (D + D.T)
+    small = float(jnp.sum(eps**2))  # μ|ε|² for tr ε = 0 (μ = 1)
+    assert w == pytest.approx(small, rel=1e-6)
+
+
+def test_rigid_projection_removes_translations_and_the_rotation(x64):
+    import jax.numpy as jnp
+
+    from jaxgrow.tube.feasibility import project_rigid, rotation_generator
+
+    mesh = confined_mesh(AB, Confinement(1.0, 2.0), 32, 4)
+    from jaxgrow.confinement import BondedTube
+
+    tube = BondedTube(mesh, Confinement(1.0, 2.0))
+    rng = np.random.default_rng(1)
+    y = jnp.asarray(1e-2 * rng.standard_normal(mesh.n_dofs))
+    p = jnp.asarray(rng.standard_normal(mesh.n_dofs))
+    q = project_rigid(y, p, tube.params, translation=True).reshape(-1, 2)
+    assert np.abs(np.asarray(q.sum(axis=0))).max() < 1e-10
+    r = rotation_generator(y, tube.params.X).reshape(-1, 2)
+    r = r - r.mean(axis=0)
+    assert abs(float(jnp.vdot(q, r))) < 1e-10 * float(jnp.linalg.norm(p))
+
+
+def test_confined_mesh_rings():
+    c = Confinement(10.0, 4.0)
+    mesh = confined_mesh(AB, c, 64, 8, layers=Layers.inner_layer(AB, 0.2, 10.0))
+    R = mesh.layer_radii()
+    n_c = c.radial_cells(64)
+    assert n_c == int(np.ceil(np.log(4.0) / (2 * np.pi / 64)))
+    assert mesh.n_r == 8 + n_c and R[-1] == pytest.approx(4.0) and R[0] == AB
+    assert np.allclose(mesh.interface_radii(), [AB + 0.2 * (1 - AB), 1.0], atol=1e-12)
+    # geometric rings outside B: constant ratio, square cells (Δr/r = 2π/n_θ within 20 %)
+    ratios = R[9:] / R[8:-1]
+    assert np.allclose(ratios, ratios[0]) and abs(np.log(ratios[0]) / (2 * np.pi / 64) - 1) < 0.2
+
+
+@pytest.mark.parametrize("mu, D, bad", [(0.0, 4.0, "μ_c/μ"), (float("nan"), 4.0, "μ_c/μ"),
+                                        (1.0, 1.0, "D/B"), (1.0, 0.5, "D/B")])
+def test_confinement_refuses_bad_values(mu, D, bad):
+    with pytest.raises(ValueError, match=bad):
+        Confinement(mu, D)
+
+
+def _bonded(mu, D, layers=None, n=(64, 8), g=1.15):
+    from jaxgrow.confinement import BondedTube
+
+    c = Confinement(mu, D)
+    tube = BondedTube(confined_mesh(AB, c, *n, layers=layers), c, layers=layers)
+    path = tube.grow(g, dg=0.05)
+    assert path.status == "converged", path.message
+    return path
+
+
+@pytest.mark.parametrize("layers", [None, Layers.inner_layer(AB, 0.2, 10.0)],
+                         ids=["one material", "T0.2 M10"])
+def test_fe_inner_radius_in_an_elastic_confinement_against_the_closed_form(x64, layers):
+    """μ_c/μ = 1, D = 4, g = 1.15 (64×8 tube): the FE inner radius within 3e-3 of
+    theory.layered_state (measured 1.1e-4 and 1.6e-4); the closed form is the path's
+    ``inner_radius_theory``, checked here against a direct call."""
+    path = _bonded(1.0, 4.0, layers)
+    exact = theory.layered_state(1.15, AB, layers, 0.0, 1.0, 4.0).a
+    assert path.inner_radius_theory[-1] == pytest.approx(exact, rel=1e-12)
+    assert abs(path.inner_radius[-1] / exact - 1) < 3e-3
+    # the confinement matters: the rigid wall's inner radius is far from it
+    rigid = theory.layered_state(1.15, AB, layers).a
+    assert abs(rigid / exact - 1) > 0.02
+
+
+def test_stiff_confinement_recovers_the_rigid_wall(x64):
+    """μ_c/μ = 10⁴: the bonded FE inner radius within 0.5 % of the rigid-wall FE on the same
+    tube mesh (measured 5e-4 relative) and within 3e-3 of the compliant closed form."""
+    from jaxgrow.mesh import annulus_mesh
+    from jaxgrow.model import ConfinedTube
+
+    path = _bonded(1e4, 4.0)
+    rigid = ConfinedTube(annulus_mesh(AB, 64, 8)).grow(1.15, dg=0.05)
+    assert abs(path.inner_radius[-1] / rigid.inner_radius[-1] - 1) < 5e-3
+    assert abs(path.inner_radius[-1] / theory.layered_state(1.15, AB, None, 0.0, 1e4, 4.0).a
+               - 1) < 3e-3
+
+
+def _cli(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "jaxgrow", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+@pytest.mark.parametrize("bad, match", [
+    (["--confinement", "elastic", "--mu-confinement", "1", "--confinement-outer", "4"],
+     "no finite-element model"),
+    (["--confinement", "bonded", "--mu-confinement", "1", "--confinement-outer", "4",
+      "--gap", "0.1"], "--gap must be 0"),
+    (["--confinement", "bonded", "--mu-confinement", "0", "--confinement-outer", "4"],
+     "--mu-confinement"),
+    (["--confinement", "bonded", "--mu-confinement", "1", "--confinement-outer", "1"],
+     "--confinement-outer"),
+    (["--confinement", "bonded", "--mu-confinement", "1"], "--confinement-outer"),
+    (["--mu-confinement", "1"], "--confinement elastic")])
+def test_cli_grow_refuses_bad_confinement_options(tmp_path, bad, match):
+    out = tmp_path / "out"
+    res = _cli("grow", "--ab", "0.6", "--g-max", "1.1", *bad, "--out", str(out))
+    assert res.returncode == 2, res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if "Warning" not in ln and ln.strip()]
+    assert len(lines) == 1 and match in lines[0] and not res.stdout
+    assert not out.exists()
+
+
+def test_cli_grow_bonded_summary(tmp_path):
+    """`jaxgrow grow --confinement bonded`: the summary's closed form is the compliant one, the
+    FE inner radius within 3e-3 of it, the confinement described; final.vtu has its layer."""
+    import json
+
+    out = tmp_path / "run"
+    res = _cli("grow", "--ab", "0.6", "--g-max", "1.1", "--steps", "2", "--n-theta", "32",
+               "--n-r", "4", "--confinement", "bonded", "--mu-confinement", "2",
+               "--confinement-outer", "3", "--out", str(out), "--quiet")
+    assert res.returncode == 0, res.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["parameters"]["confinement"] == {"kind": "bonded", "mu_relative": 2.0,
+                                              "outer": 3.0, "cells": 6}
+    exact = theory.layered_state(1.1, AB, None, 0.0, 2.0, 3.0).a
+    assert s["inner_radius_theory"][-1] == pytest.approx(exact, rel=1e-12)
+    assert abs(s["inner_radius"][-1] / exact - 1) < 3e-3
+    assert s["theory"] == {"g_close": None}
+    import meshio
+
+    vtu = meshio.read(out / "final.vtu")
+    assert set(np.unique(vtu.cell_data["material_layer"][0])) == {0, 1}
