@@ -61,6 +61,7 @@ nav:
       - api/mesh.md
       - api/layers.md
       - api/confinement.md
+      - api/resolution.md
       - api/equilibrium.md
       - api/growth_fields.md
       - api/inverse.md

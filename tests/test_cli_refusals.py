@@ -32,7 +32,8 @@ def test_the_catalogue_covers_every_class_and_subcommand():
     path class; each case listed once."""
     kinds = {k for k, _ in rf.CASES}
     assert kinds == {"output path", "upper bound", "memory", "input not trusted",
-                     "unknown option", "option without effect", "earlier results"}
+                     "unknown option", "option without effect", "earlier results",
+                     "not available"}
     out_cmds = {c.split()[0] for k, c in rf.CASES if k == "output path"}
     assert out_cmds == {"grow", "figures", "paper", "phase", "gap", "infer", "onset"}
     assert {c.split()[0] for k, c in rf.CASES if k == "unknown option"} == {

@@ -77,8 +77,14 @@ def add_parser(subparsers):
                     "finite-element model of a frictionless one is not built: elastic is refused)")
     g.add_argument("--g-max", type=number(), required=True, help="final growth ratio, in (1, g_close)")
     g.add_argument("--steps", type=number(int), help="growth steps from g=1 (default: increments of 0.01)")
-    g.add_argument("--n-theta", type=number(int), default=128, help="cells around (default 128)")
-    g.add_argument("--n-r", type=number(int), default=16, help="cells through the wall (default 16)")
+    g.add_argument("--n-theta", type=number(int), default=None,
+                   help="cells around (default 128)")
+    g.add_argument("--n-r", type=number(int), default=None,
+                   help="cells through the wall (default 16)")
+    g.add_argument("--resolve", type=number(), default=None, metavar="CELLS",
+                   help="choose --n-theta and --n-r from the inner surface's critical modes "
+                   "(the 1D wrinkling calculation's flat minimum): CELLS cells per wavelength "
+                   "of its largest mode (8 is a good choice; jaxgrow.resolution.resolved_mesh)")
     g.add_argument("--grading", type=number(), default=1.5, help="radial grading toward the inner surface, in [1, 4] (default 1.5)")
     g.add_argument("--pattern", choices=("alternating", "crossed", "one-way"), default="alternating",
                    help="triangulation of each quad (default alternating)")
@@ -119,6 +125,29 @@ def add_parser(subparsers):
     g.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     g.set_defaults(func=run)
     return g
+
+
+def _resolve_mesh(args):
+    """Sets --n-theta/--n-r: the defaults, or with --resolve from the critical modes."""
+    if args.resolve is None:
+        args.resolution = None
+        args.n_theta = 128 if args.n_theta is None else args.n_theta
+        args.n_r = 16 if args.n_r is None else args.n_r
+        return
+    if args.n_theta is not None or args.n_r is not None:
+        raise UsageError("--resolve chooses --n-theta and --n-r: give one or the other")
+    if not (math.isfinite(args.resolve) and 1 <= args.resolve <= 64):
+        raise UsageError(f"--resolve (cells per wavelength) must lie in [1, 64]; got "
+                         f"{args.resolve}")
+    from ..resolution import resolved_mesh
+
+    try:
+        choice = resolved_mesh(args.ab, args.gap, args.layers, cells=args.resolve,
+                               grading=args.grading)
+    except ValueError as exc:
+        raise UsageError(f"--resolve: {exc}") from None
+    args.n_theta, args.n_r = choice.n_theta, choice.n_r
+    args.resolution = choice.describe()
 
 
 def _validate_mesh(args):
@@ -203,6 +232,7 @@ def _validate(args):
         args.steps = max(1, math.ceil(round((args.g_max - 1.0) / 0.01, 9)))
     if not 1 <= args.steps <= 100000:
         raise UsageError(f"--steps must lie in [1, 100000]; got {args.steps}")
+    _resolve_mesh(args)
     _validate_mesh(args)
     if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
         raise UsageError(f"--kappa (κ/μ) must lie in [{KAPPA_RANGE[0]:g}, {KAPPA_RANGE[1]:g}]; "
@@ -320,6 +350,7 @@ def _summary(args, tube, path, snapshot_files) -> dict:
                      "grading": mesh.grading, "n_nodes": mesh.n_nodes, "n_elements": mesh.n_elements,
                      "n_dofs": mesh.n_dofs},
             "layers": None if args.layers is None else args.layers.describe(),
+            "resolution": args.resolution,
             "confinement": ({"kind": "rigid"} if args.bonded is None
                             else args.bonded.describe(args.n_theta)),
             "kappa_over_mu": args.kappa, "mu": 1.0, "wall_radius": float(p.wall_radius),

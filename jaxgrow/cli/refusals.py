@@ -73,6 +73,17 @@ CASES = [
     ("option without effect", "grow --ab 0.6 --g-max 1.1 --imperfection 0.01 --rate 0.1 "
                               "--arclength --out {new}"),
     ("upper bound", "grow --ab 0.6 --g-max 1.1 --imperfection 0.01 --rate 1000 --out {new}"),
+    ("option without effect", "grow --ab 0.6 --g-max 1.1 --mu-confinement 1 --out {new}"),
+    ("option without effect", "grow --ab 0.6 --g-max 1.1 --confinement bonded "
+                              "--mu-confinement 1 --confinement-outer 4 --gap 0.1 --out {new}"),
+    ("not available", "grow --ab 0.6 --g-max 1.1 --confinement elastic --mu-confinement 1 "
+                    "--confinement-outer 4 --out {new}"),
+    ("upper bound", "grow --ab 0.6 --g-max 1.1 --confinement bonded --mu-confinement 0 "
+                    "--confinement-outer 4 --out {new}"),
+    ("upper bound", "grow --ab 0.6 --g-max 1.1 --confinement bonded --mu-confinement 1 "
+                    "--confinement-outer 1 --out {new}"),
+    ("option without effect", "grow --ab 0.6 --g-max 1.1 --resolve 8 --n-theta 64 --out {new}"),
+    ("upper bound", "grow --ab 0.6 --g-max 1.1 --resolve 0 --out {new}"),
     ("option without effect", "phase --ab 0.6 --batch-size 0 --out {new}"),
     ("option without effect", "phase --ab 0.6 --imperfection 0 --mode 4 --out {new}"),
     ("option without effect", "phase --ab 0.6 --verbose --quiet --out {new}"),
