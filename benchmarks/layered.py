@@ -8,7 +8,8 @@ Writes ``benchmarks/results/layered.json``:
 - ``confinement``: the tube bonded in an elastic annulus B ≤ R ≤ D = 4 (one material, and
   T = 0.2, M = 10), μ_c/μ ∈ {1, 10⁴}: the FE inner radius at g = 1.15 against the compliant
   closed form, and for μ_c/μ = 10⁴ against the rigid wall's FE on the same tube mesh
-  (``--only confinement``).
+  (``--only confinement``); ``confinement_events``: a crease run (A/B 0.6, 64×8, imperfection
+  0.01 h) in the rigid wall and in a bonded confinement of μ_c/μ = 10⁴.
 - ``rotation``: the second-order energy of a rigid rotation in the 1D calculation, interior
   and wall parts (they must cancel on a frictionless circular wall).
 - ``single_layer_limit``: the 1D onset of a layered tube with M = 1 (both layers growing)
@@ -107,6 +108,35 @@ def confinement():
                 row["relative_to_rigid_fe"] = path.inner_radius[-1] / rigid.inner_radius[-1] - 1
             out.append(row)
             print(row, flush=True)
+    return out
+
+
+def confinement_events(n_theta=64, n_r=8):
+    """A/B 0.6, imperfection 0.01 h (seed 0), self-contact, dg = 0.01 until the crease's flanks
+    touch: the rigid wall's events against a bonded confinement of μ_c/μ = 10⁴ (D = 4)."""
+    from jaxgrow.confinement import BondedContactTube, Confinement, confined_mesh
+    from jaxgrow.contact_tube import ContactTube
+
+    def stop(path):
+        return "lumen contact" if path.extra["active_inner_contacts"][-1] > 0 else None
+
+    out = {}
+    c = Confinement(1e4, 4.0)
+    for name in ("rigid", "bonded_1e4"):
+        t0 = time.perf_counter()
+        if name == "rigid":
+            tube = ContactTube(annulus_mesh(0.6, n_theta, n_r).with_imperfection(0.01, seed=0))
+        else:
+            tube = BondedContactTube(confined_mesh(0.6, c, n_theta, n_r)
+                                     .with_imperfection(0.01, seed=0), c)
+        path = tube.grow(1.3, dg=0.01, stop=stop)
+        events, phase = tube.events(path)
+        out[name] = {"n_theta": n_theta, "n_r": n_r, "status": path.status,
+                     "message": path.message, "events": events, "phase": phase,
+                     "g_last": path.g[-1],
+                     "median_newton_iterations": float(np.median(path.newton_iterations[1:])),
+                     "wall_time_s": time.perf_counter() - t0}
+        print(name, out[name], flush=True)
     return out
 
 
@@ -254,6 +284,7 @@ def main():
         write_json(args.out, data)
 
     for name, fn in (("axisymmetric", axisymmetric), ("confinement", confinement),
+                     ("confinement_events", confinement_events),
                      ("rotation", rotation),
                      ("single_layer_limit", single_layer_limit), ("convergence", convergence)):
         if name in parts:

@@ -32,6 +32,7 @@ from .contact_tube import ContactTube
 from .layers import Layers, fitted_radial_positions
 from .mesh import AnnulusMesh, annulus_mesh
 from .model import ConfinedTube
+from .tube.events import path_events
 
 __all__ = ["Confinement", "CONFINEMENT_CHOICES", "confined_radial_positions",
            "confined_mesh", "BondedTube", "BondedContactTube", "FREE_WALL_RADIUS", "KAPPA_CAP"]
@@ -168,6 +169,7 @@ class BondedContactTube(_Bonded, ContactTube):
 
     def events(self, path, closure_fraction: float = 0.01, crease_angle_deg: float = 90.0,
                **_):
-        return super().events(path, detach_threshold=math.inf,
-                              closure_fraction=closure_fraction,
-                              crease_angle_deg=crease_angle_deg)
+        """:func:`jaxgrow.tube.events.path_events` with no detachment and the lumen's
+        closure measured against π A² (the tube touches its confinement from g = 1)."""
+        return path_events(path.g, path.extra, self.mesh.ab, math.inf, closure_fraction,
+                           crease_angle_deg, g_contact=1.0)

@@ -26,7 +26,7 @@ import numpy as np
 from . import theory, wrinkling
 from .mesh import annulus_mesh
 from .model import ConfinedTube
-from .solvers.newton import NewtonStatus
+from .solvers.newton import NewtonOptions, NewtonStatus
 
 __all__ = ["fe_wrinkling", "stability_report"]
 
@@ -51,11 +51,16 @@ def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
     ``bisections`` times. ``g_start``: begin the scan there (reached by a plain growth path
     without eigenvalues; it must lie before the onset) instead of just after contact.
     ``layers``: a layered tube (:class:`jaxgrow.layers.Layers`), meshed with a node ring on
-    each interface."""
+    each interface. A failed axisymmetric solve is retried at steps halved toward the last
+    converged g; where every retry fails past the lowest eigenvalue's extrapolated zero, that
+    zero is the onset (``onset_by`` "extrapolation", else "bisection")."""
     t0 = time.perf_counter()
     interfaces = () if layers is None else layers.radii
+    stiffest = 1.0 if layers is None else max(layers.mu) / min(layers.mu)
+    options = NewtonOptions(rtol=NewtonOptions().rtol * (stiffest if stiffest > 10 else 1.0))
     tube = ConfinedTube(annulus_mesh(ab, n_theta=n_theta, n_r=n_r, pattern=pattern,
-                                     interfaces=interfaces), gap=gap, kappa=kappa, layers=layers)
+                                     interfaces=interfaces), gap=gap, kappa=kappa, layers=layers,
+                        options=options)
     g_contact, g_hi = wrinkling.g_range(ab, gap, layers)
     if layers is None:
         g_contact = float(theory.g_contact(ab, gap))
@@ -68,10 +73,9 @@ def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
         g, y = float(g_start), pre.u[-1].ravel()
     scan, bracket, y_prev = [], None, None
     while g < g_hi:
-        st = tube.solve(y, g=g)
+        st, g = _solve_or_halve(tube, y, g, scan)
         if int(st.status) != NewtonStatus.CONVERGED:
-            raise RuntimeError(f"axisymmetric solve at g={g:.5f} failed: "
-                               "the onset lies beyond what this mesh can follow")
+            return _extrapolated(scan, g, n_theta, n_r, pattern, tube, t0)
         y = np.asarray(st.y)
         lam, n = _lowest(tube, y, g)
         scan.append((g, lam, n))
@@ -107,9 +111,43 @@ def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
             hi, mode = mid, n
         else:
             lo, y_lo = mid, np.asarray(st.y)
-    return {"g_w": 0.5 * (lo + hi), "mode": int(mode), "bracket": [lo, hi], "scan": scan,
+    return {"g_w": 0.5 * (lo + hi), "mode": int(mode), "bracket": [lo, hi],
+            "onset_by": "bisection", "scan": scan,
             "n_theta": n_theta, "n_r": n_r, "pattern": pattern, "kappa": tube.kappa_rel,
             "wall_time_s": time.perf_counter() - t0}
+
+
+#: halvings of a failed step of the FE wrinkling scan toward its last converged g
+SCAN_HALVINGS = 4
+
+
+def _solve_or_halve(tube, y, g, scan):
+    """(state, g): the axisymmetric solve at g from y; where it fails, at g halved toward
+    the scan's last converged g (up to SCAN_HALVINGS times); the last attempt's state."""
+    st = tube.solve(y, g=g)
+    for _ in range(SCAN_HALVINGS if scan else 0):
+        if int(st.status) == NewtonStatus.CONVERGED:
+            break
+        g = 0.5 * (scan[-1][0] + g)
+        st = tube.solve(y, g=g)
+    return st, g
+
+
+def _extrapolated(scan, g_fail, n_theta, n_r, pattern, tube, t0) -> dict:
+    """The onset where the axisymmetric solve fails just past it (Newton does not converge
+    onto the unstable symmetric branch): the zero of the lowest eigenvalue extrapolated
+    linearly from the last two states, accepted only where it lies in (last g, g_fail], with
+    ``onset_by`` "extrapolation"; else ``RuntimeError``."""
+    if len(scan) >= 2:
+        (g1, l1, _), (g2, l2, n2) = scan[-2], scan[-1]
+        slope = (l2 - l1) / (g2 - g1)
+        if slope < 0 and g2 < g2 + l2 / -slope <= g_fail:
+            return {"g_w": g2 + l2 / -slope, "mode": int(n2), "bracket": [g2, g_fail],
+                    "onset_by": "extrapolation", "scan": scan, "n_theta": n_theta,
+                    "n_r": n_r, "pattern": pattern, "kappa": tube.kappa_rel,
+                    "wall_time_s": time.perf_counter() - t0}
+    raise RuntimeError(f"axisymmetric solve at g={g_fail:.5f} failed before the lowest "
+                       "eigenvalue reached zero: the onset lies beyond what this mesh can follow")
 
 
 def _inner_ratio(g, ab, gap, layers):

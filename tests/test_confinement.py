@@ -175,7 +175,28 @@ def test_cli_grow_bonded_summary(tmp_path):
     assert s["inner_radius_theory"][-1] == pytest.approx(exact, rel=1e-12)
     assert abs(s["inner_radius"][-1] / exact - 1) < 3e-3
     assert s["theory"] == {"g_close": None}
+    assert "confinement's outer surface" in s["definitions"]["outer_radius"]
     import meshio
 
     vtu = meshio.read(out / "final.vtu")
     assert set(np.unique(vtu.cell_data["material_layer"][0])) == {0, 1}
+
+
+def test_bonded_events_have_no_detachment_and_the_reference_lumen(x64):
+    """The bonded contact tube's events: the far wall's gap is no detachment, and the lumen's
+    closure is measured against πA² (its contact g is 1), as path_events gives them."""
+    import math
+    import types
+
+    from jaxgrow.confinement import BondedContactTube
+    from jaxgrow.tube.events import path_events
+
+    c = Confinement(1e4, 4.0)
+    tube = BondedContactTube(confined_mesh(AB, c, 32, 4), c)
+    extra = {"min_groove_angle_deg": [150.0, 80.0], "active_inner_contacts": [0, 0],
+             "max_wall_gap": [0.0, 3999.0], "lumen_area": [math.pi * AB**2, 0.5]}
+    path = types.SimpleNamespace(g=[1.0, 1.1], extra=extra)
+    ev, phase = tube.events(path)
+    assert ev == {"crease": 1.1, "crease_contact": None, "detach": None, "lumen_closed": None}
+    assert phase == "crease"
+    assert path_events(path.g, extra, AB)[0]["detach"] == 1.1  # what a wall would call it

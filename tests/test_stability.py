@@ -168,3 +168,24 @@ def test_bifurcation_on_path_equals_bilateral_wrinkling_onset():
     assert branch.g, branch.message
     du = branch.u[0] - y_b
     assert tube.mode_number(du.ravel()) == bif[0]["mode"]
+
+
+def test_failed_scan_step_past_the_extrapolated_zero_gives_that_zero():
+    """The FE scan's fallback where the axisymmetric solve fails just past the onset: the
+    linear extrapolation of the last two lowest eigenvalues, accepted only inside the failed
+    step (a closed-form check of the line through two points)."""
+    import time
+    import types
+
+    from jaxgrow.stability import _extrapolated
+
+    tube = types.SimpleNamespace(kappa_rel=3e4)
+    scan = [(1.0, 2e-3, 6), (1.001, 1e-3, 6)]
+    out = _extrapolated(scan, 1.0025, 64, 8, "alternating", tube, time.perf_counter())
+    assert out["g_w"] == pytest.approx(1.002, abs=1e-12) and out["mode"] == 6
+    assert out["bracket"] == [1.001, 1.0025] and out["onset_by"] == "extrapolation"
+    with pytest.raises(RuntimeError, match="before the lowest eigenvalue reached zero"):
+        _extrapolated(scan, 1.0015, 64, 8, "alternating", tube, time.perf_counter())
+    with pytest.raises(RuntimeError):
+        _extrapolated([(1.0, 1e-3, 6), (1.001, 2e-3, 6)], 1.01, 64, 8, "alternating", tube,
+                      time.perf_counter())

@@ -150,6 +150,17 @@ def _resolve_mesh(args):
     args.resolution = choice.describe()
 
 
+#: what changes in a bonded run's summary.json
+BONDED_DEFINITIONS = {
+    "outer_radius": "mean |x| of the confinement's outer surface (R = D): the mesh's outer "
+                    "surface in a bonded run",
+    "min_wall_gap": "smallest distance of the confinement's outer surface to the model's far "
+                    "wall (10³ D, never acting): no contact quantity in a bonded run",
+    "inner_radius_theory": "closed form a(g) of the tube in its elastic confinement "
+                           "(jaxgrow.theory.layered_state with mu_confinement)",
+}
+
+
 def _validate_mesh(args):
     args.n_dofs = check_mesh(args.n_theta, args.n_r, even=args.pattern == "alternating")
     if args.bonded is not None:
@@ -358,7 +369,8 @@ def _summary(args, tube, path, snapshot_files) -> dict:
             "newton_rtol": tube.options.rtol, "linear_solver": tube.linear_solver,
             "linear_solver_reason": tube.linear_solver_reason,
         },
-        definitions=DEFINITIONS,
+        definitions=(DEFINITIONS if args.bonded is None
+                     else {**DEFINITIONS, **BONDED_DEFINITIONS}),
         provenance=provenance(),
     )
     return summary
