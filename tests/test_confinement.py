@@ -102,6 +102,7 @@ def _bonded(mu, D, layers=None, n=(64, 8), g=1.15):
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("layers", [None, Layers.inner_layer(AB, 0.2, 10.0)],
                          ids=["one material", "T0.2 M10"])
 def test_fe_inner_radius_in_an_elastic_confinement_against_the_closed_form(x64, layers):
@@ -117,6 +118,7 @@ def test_fe_inner_radius_in_an_elastic_confinement_against_the_closed_form(x64, 
     assert abs(rigid / exact - 1) > 0.02
 
 
+@pytest.mark.slow
 def test_stiff_confinement_recovers_the_rigid_wall(x64):
     """μ_c/μ = 10⁴: the bonded FE inner radius within 0.5 % of the rigid-wall FE on the same
     tube mesh (measured 5e-4 relative) and within 3e-3 of the compliant closed form."""

@@ -55,8 +55,10 @@ def test_flat_minimum_is_widened_past_the_scan(thin):
     assert narrow.flat == thin.modes.flat and narrow.flat[-1] < 68
 
 
-def test_cli_grow_resolve_records_the_choice(tmp_path, thin):
-    """`jaxgrow grow --resolve 8` runs on the resolved mesh and writes the choice."""
+@pytest.mark.slow
+def test_cli_grow_resolve_records_the_choice(tmp_path):
+    """`jaxgrow grow --resolve 8` runs on the resolved mesh and writes the choice (slow: a 1D
+    mode scan in the run and one here)."""
     import json
     import subprocess
     import sys
