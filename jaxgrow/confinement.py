@@ -2,10 +2,10 @@
 
 A tumour grown in agarose gel, or a duct in its stroma, pushes a compliant confinement rather
 than a rigid wall. The confinement here is a neo-Hookean annulus of shear modulus μ_c = m·μ
-(κ_c/μ_c = κ/μ, so it is as nearly incompressible as the tube), reference radii B ≤ R ≤ D,
-that does not grow (growth share 0) and whose outer surface R = D is traction free. In the
-FE model it is one more material layer of the mesh, so the tube and the confinement share
-the node ring R = B: they are **bonded** (no sliding, no separation). The axisymmetric state is
+(κ_c/μ_c = κ/μ up to m = KAPPA_CAP, nearly incompressible like the tube), reference radii
+B ≤ R ≤ D, that does not grow (growth share 0) and whose outer surface R = D is traction
+free. In the FE model it is one more material layer of the mesh, so the tube and the
+confinement share the node ring R = B: they are **bonded** (no sliding, no separation). The axisymmetric state is
 that of a frictionless elastic confinement too (no shear acts on a circle), which
 :func:`jaxgrow.theory.layered_state` gives in closed form with ``mu_confinement=m`` and
 ``confinement_outer=D``; as m → ∞ it is the rigid wall's.
