@@ -9,11 +9,16 @@ proximal relaxation on a 32×4 mesh takes ~31 s cold and ~8 s from the cache. Re
 same either way (the cache stores executables, bit for bit).
 
 The cache is a fresh temporary folder, removed at the end, so every run starts cold, as CI's
-clean clone does. Under pytest-xdist (``pytest -n 2``) each worker process runs this file and
-keeps its own folder. Set JAXGROW_TEST_XLA_CACHE to a folder to keep the cache between runs
-instead: each xdist worker then uses its own subfolder of it (``gw0``, ``gw1``), so no two
-test processes write one folder at once. ``.ci/run`` does this, so that its three tiers, run
-one after another from one clean clone, share what they compiled.
+clean clone does. Under pytest-xdist (``pytest -n 2``) the workers share it: the controller
+makes the folder before it starts them and they inherit its name, so a program one worker
+compiled is read by the other (on a 2-core machine ~10 % of a test run's time; measured on
+tests/test_cli.py and tests/test_model.py, 240 s with a folder per worker, 220 s shared). Cache
+keys then must not depend on the folder's name, so JAX's XLA-side caches, which live inside it
+and enter the key, are off (they serve GPU autotuning only). JAX writes an entry without a lock;
+an entry read while the other worker is still writing it fails to load, and JAX compiles the
+program again with a warning, the same executable. Set JAXGROW_TEST_XLA_CACHE to a folder to keep
+the cache between runs instead. ``.ci/run`` does this, so that its three tiers, run one after
+another from one clean clone, share what they compiled.
 
 Under pytest-xdist each worker (and every subprocess it starts) runs PARDISO and MKL on one
 thread unless MKL_NUM_THREADS is set: two workers with two threads each on a 2-core machine
@@ -40,13 +45,19 @@ if os.environ.get("PYTEST_XDIST_WORKER") and "MKL_NUM_THREADS" not in os.environ
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 _KEEP = os.environ.get("JAXGROW_TEST_XLA_CACHE")
+_SESSION = "_JAXGROW_TEST_XLA_SESSION_CACHE"  # set by the controller, read by xdist workers
 if _KEEP:
-    _KEEP = os.path.join(_KEEP, os.environ.get("PYTEST_XDIST_WORKER", "main"))
     os.makedirs(_KEEP, exist_ok=True)
-_CACHE = _KEEP or tempfile.mkdtemp(prefix="jaxgrow-test-xla-")
+    _CACHE, _OWNER = _KEEP, False
+elif os.environ.get(_SESSION):
+    _CACHE, _OWNER = os.environ[_SESSION], False
+else:
+    _CACHE, _OWNER = tempfile.mkdtemp(prefix="jaxgrow-test-xla-"), True
+    os.environ[_SESSION] = _CACHE
 os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
 os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
+os.environ["JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES"] = "none"
 
 import jax  # noqa: E402  (after the environment above, which JAX reads on import)
 
@@ -57,10 +68,19 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_compilation_cache_dir", _CACHE)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+jax.config.update("jax_persistent_cache_enable_xla_caches", "none")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The longrun tests first, the rest in their order: CI runs the longrun and slow tests in
+    one two-worker session (``pytest -m "slow or longrun" -n 2 --dist loadgroup``), where a
+    long test started last would leave the other worker idle to its end. Under xdist every
+    worker sorts the same list the same way, as xdist requires."""
+    items.sort(key=lambda item: item.get_closest_marker("longrun") is None)
 
 
 def pytest_unconfigure(config):
-    if not _KEEP:
+    if _OWNER:
         shutil.rmtree(_CACHE, ignore_errors=True)
 
 

@@ -27,6 +27,7 @@ def fit_tube():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("inverse_uniform_obs")  # one worker computes the module fixture
 def test_uniform_growth_recovered(uniform_obs, fit_tube):
     prob = inv.InverseProblem(fit_tube, gf.uniform(), inv.Observation(contour=uniform_obs))
     res = inv.fit(prob)
@@ -63,6 +64,7 @@ def fourier_tube():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("inverse_fourier_obs")  # one worker computes the module fixture
 def test_fourier_field_recovered(fourier_obs, fourier_tube):
     f = gf.fourier(3)
     res = inv.fit(inv.InverseProblem(fourier_tube, f, inv.Observation(contour=fourier_obs)))
@@ -75,6 +77,7 @@ def test_fourier_field_recovered(fourier_obs, fourier_tube):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("inverse_fourier_obs")  # one worker computes the module fixture
 def test_fourier_estimates_within_two_sigma_with_one_percent_noise(fourier_obs, fourier_tube):
     f = gf.fourier(3)
     sigma = 0.01 * float(np.mean(np.linalg.norm(fourier_obs, axis=1)))  # 1 % of the radius
@@ -88,6 +91,7 @@ def test_fourier_estimates_within_two_sigma_with_one_percent_noise(fourier_obs, 
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("inverse_uniform_obs")  # one worker computes the module fixture
 def test_anisotropic_split_is_reported_non_identifiable(uniform_obs, fit_tube):
     prob = inv.InverseProblem(fit_tube, gf.anisotropic(), inv.Observation(contour=uniform_obs))
     with warnings.catch_warnings(record=True) as w:

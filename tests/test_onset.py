@@ -96,6 +96,7 @@ def thin_onset():
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("thin_onset")  # one worker: the module fixture is computed once
 def test_detached_branch_of_a_thin_tube_ends_at_a_fold_below_the_observed_detachment(thin_onset):
     tube, res = thin_onset
     assert res.status in ("ok", "incomplete"), res.message
@@ -121,6 +122,7 @@ def test_detached_branch_of_a_thin_tube_ends_at_a_fold_below_the_observed_detach
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("thin_onset")
 def test_cli_onset_writes_the_json_line_the_results_file_and_the_figure(tmp_path, capsys,
                                                                        thin_onset):
     """The same run as the fixture, through the command line: identical numbers."""

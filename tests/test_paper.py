@@ -9,6 +9,7 @@ import pytest
 from jaxgrow import theory
 
 @pytest.mark.longrun
+@pytest.mark.timeout(1800)  # beside the slow tests of the other worker, on 2 cores
 def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
     """The three evolution runs at the default resolution (128×16, 0.01 h), as ``jaxgrow
     figures evolution`` runs them (two processes; ~8 min on 2 cores with an empty compile

@@ -11,7 +11,8 @@ import pytest
 
 from jaxgrow.cli import main
 
-pytestmark = pytest.mark.slow
+# one worker for the module: its fixture (the whole `paper --quick`) is computed once
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("paper_quick")]
 
 #: the verdict of each section (None: a section with no verdict, the closed form or a
 #: description only). Figs 2 and 6: the FE against the closed form; 7, 8: the paper's phases;
