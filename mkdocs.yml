@@ -69,6 +69,7 @@ nav:
       - api/stability.md
       - api/wrinkling.md
       - api/onset.md
+      - api/elastica.md
       - api/check.md
       - api/linear.md
       - api/continuation.md

@@ -157,9 +157,9 @@ def test_vmap_of_gradient_equals_loop_and_fd(tube):
         np.testing.assert_allclose(batched[k], fd, rtol=RTOL, atol=1e-9)
 
 
+# one field under vmap, the one with most parameters (the radial and anisotropic fields'
+# gradients have tests of their own: test_radial_field_gradient, test_anisotropic_gradient)
 @pytest.mark.parametrize("spec,thetas", [
-    ("anisotropic", [[np.log(1.09), np.log(1.07)], [np.log(1.06), np.log(1.1)]]),
-    ("radial:2", [[np.log(1.1), 0.02], [np.log(1.08), -0.03]]),
     ("fourier:2", [[np.log(1.1), 0.008, -0.006, 0.005, 0.004],
                    [np.log(1.08), -0.004, 0.01, 0.0, -0.006]]),
 ])

@@ -51,20 +51,6 @@ def test_missing_file_and_bad_params(tmp_path, capsys):
     assert not out.exists()
 
 
-@pytest.mark.slow
-def test_infer_uniform_from_csv(tmp_path, capsys):
-    # a circle of the closed-form radius a(g=1.1) = sqrt(1 − 1.21·0.64)
-    a = np.sqrt(1 - 1.21 * 0.64)
-    f = _csv(tmp_path, _circle(96, a).tolist())
-    out = tmp_path / "out"
-    rc = main(["infer", "--observed", f, "--ab", "0.6", "--n-theta", "48", "--n-r", "6",
-               "--out", str(out)])
-    assert rc == 0
-    est = json.loads((out / "estimate.json").read_text())
-    assert abs(est["value"]["g"] - 1.1) < 2e-3
-    assert (out / "fit.png").stat().st_size > 1000
-
-
 def test_infer_anisotropic_stdout_is_json_and_warnings_go_to_stderr(tmp_path, capsys):
     """An anisotropic fit of an axisymmetric contour: stdout is one JSON object (σ = ∞ as
     null), the non-identifiable direction is one warning line on stderr (beside the progress

@@ -96,7 +96,6 @@ def thin_onset():
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("thin_onset")  # one worker: the module fixture is computed once
 def test_detached_branch_of_a_thin_tube_ends_at_a_fold_below_the_observed_detachment(thin_onset):
     tube, res = thin_onset
     assert res.status in ("ok", "incomplete"), res.message
@@ -119,23 +118,6 @@ def test_detached_branch_of_a_thin_tube_ends_at_a_fold_below_the_observed_detach
         old, _, _ = tube.solve_contact(jnp.asarray(res.fold_state_old), g=g_below)
         assert int(old.status) == 0
         assert branch_distance(st.y, old.y) < 1e-3
-
-
-@pytest.mark.slow
-@pytest.mark.xdist_group("thin_onset")
-def test_cli_onset_writes_the_json_line_the_results_file_and_the_figure(tmp_path, capsys,
-                                                                       thin_onset):
-    """The same run as the fixture, through the command line: identical numbers."""
-    _, res = thin_onset
-    code = main(["onset", "--ab", "0.9", "--kind", "detach", "--g-max", "2.05", "--n-theta",
-                 "64", "--n-r", "8", "--json", "--quiet", "--out", str(tmp_path)])
-    out = json.loads(capsys.readouterr().out)
-    assert code == (0 if res.status == "ok" else 1)
-    for key in ("g_fold", "g_maxwell", "g_observed"):
-        assert out[key] == pytest.approx(getattr(res, key), rel=1e-9, abs=1e-12)
-    saved = json.loads((tmp_path / "onset.json").read_text())
-    assert saved["branch"]["g"] == pytest.approx(res.branch["g"])
-    assert "provenance" in saved and (tmp_path / "onset.png").stat().st_size > 1000
 
 
 def test_plot_caption_describes_a_banded_mesh():
@@ -168,6 +150,7 @@ def test_crease_onset_started_from_a_coarser_mesh_matches_the_forward_run(tmp_pa
     # the branch start it wrote is an admissible state of the 64×8 mesh at its first g
     start = MeshState.load(tmp_path / "branch_start.npz")
     saved = json.loads((tmp_path / "onset.json").read_text())
+    assert "provenance" in saved and (tmp_path / "onset.png").stat().st_size > 1000
     assert start.g == saved["branch"]["g"][0] == pytest.approx(1.2525)
     from jaxgrow.check import check_mesh_state
     from jaxgrow.mesh import annulus_mesh

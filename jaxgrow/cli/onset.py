@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 
 from .. import theory
 from .common import (UsageError, add_geometry, add_overwrite, check_geometry, check_memory,
@@ -49,6 +50,11 @@ def add_parser(subparsers):
                    help="start the new branch from this state (the branch_start.npz that "
                    "--out writes, e.g. of a coarser mesh) instead of a forward run: it is carried "
                    "to this mesh and re-solved at its g (then g_observed is null)")
+    o.add_argument("--from-ring", dest="from_ring", type=number(), default=None, metavar="G",
+                   help="--kind detach only: start the detached branch from the lobe of the "
+                   "reduced ring model (jaxgrow.elastica) at g = G, built onto the mesh and "
+                   "re-solved there, instead of a forward run (which may never leave the "
+                   "wall); no gap")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--out", default=None, help="also write onset.json (with the branch's energies), "
                    "onset.png (ΔE against g) and branch_start.npz (the new branch's first "
@@ -126,6 +132,13 @@ def _validate(args):
         raise UsageError(f"--g-max must lie in (g_contact, g_close={g_close:.5f}) for --ab "
                          f"{args.ab} --gap {args.gap}; got {g_max}")
     start = _start_state(args)
+    if args.from_ring is not None:
+        if args.kind != "detach" or args.gap != 0.0 or start is not None:
+            raise UsageError("--from-ring seeds a detached branch: it needs --kind detach, no "
+                             "--gap and no --from")
+        if not max(1.0, float(theory.g_contact(args.ab))) < args.from_ring < g_close:
+            raise UsageError(f"--from-ring must lie in (1, g_close={g_close:.5f}) for --ab "
+                             f"{args.ab}; got {args.from_ring}")
     if args.out is not None:
         args.out_prepared = prepare_out(args.out, overwrite=args.overwrite, results=RESULT_FILES)
     elif args.overwrite:
@@ -133,10 +146,34 @@ def _validate(args):
     return base_mesh, g_max, start
 
 
+def _ring_start(args, base_mesh):
+    """The ring model's lobe at g = --from-ring on the run's mesh (a MeshState), or None with
+    the reason."""
+    from .. import elastica
+    from ..mesh import annulus_mesh
+    from ..transfer import MeshState
+
+    g = args.from_ring
+    ring = elastica.ring_of_tube(args.ab, g)
+    lobe = elastica.solve_ring(elastica.lobe_nodes(256, ring), ring)
+    if not lobe.converged or lobe.lobe_depth < elastica.LOBE_DEPTH:
+        return None, (f"the ring model has no detached state at g = {g} ({lobe.message}, lobe "
+                      f"depth {lobe.lobe_depth:.3f} t): try a larger --from-ring")
+    mesh = base_mesh if base_mesh is not None else annulus_mesh(args.ab, args.n_theta, args.n_r)
+    y = elastica.tube_displacement(mesh.nodes, lobe.x, args.ab, g)
+    return MeshState.from_mesh(mesh, y, g), ""
+
+
 def run(args) -> int:
     base_mesh, g_max, start = _validate(args)
     from ..io import _jsonable, provenance, write_json
     from ..onset import energy_onset
+
+    if args.from_ring is not None:
+        start, why = _ring_start(args, base_mesh)
+        if start is None:
+            print(f"jaxgrow onset: {why}", file=sys.stderr)
+            return 1
 
     res = energy_onset(args.ab, args.kind, g_max, gap=args.gap, n_theta=args.n_theta,
                        n_r=args.n_r, imperfection=args.imperfection, base_mesh=base_mesh,
@@ -145,7 +182,9 @@ def run(args) -> int:
     out = res.summary()
     out["imperfection"] = args.imperfection
     out["started_from"] = None if start is None else {
-        "file": os.path.abspath(args.start), "g": start.g, "n_nodes": int(start.nodes.shape[0])}
+        "file": None if args.start is None else os.path.abspath(args.start),
+        "ring_model": args.from_ring is not None, "g": start.g,
+        "n_nodes": int(start.nodes.shape[0])}
     if args.out is not None:
         full = dict(out, branch=res.branch, provenance=provenance())
         write_json(os.path.join(args.out, "onset.json"), full)

@@ -92,6 +92,8 @@ CASES = [
     ("option without effect", "figures base --jobs 2 --out {new}"),
     ("option without effect", "onset --ab 0.6 --kind crease --band-layers 3"),
     ("option without effect", "onset --ab 0.6 --kind crease --overwrite"),
+    ("option without effect", "onset --ab 0.9 --kind crease --from-ring 1.2"),
+    ("upper bound", "onset --ab 0.9 --kind detach --from-ring 3"),
     ("option without effect", "check {no_wall_vtu} --no-wall --wall-radius 1"),
     ("earlier results", "grow --ab 0.6 --g-max 1.1 --out {grow_done}"),
     ("earlier results", "infer --observed {contour} --ab 0.6 --out {infer_done}"),
