@@ -1,11 +1,11 @@
 """Detachment of thin tubes in the reduced ring model (jaxgrow.elastica) and in the finite
 elements seeded from the ring's lobe; writes ``benchmarks/results/elastica_detach.json``.
 
-    .venv/bin/python benchmarks/elastica_detach.py ring            # A/B 0.8-0.95, N 128, 256
+    .venv/bin/python benchmarks/elastica_detach.py ring            # A/B 0.8-0.95, N 64, 128
     .venv/bin/python benchmarks/elastica_detach.py fe AB G NT NR   # FE branch seeded at g = G
 
-``ring``: per A/B the detached branch from g = 1.3 down to its fold, on N = 128 and 256 ring
-nodes, and at N = 128 with a 10x stiffer wall penalty; the fold, the Maxwell g, and at the
+``ring``: per A/B the detached branch from g = 1.3 down to its fold, on N = 64 and 128 ring
+nodes (and 256 for A/B 0.9), and for A/B 0.9 at N = 128 with a 10x stiffer wall penalty; the fold, the Maxwell g, and at the
 Maxwell g the wall's t/ρ and the attached ring's hoop strain 1 − λ_a.
 ``fe``: the ring's lobe at g = G (N = 256) mapped onto an NT×NR mesh
 (:func:`jaxgrow.elastica.tube_displacement`), re-solved there and followed down to its fold
@@ -22,7 +22,10 @@ from jaxgrow import elastica as el  # noqa: E402
 from jaxgrow.io import provenance, write_json  # noqa: E402
 
 OUT = "benchmarks/results/elastica_detach.json"
-data = json.load(open(OUT)) if os.path.exists(OUT) else {"ring": [], "fe": []}
+
+
+def load():
+    return json.load(open(OUT)) if os.path.exists(OUT) else {"ring": [], "fe": []}
 
 
 def ring_row(ab, n, wall_stiffness=el.WALL_STIFFNESS):
@@ -60,17 +63,18 @@ def fe_row(ab, g0, nt, nr):
 
 if sys.argv[1] == "ring":
     rows = []
-    for ab in (0.8, 0.85, 0.9, 0.95):
-        for n in (128, 256):
-            rows.append(ring_row(ab, n))
-            print(json.dumps(rows[-1]), flush=True)
-        rows.append(ring_row(ab, 128, 10 * el.WALL_STIFFNESS))
+    for ab, n, kw in [(ab, n, el.WALL_STIFFNESS) for ab in (0.8, 0.85, 0.9, 0.95)
+                      for n in (64, 128)] + [(0.9, 256, el.WALL_STIFFNESS),
+                                             (0.9, 128, 10 * el.WALL_STIFFNESS)]:
+        rows.append(ring_row(ab, n, kw))
         print(json.dumps(rows[-1]), flush=True)
+    data = load()  # read just before writing: the fe runs may have added rows meanwhile
     data["ring"] = rows
 else:
     ab, g0, nt, nr = float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
     row = fe_row(ab, g0, nt, nr)
     print(json.dumps({k: v for k, v in row.items() if not k.startswith("branch")}), flush=True)
+    data = load()
     data["fe"] = [r for r in data["fe"] if (r["ab"], r["n_theta"], r["n_r"]) != (ab, nt, nr)]
     data["fe"].append(row)
 data["provenance"] = provenance()

@@ -20,6 +20,13 @@ program again with a warning, the same executable. Set JAXGROW_TEST_XLA_CACHE to
 the cache between runs instead. ``.ci/run`` does this, so that its three tiers, run one after
 another from one clean clone, share what they compiled.
 
+Compiling is also made cheaper: the tests (and the subprocesses they start) run XLA's CPU
+backend without its expensive LLVM optimisation passes. On tests/test_energy.py and
+tests/test_continuation.py in one process that took 316 s against 392 s (the two runs beside
+the same other load). The programs compute the same floating-point operations (no fast-math),
+and the behaviour pins, which follow round-off at 1e-12, pass with it; the command line and
+the Python API, outside the tests, compile with the full optimisation.
+
 Under pytest-xdist each worker (and every subprocess it starts) runs PARDISO and MKL on one
 thread unless MKL_NUM_THREADS is set: two workers with two threads each on a 2-core machine
 oversubscribe it (PARDISO's reproducible mode synchronises its threads), and a pair of CLI runs
@@ -58,6 +65,11 @@ os.environ["JAX_COMPILATION_CACHE_DIR"] = _CACHE
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0"
 os.environ["JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES"] = "0"
 os.environ["JAX_PERSISTENT_CACHE_ENABLE_XLA_CACHES"] = "none"
+# compile faster: XLA's CPU backend without its expensive LLVM passes (the programs keep IEEE
+# semantics, no fast-math; the behaviour pins, which follow round-off at 1e-12, pass)
+_FLAG = "--xla_llvm_disable_expensive_passes=true"
+if _FLAG not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _FLAG).strip()
 
 import jax  # noqa: E402  (after the environment above, which JAX reads on import)
 

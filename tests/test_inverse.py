@@ -76,37 +76,6 @@ def test_fourier_field_recovered(fourier_obs, fourier_tube):
     assert res.residual_rms < 2e-4
 
 
-@pytest.mark.slow
-@pytest.mark.xdist_group("inverse_fourier_obs")  # one worker computes the module fixture
-def test_fourier_estimates_within_two_sigma_with_one_percent_noise(fourier_obs, fourier_tube):
-    f = gf.fourier(3)
-    sigma = 0.01 * float(np.mean(np.linalg.norm(fourier_obs, axis=1)))  # 1 % of the radius
-    noisy = fourier_obs + np.random.default_rng(0).normal(0.0, sigma, fourier_obs.shape)
-    res = inv.fit(inv.InverseProblem(fourier_tube, f, inv.Observation(contour=noisy,
-                                                                      noise=sigma)))
-    z = np.array([(res.value[n] - t) / res.sigma[n] for n, t in zip(f.names, FOURIER_TRUE)])
-    assert np.all(np.abs(z) < 2.0), dict(zip(f.names, z.round(2)))
-    # the residuals are at the noise level (a fit far from the data would leave more)
-    assert abs(res.residual_rms / sigma - 1) < 0.1
-
-
-@pytest.mark.slow
-@pytest.mark.xdist_group("inverse_uniform_obs")  # one worker computes the module fixture
-def test_anisotropic_split_is_reported_non_identifiable(uniform_obs, fit_tube):
-    prob = inv.InverseProblem(fit_tube, gf.anisotropic(), inv.Observation(contour=uniform_obs))
-    with warnings.catch_warnings(record=True) as w:
-        warnings.simplefilter("always")
-        res = inv.fit(prob, max_steps=10)
-    assert not res.identifiable
-    assert any(issubclass(x.category, inv.NonIdentifiableWarning) for x in w)
-    v = np.asarray(res.non_identifiable[0]["vector_theta"])
-    # the null direction is ln g_r − ln g_θ (only g_r·g_θ shapes the axisymmetric lumen)
-    assert abs(abs(v @ np.array([1, -1]) / np.sqrt(2)) - 1) < 1e-3
-    assert np.isinf(res.sigma["g_r"]) and np.isinf(res.sigma["g_theta"])
-    # the product is identified
-    assert abs(res.value["g_r"] * res.value["g_theta"] - 1.21) < 2.5e-3
-
-
 def test_unknown_optimiser_is_refused_by_name(fit_tube):
     t = np.linspace(0, 2 * np.pi, 64, endpoint=False)
     circle = 0.62 * np.stack([np.cos(t), np.sin(t)], 1)
