@@ -1,7 +1,7 @@
 """Detachment of thin tubes in the reduced ring model (jaxgrow.elastica) and in the finite
 elements seeded from the ring's lobe; writes ``benchmarks/results/elastica_detach.json``.
 
-    .venv/bin/python benchmarks/elastica_detach.py ring            # A/B 0.8-0.95, N 64, 128
+    .venv/bin/python benchmarks/elastica_detach.py ring [AB:N ...] # A/B 0.8-0.95, N 64, 128
     .venv/bin/python benchmarks/elastica_detach.py fe AB G NT NR   # FE branch seeded at g = G
 
 ``ring``: per A/B the detached branch from g = 1.3 down to its fold, on N = 64 and 128 ring
@@ -62,14 +62,21 @@ def fe_row(ab, g0, nt, nr):
 
 
 if sys.argv[1] == "ring":
-    rows = []
-    for ab, n, kw in [(ab, n, el.WALL_STIFFNESS) for ab in (0.8, 0.85, 0.9, 0.95)
-                      for n in (64, 128)] + [(0.9, 256, el.WALL_STIFFNESS),
-                                             (0.9, 128, 10 * el.WALL_STIFFNESS)]:
-        rows.append(ring_row(ab, n, kw))
-        print(json.dumps(rows[-1]), flush=True)
-    data = load()  # read just before writing: the fe runs may have added rows meanwhile
-    data["ring"] = rows
+    cases = [(ab, n, el.WALL_STIFFNESS) for ab in (0.8, 0.85, 0.9, 0.95) for n in (64, 128)]
+    cases += [(0.9, 256, el.WALL_STIFFNESS), (0.9, 128, 10 * el.WALL_STIFFNESS)]
+    if len(sys.argv) > 2:  # AB:N[:WALL_STIFFNESS] ...: these cases only
+        cases = [tuple(float(v) for v in c.split(":")) + (el.WALL_STIFFNESS,) for c in sys.argv[2:]]
+        cases = [(ab, int(n), kw) for ab, n, kw, *_ in cases]
+    for ab, n, kw in cases:
+        row = ring_row(ab, n, kw)
+        print(json.dumps(row), flush=True)
+        data = load()  # merged row by row: a long run keeps what it has finished
+        data["ring"] = [r for r in data.get("ring", []) if (r["ab"], r["n"], r["wall_stiffness"])
+                        != (ab, n, kw)] + [row]
+        data["ring"].sort(key=lambda r: (r["ab"], r["wall_stiffness"], r["n"]))
+        data["provenance"] = provenance()
+        data["machine"] = "2-core AMD EPYC VM, 24 GB, one thread per run (OMP/MKL_NUM_THREADS=1)"
+        write_json(OUT, data)
 else:
     ab, g0, nt, nr = float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]), int(sys.argv[5])
     row = fe_row(ab, g0, nt, nr)
@@ -77,6 +84,6 @@ else:
     data = load()
     data["fe"] = [r for r in data["fe"] if (r["ab"], r["n_theta"], r["n_r"]) != (ab, nt, nr)]
     data["fe"].append(row)
-data["provenance"] = provenance()
-data["machine"] = "2-core AMD EPYC VM, 24 GB, one thread per run (OMP/MKL_NUM_THREADS=1)"
-write_json(OUT, data)
+    data["provenance"] = provenance()
+    data["machine"] = "2-core AMD EPYC VM, 24 GB, one thread per run (OMP/MKL_NUM_THREADS=1)"
+    write_json(OUT, data)

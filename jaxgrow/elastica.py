@@ -234,8 +234,8 @@ class DetachedBranch:
     g, energy_detached, energy_attached (discrete, same N), lobe_depth: per solved point,
     in descending g. g_fold: the lowest g solved on the branch, the branch being lost at a
     try less than ``fold_tol`` below it (None when the bracket did not close). g_maxwell:
-    where E_detached = E_attached (linear interpolation between branch points; None when the
-    branch stays above or below). status "ok" or "incomplete", with the message."""
+    where E_detached = E_attached (refined by fresh solves between the branch points around
+    it; None when the branch stays above or below). status "ok" or "incomplete", with the message."""
 
     ab: float
     n: int
@@ -262,8 +262,9 @@ def detached_branch(ab: float, g_start: float, n: int = 256, dg: float = 0.01,
                     wall_stiffness: float = WALL_STIFFNESS) -> DetachedBranch:
     """Seed a lobe at ``g_start`` (:func:`lobe_nodes`), solve, then step down in g by ``dg``
     from each solved state; a step whose solve fails or falls back onto the wall (lobe depth
-    below LOBE_DEPTH) is halved, until it is under ``fold_tol``: the fold. g_maxwell from the
-    sign change of E_detached − E_attached along the branch."""
+    below LOBE_DEPTH) is halved, until it is under ``fold_tol``: the fold. g_maxwell: where
+    E_detached − E_attached changes sign along the branch, located by regula falsi on fresh
+    solves between the two branch points around it."""
     out = DetachedBranch(ab=float(ab), n=int(n))
     ring = ring_of_tube(ab, g_start, mu, wall_stiffness)
     st = solve_ring(lobe_nodes(n, ring, seed_depth, seed_width), ring)
@@ -275,9 +276,12 @@ def detached_branch(ab: float, g_start: float, n: int = 256, dg: float = 0.01,
 
     out_rho = []
 
+    states = []
+
     def record(g, st, ring):
         att = attached_state(n, ring)
         out_rho.append(ring.confinement)
+        states.append(st.x)
         out.g.append(g)
         out.energy_detached.append(st.energy)
         out.energy_attached.append(att.energy)
@@ -307,9 +311,32 @@ def detached_branch(ab: float, g_start: float, n: int = 256, dg: float = 0.01,
     gs = np.asarray(out.g)
     for k in range(len(d) - 1):
         if d[k] <= 0.0 < d[k + 1] or d[k] >= 0.0 > d[k + 1]:
-            out.g_maxwell = float(gs[k] + (gs[k + 1] - gs[k]) * d[k] / (d[k] - d[k + 1]))
+            out.g_maxwell = _maxwell(ab, mu, wall_stiffness, n, (gs[k], d[k], states[k]),
+                                     (gs[k + 1], d[k + 1]))
             break
     return out
+
+
+def _maxwell(ab, mu, wall_stiffness, n, a, b, iterations=6, tol=1e-7):
+    """The g where E_detached − E_attached = 0 between two branch points a = (g, ΔE, state)
+    and b = (g, ΔE): regula falsi on fresh solves from a's state, to ``tol`` in g."""
+    (g_a, d_a, x_a), (g_b, d_b) = a, b
+    g = g_a + (g_b - g_a) * d_a / (d_a - d_b)
+    for _ in range(iterations):
+        ring = ring_of_tube(ab, g, mu, wall_stiffness)
+        st = solve_ring(x_a * (ring.confinement / ring_of_tube(ab, g_a, mu).confinement), ring)
+        if not st.converged or st.lobe_depth < LOBE_DEPTH:
+            break
+        d = st.energy - attached_state(n, ring).energy
+        if (d > 0) == (d_a > 0):
+            g_a, d_a, x_a = g, d, st.x
+        else:
+            g_b, d_b = g, d
+        g_new = g_a + (g_b - g_a) * d_a / (d_a - d_b)
+        if abs(g_new - g) < tol:
+            return float(g_new)
+        g = g_new
+    return float(g)
 
 
 def tube_displacement(nodes, ring_x, ab: float, g: float) -> np.ndarray:
