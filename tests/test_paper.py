@@ -11,19 +11,23 @@ from jaxgrow import theory
 @pytest.mark.longrun
 @pytest.mark.timeout(1800)  # beside the slow tests of the other worker, on 2 cores
 def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
-    """The three evolution runs at the default resolution (128×16, 0.01 h), as ``jaxgrow
-    figures evolution`` runs them (two processes; ~8 min on 2 cores with an empty compile
-    cache)."""
+    """The evolution runs of Figs 7 and 8 at the default resolution (128×16, 0.01 h), as
+    ``jaxgrow figures evolution`` runs them (two processes). Fig. 9 (A/B = 0.75) is left to
+    ``paper --quick``'s verdicts on 64×8 (tests/test_paper_verdicts.py): at 128×16 its lift
+    is marginal (docs/guide/self-contact.md) and its run is the CI's largest cost after Fig. 8."""
     from jaxgrow.figures import evolution_figures
+    from jaxgrow.runner import EVOLUTION_RUNS
 
-    files = evolution_figures(tmp_path, jobs=2)
+    files = evolution_figures(tmp_path, jobs=2, runs=tuple(r for r in EVOLUTION_RUNS
+                                                          if r[2] in (7, 8)))
     runs = json.loads((tmp_path / "figures_evolution.json").read_text())["runs"]
     for name in files:
         assert os.path.getsize(name) > 1000
     for key, r in runs.items():
         assert r["invalid_states_g"] == [], key      # the independent geometric checker
         assert r["accepted_states"] > 20
-    thick, mid, thin = runs["fig7"], runs["fig9"], runs["fig8"]
+    assert sorted(runs) == ["fig7", "fig8"]
+    thick, thin = runs["fig7"], runs["fig8"]
     # A/B = 0.6: creases within 5 % of the closed-form g_c, stays on the wall to g = 1.24
     assert thick["status"] == "converged" and thick["g_end"] == pytest.approx(1.24)
     assert abs(thick["events"]["crease"] / theory.g_crease(0.6) - 1) < 0.05
@@ -33,15 +37,6 @@ def test_evolution_runs_reproduce_the_paper_and_every_state_is_valid(tmp_path):
     assert thin["events"]["detach"] is not None
     assert thin["events"]["crease"] is None or thin["events"]["crease"] > thin["events"]["detach"]
     assert thin["g_end"] >= 1.8
-    # A/B = 0.75 (the paper: a crease first, then detachment). Here the creases come first
-    # and the outer surface lifts only a little: by 0.5-2.3 % of h over the random
-    # imperfections of seeds 0-2, so whether it passes the 1 % h "detach" threshold depends
-    # on the crease pattern the imperfection selects (docs/guide/self-contact.md, "A/B = 0.75"). Asserted: the
-    # crease, no detachment before it, and no large lift (a snap inward, as A/B = 0.9 has,
-    # moves the outer surface by a sizeable fraction of h).
-    assert mid["events"]["crease"] is not None, mid["events"]
-    assert mid["events"]["detach"] is None or mid["events"]["detach"] > mid["events"]["crease"]
-    assert max(mid["path"]["max_wall_gap"]) < 0.05 * (1 - mid["ab"]), mid["events"]
     assert max(thin["path"]["max_wall_gap"]) > 0.5 * (1 - thin["ab"])  # the thin tube's snap
 
 
