@@ -29,6 +29,9 @@ __all__ = [
     "element_energies",
     "BlockPattern",
     "block_pattern",
+    "pair_triangles",
+    "quad_energies_u",
+    "quad_hessians_u",
 ]
 
 
@@ -152,6 +155,101 @@ def element_energies(x, triangles, geom: ElementGeometry, g_r, g_theta, mu, kapp
 def element_hessians(x, triangles, geom: ElementGeometry, g_r, g_theta, mu, kappa):
     """(E, 6, 6) element Hessians from current positions (reference form for tests)."""
     return _hessians(element_energy, x, triangles, geom, g_r, g_theta, mu, kappa)
+
+
+def pair_triangles(triangles):
+    """Quads of two triangles for the mean-dilatation volumetric term (NumPy, at set-up).
+
+    Triangle q and triangle q + E/2 must share an edge (the layout of
+    :func:`jaxgrow.mesh.annulus_mesh`'s "alternating" and "one-way" patterns: all first
+    triangles of the quads, then all second ones).
+
+    Returns:
+        quads: (Q, 4) node indices of each quad (the first triangle's three, then the
+            second's node off the shared edge); local: (Q, 2, 3) each triangle's nodes as
+            indices into its quad's four; elements: (Q, 2) the two triangles' indices.
+
+    Raises:
+        ValueError: where the triangles do not pair that way (odd count, or a pair without a
+            shared edge).
+    """
+    tri = np.asarray(triangles)
+    n = tri.shape[0]
+    if n % 2:
+        raise ValueError(f"the triangles do not pair into quads: {n} triangles")
+    t1, t2 = tri[: n // 2], tri[n // 2:]
+    shared = (t2[:, :, None] == t1[:, None, :])  # (Q, 3 of t2, 3 of t1)
+    in_t1 = shared.any(axis=2)
+    if not np.all(in_t1.sum(axis=1) == 2):
+        raise ValueError("the triangles do not pair into quads: triangle q and q + E/2 "
+                         "share no edge (a mesh of the 'alternating' or 'one-way' pattern "
+                         "is needed)")
+    extra = t2[np.arange(n // 2), np.argmin(in_t1, axis=1)]
+    quads = np.concatenate([t1, extra[:, None]], axis=1)
+    local = np.stack([np.broadcast_to(np.arange(3), t1.shape),
+                      np.argmax(t2[:, :, None] == quads[:, None, :], axis=2)], axis=1)
+    elements = np.stack([np.arange(n // 2), np.arange(n // 2, n)], axis=1)
+    return quads, local, elements
+
+
+def quad_energy_u(uq, local, dm_inv, area, e_r, g_r, g_theta, mu, kappa,
+                  near_identity: bool = False):
+    """Energy of one quad of two triangles with a mean dilatation (scalar), uq (4, 2) its
+    nodal displacements, the other arguments the two triangles' values ((2, ...) each):
+
+        E_q = Σ_{k=1,2} |T_k| det(G_k) μ_k/2 (I1,k − 3 − 2 ln J_k)  +  κ_q/2 V_q (ln J̄_q)²,
+
+        J̄_q = v_q / V_q,  v_q = Σ_k |T_k| det F_k,  V_q = Σ_k |T_k| det G_k,
+        κ_q = Σ_k |T_k| det G_k κ_k / V_q:
+
+    the shear part per triangle, the volumetric part on the quad's current over grown area
+    (Nagtegaal, Parks & Rice 1974): one incompressibility constraint per quad instead of one
+    per triangle, so that nearly incompressible P1 triangles do not lock. +inf if a triangle
+    is inverted."""
+    ue = uq[local]  # (2, 3, 2)
+    du = jnp.stack([ue[:, 1] - ue[:, 0], ue[:, 2] - ue[:, 0]], axis=-1)
+    D = du @ dm_inv
+    zero = jnp.zeros_like(kappa)
+    if near_identity:
+        w = grown_energy_density_near_identity(D, g_r, g_theta, e_r, mu, zero)
+    else:
+        w = grown_energy_density(jnp.eye(2, dtype=D.dtype) + D, g_r, g_theta, e_r, mu, zero)
+    det_g = g_r * g_theta
+    det_f_minus_1 = D[:, 0, 0] + D[:, 1, 1] + D[:, 0, 0] * D[:, 1, 1] - D[:, 0, 1] * D[:, 1, 0]
+    big_v = jnp.sum(area * det_g)
+    dv = jnp.sum(area * (det_f_minus_1 + (1.0 - det_g)))  # v_q − V_q, round-off ∝ the strain
+    log_j = jnp.log1p(jnp.maximum(dv / big_v, -0.5))  # triangles un-inverted: v_q > 0
+    kappa_q = jnp.sum(area * det_g * kappa) / big_v
+    return jnp.sum(area * w) + 0.5 * kappa_q * big_v * log_j**2
+
+
+def _quad_args(quads, local, elements, geom, g_r, g_theta, mu, kappa):
+    mu, kappa = _per_element(mu, kappa, geom.area.shape[0])
+    e = elements
+    return (local, geom.dm_inv[e], geom.area[e], geom.e_r[e], g_r[e], g_theta[e], mu[e],
+            kappa[e])
+
+
+def quad_energies_u(u, quads, local, elements, geom: ElementGeometry, g_r, g_theta, mu,
+                    kappa, near_identity: bool = False):
+    """(Q,) quad energies (:func:`quad_energy_u`) from nodal displacements u (N, 2);
+    g_r, g_theta (E,); mu, kappa scalars or (E,); quads, local, elements from
+    :func:`pair_triangles`."""
+    one = lambda uq, *a: quad_energy_u(uq, *a, near_identity=near_identity)  # noqa: E731
+    return jax.vmap(one)(u[quads], *_quad_args(quads, local, elements, geom, g_r, g_theta,
+                                               mu, kappa))
+
+
+def quad_hessians_u(u, quads, local, elements, geom: ElementGeometry, g_r, g_theta, mu,
+                    kappa, near_identity: bool = False):
+    """(Q, 8, 8) quad Hessians (autodiff) of :func:`quad_energy_u`; local dof 2a + d over the
+    quad's four nodes."""
+    def flat(uq, *a):
+        return quad_energy_u(uq.reshape(4, 2), *a, near_identity=near_identity)
+
+    return jax.vmap(jax.hessian(flat))(
+        u[quads].reshape(-1, 8), *_quad_args(quads, local, elements, geom, g_r, g_theta, mu,
+                                             kappa))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -61,12 +61,15 @@ class ConfinedTube(TubePhysics):
             on x86-64, else KLU (``linear_solver_reason`` says why). Backends agree to
             round-off, not bit for bit: past a crease or a snap their paths can part.
         layers: a layered tube (:class:`jaxgrow.layers.Layers`, ``mesh`` fitted to it) or None.
+        volumetric: "element" (default: κ/2 (ln J)² per triangle) or "quad" (per quad of two
+            triangles, on their mean J: :func:`jaxgrow.energy.quad_energy_u`; a mesh of the
+            "alternating" or "one-way" pattern).
     """
 
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
                  mu: float = 1.0, dhat_rel: float = 1e-3, stiffness_rel: float = 0.1,
                  options: NewtonOptions = NewtonOptions(), linear_solver=None,
-                 layers: Layers | None = None):
+                 layers: Layers | None = None, volumetric: str = "element"):
         require_float64()
         if linear_solver is None:
             linear_solver, self.linear_solver_reason = default_linear_solver()
@@ -85,7 +88,7 @@ class ConfinedTube(TubePhysics):
         self.options = options
         self.layers = layers
         self._stiffness, share = (None, None) if layers is None else layers.tube_arrays(mesh)
-        super().__init__(mesh, growth_share=share)
+        super().__init__(mesh, growth_share=share, volumetric=volumetric)
         self.params = self.make_params(mesh)
         self.problem = self._newton_problem()
         self._solve = jax.jit(lambda y0, p, gr: newton_solve(self.problem, y0, (p, gr),

@@ -41,7 +41,8 @@ def _lowest(tube, y, g, k=8):
 def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
                  pattern: str = "alternating", kappa: float = 3e4, dg: float = 0.01,
                  dg_min: float = 1e-3, bisections: int = 10, g_start: float | None = None,
-                 progress: Callable[[str], None] | None = None, layers=None) -> dict:
+                 progress: Callable[[str], None] | None = None, layers=None,
+                 volumetric: str = "element") -> dict:
     """FE wrinkling onset: {"g_w", "mode", "bracket", "scan", ...}.
 
     Scans g upward from contact. The step is dg, but never more than half the distance to
@@ -53,14 +54,15 @@ def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
     ``layers``: a layered tube (:class:`jaxgrow.layers.Layers`), meshed with a node ring on
     each interface. A failed axisymmetric solve is retried at steps halved toward the last
     converged g; where every retry fails past the lowest eigenvalue's extrapolated zero, that
-    zero is the onset (``onset_by`` "extrapolation", else "bisection")."""
+    zero is the onset (``onset_by`` "extrapolation", else "bisection"). ``volumetric``: the
+    tube's volumetric term, per triangle or per quad (:class:`jaxgrow.model.ConfinedTube`)."""
     t0 = time.perf_counter()
     interfaces = () if layers is None else layers.radii
     stiffest = 1.0 if layers is None else max(layers.mu) / min(layers.mu)
     options = NewtonOptions(rtol=NewtonOptions().rtol * (stiffest if stiffest > 10 else 1.0))
     tube = ConfinedTube(annulus_mesh(ab, n_theta=n_theta, n_r=n_r, pattern=pattern,
                                      interfaces=interfaces), gap=gap, kappa=kappa, layers=layers,
-                        options=options)
+                        options=options, volumetric=volumetric)
     g_contact, g_hi = wrinkling.g_range(ab, gap, layers)
     if layers is None:
         g_contact = float(theory.g_contact(ab, gap))
@@ -161,16 +163,18 @@ def _inner_ratio(g, ab, gap, layers):
 def stability_report(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
                      n_max: int = 60, K: int = 40, pattern: str = "alternating",
                      kappa: float = 3e4, progress=None, layers=None,
-                     g_start: float | None = None) -> dict:
+                     g_start: float | None = None, volumetric: str = "element") -> dict:
     """FE and ODE wrinkling onsets side by side (the ``jaxgrow stability`` JSON); ``layers``:
-    a layered tube (:class:`jaxgrow.layers.Layers`); ``g_start``: see :func:`fe_wrinkling`."""
+    a layered tube (:class:`jaxgrow.layers.Layers`); ``g_start``, ``volumetric``: see
+    :func:`fe_wrinkling`."""
     g_ode, n_ode, table = wrinkling.wrinkling_onset(ab, gap, n_max=n_max, K=K, layers=layers)
     fe = fe_wrinkling(ab, gap, n_theta=n_theta, n_r=n_r, pattern=pattern, kappa=kappa,
-                      progress=progress, layers=layers, g_start=g_start)
+                      progress=progress, layers=layers, g_start=g_start,
+                      volumetric=volumetric)
     finite = {n: g for n, g in table.items() if g is not None}
     flat = sorted(n for n, g in finite.items() if g_ode is not None and g <= g_ode * (1 + 1e-3))
     out = {
-        "ab": ab, "gap": gap,
+        "ab": ab, "gap": gap, "volumetric": volumetric,
         "g_w": fe["g_w"], "mode": fe["mode"],
         "g_w_ode": g_ode, "mode_ode": n_ode,
         "relative_difference": (None if fe["g_w"] is None or g_ode is None

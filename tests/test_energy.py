@@ -294,3 +294,92 @@ def test_displacement_form_used_by_the_model_by_finite_differences(case):
             ea, eb = h2 * eye[a], h2 * eye[b]
             fd_h[a, b] = (f(v + ea + eb) - f(v + ea - eb) - f(v - ea + eb) + f(v - ea - eb)) / (4 * h2 * h2)
     np.testing.assert_allclose(H, fd_h, rtol=1e-4, atol=1e-5 * np.abs(H).max())
+
+
+# ------------------------------------------------------------------ quad mean dilatation
+from jaxgrow.energy import pair_triangles, quad_energies_u, quad_hessians_u  # noqa: E402
+from jaxgrow.mesh import banded_annulus_mesh  # noqa: E402
+
+
+@pytest.mark.parametrize("pattern", ["alternating", "one-way"])
+def test_pair_triangles_rebuilds_each_quads_two_triangles(pattern):
+    mesh = annulus_mesh(0.6, 16, 3, pattern=pattern)
+    quads, local, elements = pair_triangles(mesh.triangles)
+    assert quads.shape == (48, 4) and np.all(elements[:, 1] - elements[:, 0] == 48)
+    for k in range(2):
+        rebuilt = np.take_along_axis(quads, local[:, k], axis=1)
+        assert np.array_equal(rebuilt, mesh.triangles[elements[:, k]])
+    # four distinct corners, which are the quad's (i, j), (i+1, j), (i, j+1), (i+1, j+1)
+    assert np.all([len(set(q)) == 4 for q in quads])
+
+
+def test_pair_triangles_refuses_a_mesh_without_quad_pairs():
+    with pytest.raises(ValueError, match="do not pair"):
+        pair_triangles(banded_annulus_mesh(0.6, 64, levels=1).triangles)
+
+
+def _quad_case(seed, affine):
+    """A 32×4 annulus, a deformation (affine, or affine plus a random nodal one) and a mildly
+    anisotropic per-element growth."""
+    rng = np.random.default_rng(seed)
+    mesh = annulus_mesh(0.6, 32, 4)
+    X = mesh.nodes
+    A = np.array([[0.04, -0.02], [0.03, -0.05]])
+    u = X @ A.T + (0 if affine else 0.004 * rng.standard_normal(X.shape))
+    E = mesh.n_elements
+    g_r, g_t = 1.0 + 0.05 * rng.random(E), 1.0 + 0.05 * rng.random(E)
+    return mesh, jnp.asarray(u), element_geometry(jnp.asarray(X), mesh.triangles), g_r, g_t
+
+
+def test_quad_energy_equals_element_energy_for_a_uniform_dilatation():
+    """Where both triangles of every quad have the same J/det G (an affine map with isotropic
+    growth uniform per quad), the mean-dilatation energy is the per-triangle one."""
+    mesh, u, geom, _, _ = _quad_case(0, affine=True)
+    quads, local, elements = pair_triangles(mesh.triangles)
+    g = np.tile(1.0 + 0.05 * np.random.default_rng(1).random(len(quads)), 2)
+    assert np.array_equal(g[elements[:, 0]], g[elements[:, 1]])  # shared by a quad's triangles
+    e_el = element_energies_u(u, mesh.triangles, geom, g, g, MU, 3e4)
+    e_q = quad_energies_u(u, quads, local, elements, geom, g, g, MU, 3e4)
+    per_quad = np.asarray(e_el)[elements].sum(axis=1)
+    np.testing.assert_allclose(np.asarray(e_q), per_quad, rtol=1e-12, atol=1e-14)
+
+
+def test_quad_energy_definition_and_difference_from_elements():
+    """The quad energy against its definition written with NumPy (shear part per triangle,
+    κ/2 V (ln(v/V))² per quad), for a non-affine state, where it differs from the per-triangle
+    volumetric energy."""
+    mesh, u, geom, g_r, g_t = _quad_case(2, affine=False)
+    quads, local, elements = pair_triangles(mesh.triangles)
+    kappa = 3e4
+    e_q = np.asarray(quad_energies_u(u, quads, local, elements, geom, g_r, g_t, MU, kappa))
+    shear = np.asarray(element_energies_u(u, mesh.triangles, geom, g_r, g_t, MU, 0.0))
+    F = np.asarray(deformation_gradients(jnp.asarray(mesh.nodes) + u, mesh.triangles, geom))
+    a = np.asarray(geom.area)
+    v = a * np.linalg.det(F)
+    V = a * g_r * g_t
+    vq, Vq = v[elements].sum(1), V[elements].sum(1)
+    expected = shear[elements].sum(1) + 0.5 * kappa * Vq * np.log(vq / Vq) ** 2
+    np.testing.assert_allclose(e_q, expected, rtol=1e-9)
+    e_el = np.asarray(element_energies_u(u, mesh.triangles, geom, g_r, g_t, MU, kappa))
+    assert np.sum(e_el) > np.sum(e_q) * (1 + 1e-3)  # the per-triangle constraint is stiffer
+
+
+def test_quad_hessian_by_finite_differences_of_the_gradient():
+    mesh, u, geom, g_r, g_t = _quad_case(3, affine=False)
+    quads, local, elements = pair_triangles(mesh.triangles)
+    h = np.asarray(quad_hessians_u(u, quads, local, elements, geom, g_r, g_t, MU, KAPPA))
+    total = lambda uu: jnp.sum(quad_energies_u(uu, quads, local, elements, geom, g_r, g_t,  # noqa: E731
+                                               MU, KAPPA))
+    grad = jax.jit(jax.grad(total))
+    q = 5
+    nodes = quads[q]
+    pattern = block_pattern([quads], mesh.n_nodes)
+    H = pattern.to_scipy(pattern.assemble([jnp.asarray(h)])).toarray()
+    eps = 1e-6
+    for a in range(4):
+        for d in range(2):
+            du = np.zeros(u.shape)
+            du[nodes[a], d] = eps
+            col = (np.asarray(grad(u + du)) - np.asarray(grad(u - du))).ravel() / (2 * eps)
+            dof = 2 * nodes[a] + d
+            np.testing.assert_allclose(H[:, dof], col, rtol=1e-5, atol=1e-6 * np.abs(col).max())

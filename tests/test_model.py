@@ -182,6 +182,23 @@ def test_one_way_split_locks_crossed_and_alternating_do_not():
     assert errors["one-way"] > 20 * max(errors["crossed"], errors["alternating"]), errors
 
 
+def test_quad_mean_dilatation_unlocks_the_one_way_split():
+    """The volumetric term on each quad's mean J (volumetric="quad") removes the one-way
+    split's locking: its hoop stress agrees with the closed form as the alternating pattern's
+    does; the crossed pattern, whose quads have four triangles, is refused."""
+    errors = {}
+    for pattern in ("alternating", "one-way"):
+        tube = jg.ConfinedTube(jg.annulus_mesh(0.6, 64, 8, pattern=pattern), kappa=1e3,
+                               volumetric="quad")
+        path = tube.grow(1.1, dg=0.05)
+        assert path.status == "converged", path.message
+        rings = tube.ring_averages(path.u[-1], growth=tube.growth(1.1))
+        errors[pattern] = np.max(np.abs(rings["sigma_tt"] / theory.sigma_tt(rings["r"], 1.1, 0.6) - 1)[1:])
+    assert max(errors.values()) < 0.01, errors
+    with pytest.raises(ValueError, match="crossed"):
+        jg.ConfinedTube(jg.annulus_mesh(0.6, 32, 4, pattern="crossed"), volumetric="quad")
+
+
 def test_tangent_matches_central_differences():
     """dy/dg from one sparse solve (model.tangent) against (y(g+h) − y(g−h)) / 2h of two full
     solves, on a small imperfect mesh (no symmetry to hide behind), in contact with the wall."""

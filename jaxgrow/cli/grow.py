@@ -89,6 +89,11 @@ def add_parser(subparsers):
     g.add_argument("--pattern", choices=("alternating", "crossed", "one-way"), default="alternating",
                    help="triangulation of each quad (default alternating)")
     g.add_argument("--kappa", type=number(), default=3e4, help="κ/μ, bulk-like modulus (default 3e4)")
+    g.add_argument("--volumetric", choices=("element", "quad"), default="element",
+                   help="where the volumetric term κ/2 (ln J)² is evaluated: per triangle "
+                   "(default) or per quad of two triangles on their mean J (mean dilatation: "
+                   "nearly incompressible triangles then do not lock; not with --pattern "
+                   "crossed)")
     g.add_argument("--imperfection", type=number(), default=0.0,
                    help="radial perturbation of the inner surface, amplitude relative to h, in [0, 0.2) (default 0)")
     g.add_argument("--mode", type=number(int), help="single Fourier mode of the imperfection (default: random per node)")
@@ -248,6 +253,9 @@ def _validate(args):
     if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
         raise UsageError(f"--kappa (κ/μ) must lie in [{KAPPA_RANGE[0]:g}, {KAPPA_RANGE[1]:g}]; "
                          f"got {args.kappa}")
+    if args.volumetric == "quad" and args.pattern == "crossed":
+        raise UsageError("--volumetric quad pairs two triangles per quad; --pattern crossed has "
+                         "four (and does not lock): use --volumetric element")
     if not 0.0 <= args.imperfection < 0.2:
         raise UsageError(f"--imperfection must lie in [0, 0.2) (relative to h); got {args.imperfection}")
     if args.mode is not None and not 0 <= args.mode <= args.n_theta // 2:
@@ -302,7 +310,7 @@ def _validate(args):
 def _solve(args, mesh, progress):
     """(tube, path) of the run the arguments ask for."""
     kw = dict(gap=args.gap, kappa=args.kappa, linear_solver=args.linear_solver,
-              layers=args.layers)
+              layers=args.layers, volumetric=args.volumetric)
     if args.bonded is not None:
         from ..confinement import BondedContactTube, BondedTube
 
@@ -364,7 +372,7 @@ def _summary(args, tube, path, snapshot_files) -> dict:
             "resolution": args.resolution,
             "confinement": ({"kind": "rigid"} if args.bonded is None
                             else args.bonded.describe(args.n_theta)),
-            "kappa_over_mu": args.kappa, "mu": 1.0, "wall_radius": float(p.wall_radius),
+            "kappa_over_mu": args.kappa, "volumetric": args.volumetric, "mu": 1.0, "wall_radius": float(p.wall_radius),
             "barrier_dhat": float(p.dhat), "barrier_stiffness": float(p.wall_stiffness),
             "newton_rtol": tube.options.rtol, "linear_solver": tube.linear_solver,
             "linear_solver_reason": tube.linear_solver_reason,

@@ -44,6 +44,9 @@ def add_parser(subparsers):
                    help="states the forward run accepts after the event before the new branch "
                    "is followed down (default 2; more starts from a larger crease, which a fine "
                    "mesh may need: a small crease can relax away once the imperfection is removed)")
+    o.add_argument("--volumetric", choices=("element", "quad"), default="element",
+                   help="the volumetric term per triangle (default) or per quad of two "
+                   "triangles on their mean J (mean dilatation, less locking; not with --levels)")
     o.add_argument("--imperfection", type=number(), default=0.01,
                    help="random inner-surface imperfection amplitude / h (default 0.01, seed 0)")
     o.add_argument("--from", dest="start", default=None, metavar="FILE",
@@ -120,6 +123,9 @@ def _validate(args):
         check_mesh(args.n_theta, args.n_r)
     if not 0.0 <= args.imperfection <= 0.2:
         raise UsageError(f"--imperfection must lie in [0, 0.2]; got {args.imperfection}")
+    if args.levels and args.volumetric == "quad":
+        raise UsageError("--volumetric quad needs a mesh of quads of two triangles; the banded "
+                         "mesh of --levels has transition layers that are not: leave one out")
     if not 1 <= args.past_event <= 50:
         raise UsageError(f"--past-event must lie in [1, 50]; got {args.past_event}")
     base_mesh = _banded_mesh(args)
@@ -178,9 +184,10 @@ def run(args) -> int:
     res = energy_onset(args.ab, args.kind, g_max, gap=args.gap, n_theta=args.n_theta,
                        n_r=args.n_r, imperfection=args.imperfection, base_mesh=base_mesh,
                        past_event=args.past_event, start=start,
-                       progress=progress_printer(args.quiet))
+                       progress=progress_printer(args.quiet), volumetric=args.volumetric)
     out = res.summary()
     out["imperfection"] = args.imperfection
+    out["volumetric"] = args.volumetric
     out["started_from"] = None if start is None else {
         "file": None if args.start is None else os.path.abspath(args.start),
         "ring_model": args.from_ring is not None, "g": start.g,

@@ -22,6 +22,9 @@ def add_parser(subparsers):
     add_layers(s)
     s.add_argument("--n-theta", type=number(int), help="FE cells around (default 128)")
     s.add_argument("--n-r", type=number(int), help="FE cells through the wall (default 16)")
+    s.add_argument("--volumetric", choices=("element", "quad"), default="element",
+                   help="FE volumetric term per triangle (default) or per quad of two triangles "
+                   "on their mean J (mean dilatation: less locking)")
     s.add_argument("--n-max", type=number(int), default=60,
                    help=f"largest ODE mode number scanned, in [1, {MAX_N_MAX}] (default 60)")
     s.add_argument("--ode-only", action="store_true", help="skip the FE part (seconds instead of minutes)")
@@ -38,6 +41,8 @@ def run(args) -> int:
         raise UsageError(f"--n-max must lie in [1, {MAX_N_MAX}]; got {args.n_max}")
     if args.ode_only and (args.n_theta is not None or args.n_r is not None):
         raise UsageError("--n-theta/--n-r set the FE mesh, which --ode-only skips")
+    if args.ode_only and args.volumetric != "element":
+        raise UsageError("--volumetric sets the FE model, which --ode-only skips")
     if not args.ode_only:
         args.n_theta = 128 if args.n_theta is None else args.n_theta
         args.n_r = 16 if args.n_r is None else args.n_r
@@ -58,7 +63,7 @@ def run(args) -> int:
         try:
             out = stability_report(args.ab, args.gap, n_theta=args.n_theta, n_r=args.n_r,
                                    n_max=args.n_max, progress=progress_printer(args.quiet),
-                                   layers=layers)
+                                   layers=layers, volumetric=args.volumetric)
         except (RuntimeError, SolveFailed) as exc:  # a failed FE solve: say so, no traceback
             print(f"jaxgrow stability: the FE analysis failed: {exc} (try a finer mesh, or "
                   f"--ode-only)", file=sys.stderr)

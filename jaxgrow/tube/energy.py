@@ -13,7 +13,8 @@ import jax
 import jax.numpy as jnp
 
 from ..contact import wall_energy
-from ..energy import element_energies_u, element_hessians_u
+from ..energy import (element_energies_u, element_hessians_u, quad_energies_u,
+                      quad_hessians_u)
 from ..solvers.linear import SparseMatrix
 from ..solvers.psd import project_psd_blocks
 from .params import DIAGONAL_SHIFT, Growth, TubeParams, TubeTopology, uniform_growth
@@ -26,19 +27,30 @@ def tube_energy(topo: TubeTopology, y, params: TubeParams, growth: Growth):
     """E(y) (scalar) for y (2N,); +inf for an inverted element or a node beyond the wall."""
     u = y.reshape(-1, 2)
     x = params.X + u
-    e_el = element_energies_u(u, topo.triangles, params.geom, growth.g_r, growth.g_theta,
-                              params.element_mu, params.element_kappa, topo.near_identity)
+    if topo.quads is None:
+        e_el = element_energies_u(u, topo.triangles, params.geom, growth.g_r, growth.g_theta,
+                                  params.element_mu, params.element_kappa, topo.near_identity)
+    else:
+        e_el = quad_energies_u(u, topo.quads, topo.quad_local, topo.quad_elements,
+                               params.geom, growth.g_r, growth.g_theta, params.element_mu,
+                               params.element_kappa, topo.near_identity)
     e_wall = wall_energy(x[topo.outer_nodes], params.wall_weights, params.wall_radius,
                          params.dhat, params.wall_stiffness)
     return jnp.sum(e_el) + e_wall
 
 
 def hessian_blocks(topo: TubeTopology, y, params: TubeParams, growth: Growth):
-    """Dense local Hessians of :func:`tube_energy`: elements (E, 6, 6), wall nodes (n, 2, 2)."""
+    """Dense local Hessians of :func:`tube_energy`: elements (E, 6, 6) (quads (Q, 8, 8) with
+    ``topo.volumetric`` "quad"), wall nodes (n, 2, 2)."""
     u = y.reshape(-1, 2)
     x = params.X + u
-    h_el = element_hessians_u(u, topo.triangles, params.geom, growth.g_r, growth.g_theta,
-                              params.element_mu, params.element_kappa, topo.near_identity)
+    if topo.quads is None:
+        h_el = element_hessians_u(u, topo.triangles, params.geom, growth.g_r, growth.g_theta,
+                                  params.element_mu, params.element_kappa, topo.near_identity)
+    else:
+        h_el = quad_hessians_u(u, topo.quads, topo.quad_local, topo.quad_elements,
+                               params.geom, growth.g_r, growth.g_theta, params.element_mu,
+                               params.element_kappa, topo.near_identity)
 
     def node_wall(xi, wi):
         return wall_energy(xi[None], wi[None], params.wall_radius, params.dhat,

@@ -50,8 +50,14 @@ def element_fields(topo: TubeTopology, y, params: TubeParams, growth: Growth) ->
     (current centroid radius)."""
     x = params.X + y.reshape(-1, 2)
     F = deformation_gradients(x, topo.triangles, params.geom)
-    sig, szz = cauchy_stress(F, growth.g_r, growth.g_theta, params.geom.e_r, params.element_mu,
-                             params.element_kappa)
+    if topo.quads is None:
+        sig, szz = cauchy_stress(F, growth.g_r, growth.g_theta, params.geom.e_r,
+                                 params.element_mu, params.element_kappa)
+    else:  # shear part per triangle, the quad's pressure κ_q ln J̄/J̄ on both its triangles
+        sig, szz = cauchy_stress(F, growth.g_r, growth.g_theta, params.geom.e_r,
+                                 params.element_mu, 0.0)
+        p = _quad_pressure(topo, F, params, growth)
+        sig, szz = sig + p[:, None, None] * jnp.eye(2), szz + p
     xc = x[topo.triangles].mean(axis=1)
     r = jnp.linalg.norm(xc, axis=1)
     er = xc / r[:, None]
@@ -62,6 +68,19 @@ def element_fields(topo: TubeTopology, y, params: TubeParams, growth: Growth) ->
     J = _jacobians(F)
     return dict(J=J, Je=J / (growth.g_r * growth.g_theta), sigma_rr=srr, sigma_tt=stt,
                 sigma_rt=srt, sigma_zz=szz, von_mises=von_mises(sig, szz), r=r)
+
+
+def _quad_pressure(topo: TubeTopology, F, params: TubeParams, growth: Growth):
+    """(E,) the pressure-like stress κ_q ln J̄_q / J̄_q of each element's quad
+    (:func:`jaxgrow.energy.quad_energy_u`: J̄_q = Σ|T_k| det F_k / Σ|T_k| det G_k)."""
+    e = topo.quad_elements
+    w = params.geom.area * growth.g_r * growth.g_theta
+    v = params.geom.area * _jacobians(F)
+    big_v = jnp.sum(w[e], axis=1)
+    j_bar = jnp.sum(v[e], axis=1) / big_v
+    kappa_q = jnp.sum((w * params.element_kappa)[e], axis=1) / big_v
+    p_q = kappa_q * jnp.log(j_bar) / j_bar
+    return jnp.zeros(F.shape[0], F.dtype).at[e.ravel()].set(jnp.repeat(p_q, 2))
 
 
 def ring_averages(mesh: AnnulusMesh, areas, fields: dict) -> dict:

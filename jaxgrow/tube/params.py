@@ -17,17 +17,20 @@ import numpy as np
 
 from .. import theory
 from ..contact import wall_barrier_parameters
-from ..energy import ElementGeometry, block_pattern, element_geometry
+from ..energy import ElementGeometry, block_pattern, element_geometry, pair_triangles
 from ..mesh import AnnulusMesh
 
-__all__ = ["DEFAULT_KAPPA", "DIAGONAL_SHIFT", "TubeParams", "Growth", "TubeTopology",
-           "make_params", "uniform_growth"]
+__all__ = ["DEFAULT_KAPPA", "DIAGONAL_SHIFT", "VOLUMETRIC", "TubeParams", "Growth",
+           "TubeTopology", "make_params", "uniform_growth"]
 
 #: κ/μ of the nearly incompressible model: the error from compressibility is ≲ 1e-3.
 DEFAULT_KAPPA = 3.0e4
 #: Diagonal shift of every assembled Hessian, relative to κ: it changes a Newton step, never
 #: the equations ∇E = 0, and keeps the rigid-rotation null space solvable.
 DIAGONAL_SHIFT = 1e-10
+#: Where the volumetric term κ/2 (ln J)² is evaluated: "element" (each triangle's J) or
+#: "quad" (the mean J of the two triangles of each quad, :func:`jaxgrow.energy.quad_energy_u`).
+VOLUMETRIC = ("element", "quad")
 
 
 @jax.tree_util.register_dataclass
@@ -98,6 +101,10 @@ class TubeTopology:
         near_identity: element energies from the displacement gradient without forming F
             (:func:`jaxgrow.energy.element_energy_u_near_identity`; for stiff, barely
             strained materials).
+        volumetric: "element" or "quad" (:data:`VOLUMETRIC`). With "quad" the elastic
+            blocks of the Hessian are the (Q, 8, 8) quad blocks over ``quads`` (Q, 4),
+            whose triangles are ``quad_elements`` (Q, 2) with local nodes ``quad_local``
+            (Q, 2, 3) (:func:`jaxgrow.energy.pair_triangles`); None for "element".
     """
 
     triangles: jax.Array
@@ -109,18 +116,36 @@ class TubeTopology:
     cols: jax.Array
     growth_share: jax.Array | None = None
     near_identity: bool = False
+    volumetric: str = "element"
+    quads: jax.Array | None = None
+    quad_local: jax.Array | None = None
+    quad_elements: jax.Array | None = None
 
     @classmethod
-    def of(cls, mesh: AnnulusMesh, growth_share=None,
-           near_identity: bool = False) -> "TubeTopology":
+    def of(cls, mesh: AnnulusMesh, growth_share=None, near_identity: bool = False,
+           volumetric: str = "element") -> "TubeTopology":
+        if volumetric not in VOLUMETRIC:
+            raise ValueError(f"volumetric must be one of {VOLUMETRIC}; got {volumetric!r}")
         share = None if growth_share is None else jnp.asarray(growth_share, jnp.float64)
-        pattern = block_pattern([mesh.triangles, mesh.outer_nodes[:, None]], mesh.n_nodes)
+        quad = {}
+        blocks = mesh.triangles
+        if volumetric == "quad":
+            if mesh.pattern == "crossed":
+                raise ValueError("volumetric='quad' pairs two triangles per quad; the 'crossed' "
+                                 "pattern has four (and does not lock: use 'element')")
+            quads, local, elements = pair_triangles(mesh.triangles)
+            blocks = quads
+            quad = dict(quads=jnp.asarray(quads, jnp.int32),
+                        quad_local=jnp.asarray(local, jnp.int32),
+                        quad_elements=jnp.asarray(elements, jnp.int32))
+        pattern = block_pattern([blocks, mesh.outer_nodes[:, None]], mesh.n_nodes)
         return cls(triangles=jnp.asarray(mesh.triangles, dtype=jnp.int32),
                    outer_nodes=jnp.asarray(mesh.outer_nodes, dtype=jnp.int32),
                    inner_nodes=jnp.asarray(mesh.inner_nodes, dtype=jnp.int32),
                    n_elements=int(mesh.n_elements), pattern=pattern,
                    rows=jnp.asarray(pattern.rows), cols=jnp.asarray(pattern.cols),
-                   growth_share=share, near_identity=bool(near_identity))
+                   growth_share=share, near_identity=bool(near_identity),
+                   volumetric=volumetric, **quad)
 
 
 def _shared(g, share):

@@ -34,10 +34,11 @@ class TubePhysics:
     #: element energies through the displacement gradient (``TubeTopology.near_identity``)
     near_identity: bool = False
 
-    def __init__(self, mesh: AnnulusMesh, growth_share=None):
+    def __init__(self, mesh: AnnulusMesh, growth_share=None, volumetric: str = "element"):
         check_memory(mesh.n_dofs, what="mesh")  # ValueError before anything is compiled
         self.mesh = mesh
-        self.topo = TubeTopology.of(mesh, growth_share, self.near_identity)
+        self.topo = TubeTopology.of(mesh, growth_share, self.near_identity, volumetric)
+        self.volumetric = self.topo.volumetric
         self.triangles, self.pattern = self.topo.triangles, self.topo.pattern
         self.outer_nodes, self.inner_nodes = self.topo.outer_nodes, self.topo.inner_nodes
 
