@@ -93,7 +93,8 @@ def smooth_stage(cases: Sequence, settings, method: str = "vmap",
         raise ValueError(f"method must be 'vmap' or 'sequential'; got {method!r}")
     meshes = [settings.mesh(c) for c in cases]
     if stepper is None:
-        stepper = SmoothStepper(ConfinedTube(meshes[0], gap=cases[0].gap, kappa=settings.kappa))
+        stepper = SmoothStepper(ConfinedTube(meshes[0], gap=cases[0].gap, kappa=settings.kappa,
+                                                 volumetric=settings.volumetric))
     tube = stepper.tube
     params = [tube.make_params(m, c.gap) for m, c in zip(meshes, cases)]
     if method == "sequential" and len(cases) > 1:

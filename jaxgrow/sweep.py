@@ -88,6 +88,8 @@ class SweepSettings:
     Attributes:
         n_theta, n_r, grading, pattern: the mesh (:func:`jaxgrow.annulus_mesh`).
         kappa: κ/μ.
+        volumetric: the volumetric term per triangle ("element") or on each quad's mean J
+            ("quad"; :class:`jaxgrow.model.ConfinedTube`).
         imperfection, mode, seed: inner-surface imperfection (relative to h; a single mode
             or random per node), as ``jaxgrow grow``.
         dg: step in g/g₀ (so the step in g is dg·g₀).
@@ -106,6 +108,7 @@ class SweepSettings:
     grading: float = 1.5
     pattern: str = "alternating"
     kappa: float = DEFAULT_KAPPA
+    volumetric: str = "element"
     imperfection: float = 0.01
     mode: int | None = None
     seed: int = 0
@@ -128,6 +131,9 @@ class SweepSettings:
             (90.0 <= self.smooth_angle_deg < 180.0, "smooth_angle_deg must lie in [90, 180)"),
             (self.detach_threshold > 0, "detach_threshold must be > 0"),
             (self.kappa > 0, "kappa must be > 0"),
+            (self.volumetric in ("element", "quad"), "volumetric must be 'element' or 'quad'"),
+            (not (self.volumetric == "quad" and self.pattern == "crossed"),
+             "volumetric 'quad' needs the 'alternating' or 'one-way' pattern"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -180,7 +186,8 @@ def _contact_stage(case: Case, settings: SweepSettings, smooth: dict,
 
     g0 = case.g_contact
     mesh = settings.mesh(case)
-    ct = ContactTube(mesh, gap=case.gap, kappa=settings.kappa, snap_dg=1e-3 * g0)
+    ct = ContactTube(mesh, gap=case.gap, kappa=settings.kappa, snap_dg=1e-3 * g0,
+                     volumetric=settings.volumetric)
     h = (1.0 - case.ab) * g0  # thickness and lumen as the tube reaches the wall
     lumen_min = settings.closure_fraction * math.pi * (g0 * case.ab)**2
 

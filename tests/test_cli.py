@@ -337,3 +337,20 @@ def test_grow_with_an_imperfection_has_self_contact_unless_told_not_to(tmp_path,
     assert code == 0
     s = json.loads((tmp_path / "off" / "summary.json").read_text())
     assert s["self_contact"] is False and "phase" not in s and "time" not in s
+
+
+def test_grow_with_the_quad_volumetric_term(tmp_path, capsys):
+    """--volumetric quad is recorded and its wall-supported path follows the closed form as
+    closely as the default (the same inner radius to 1e-3; both within 2e-3 of theory)."""
+    runs = {}
+    for vol in ("element", "quad"):
+        out = tmp_path / vol
+        code, _, _ = run(capsys, *GROW, "--volumetric", vol, "--quiet", "--out", str(out))
+        assert code == 0
+        runs[vol] = json.loads((out / "summary.json").read_text())
+        assert runs[vol]["parameters"]["volumetric"] == vol
+        a, theory_a = (np.asarray(runs[vol][k]) for k in ("inner_radius", "inner_radius_theory"))
+        assert np.max(np.abs(a / theory_a - 1)) < 2e-3
+    np.testing.assert_allclose(runs["quad"]["inner_radius"], runs["element"]["inner_radius"],
+                               rtol=1e-3)
+    assert runs["quad"]["inner_radius"] != runs["element"]["inner_radius"]  # another model

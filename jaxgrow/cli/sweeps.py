@@ -27,6 +27,9 @@ def add_sweep_options(p):
     p.add_argument("--n-r", type=number(int), default=8, help="cells through the wall (default 8)")
     p.add_argument("--grading", type=number(), default=1.5, help="radial grading, in [1, 4] (default 1.5)")
     p.add_argument("--kappa", type=number(), default=3e4, help="κ/μ (default 3e4)")
+    p.add_argument("--volumetric", choices=("element", "quad"), default="element",
+                   help="the volumetric term per triangle (default) or on each quad's mean J "
+                   "(mean dilatation: less locking)")
     p.add_argument("--imperfection", type=number(), default=0.01,
                    help="inner-surface imperfection relative to h, in [0, 0.2) (default 0.01)")
     p.add_argument("--mode", type=number(int), help="single Fourier mode of the imperfection "
@@ -88,7 +91,8 @@ def _settings(args):
         raise UsageError("--verbose adds progress lines that --quiet turns off: give one")
     check_memory(n_dofs, self_contact=True)
     return SweepSettings(n_theta=args.n_theta, n_r=args.n_r, grading=args.grading,
-                         kappa=args.kappa, imperfection=args.imperfection, mode=args.mode,
+                         kappa=args.kappa, volumetric=args.volumetric,
+                         imperfection=args.imperfection, mode=args.mode,
                          seed=0 if args.seed is None else args.seed, dg=args.dg,
                          g_max_fraction=args.g_max_fraction)
 
