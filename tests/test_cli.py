@@ -97,13 +97,19 @@ def test_grow_bad_input(tmp_path, change, word):
 @pytest.mark.skipif(not (platform.machine() == "x86_64" and sys.platform == "linux"),
                     reason=f"no oneMKL for {platform.machine()} (the default install brings it "
                     "on x86-64 Linux, and conftest stops the session where it does not load)")
-def test_grow_with_pardiso_matches_klu(tmp_path, capsys):
+def grow_runs(capsys, tmp_path, option, values):
+    """{value: summary.json} of the GROW run with ``option value`` for each value."""
     runs = {}
-    for ls in ("klu", "pardiso"):
-        out = tmp_path / ls
-        code, _, _ = run(capsys, *GROW, "--linear-solver", ls, "--quiet", "--out", str(out))
+    for v in values:
+        out = tmp_path / v
+        code, _, _ = run(capsys, *GROW, option, v, "--quiet", "--out", str(out))
         assert code == 0
-        runs[ls] = json.loads((out / "summary.json").read_text())
+        runs[v] = json.loads((out / "summary.json").read_text())
+    return runs
+
+
+def test_grow_with_pardiso_matches_klu(tmp_path, capsys):
+    runs = grow_runs(capsys, tmp_path, "--linear-solver", ("klu", "pardiso"))
     assert runs["pardiso"]["parameters"]["linear_solver"] == "pardiso"
     assert runs["klu"]["parameters"]["linear_solver"] == "klu"
     assert runs["klu"]["parameters"]["linear_solver_reason"] == "chosen by the caller"
@@ -342,12 +348,8 @@ def test_grow_with_an_imperfection_has_self_contact_unless_told_not_to(tmp_path,
 def test_grow_with_the_quad_volumetric_term(tmp_path, capsys):
     """--volumetric quad is recorded and its wall-supported path follows the closed form as
     closely as the default (the same inner radius to 1e-3; both within 2e-3 of theory)."""
-    runs = {}
-    for vol in ("element", "quad"):
-        out = tmp_path / vol
-        code, _, _ = run(capsys, *GROW, "--volumetric", vol, "--quiet", "--out", str(out))
-        assert code == 0
-        runs[vol] = json.loads((out / "summary.json").read_text())
+    runs = grow_runs(capsys, tmp_path, "--volumetric", ("element", "quad"))
+    for vol in runs:
         assert runs[vol]["parameters"]["volumetric"] == vol
         a, theory_a = (np.asarray(runs[vol][k]) for k in ("inner_radius", "inner_radius_theory"))
         assert np.max(np.abs(a / theory_a - 1)) < 2e-3

@@ -23,17 +23,24 @@ __all__ = ["tube_energy", "hessian_blocks", "assemble", "tube_hessian", "tube_he
            "bilateral_hessian", "growth_rate_of_gradient"]
 
 
+def _elastic(topo: TubeTopology, u, params: TubeParams, growth: Growth, hessians: bool):
+    """The elastic blocks' energies (or their Hessians): per triangle, or per quad where
+    ``topo.volumetric`` is "quad"."""
+    if topo.quads is None:
+        fn = element_hessians_u if hessians else element_energies_u
+        conn = (topo.triangles,)
+    else:
+        fn = quad_hessians_u if hessians else quad_energies_u
+        conn = (topo.quads, topo.quad_local, topo.quad_elements)
+    return fn(u, *conn, params.geom, growth.g_r, growth.g_theta, params.element_mu,
+              params.element_kappa, topo.near_identity)
+
+
 def tube_energy(topo: TubeTopology, y, params: TubeParams, growth: Growth):
     """E(y) (scalar) for y (2N,); +inf for an inverted element or a node beyond the wall."""
     u = y.reshape(-1, 2)
     x = params.X + u
-    if topo.quads is None:
-        e_el = element_energies_u(u, topo.triangles, params.geom, growth.g_r, growth.g_theta,
-                                  params.element_mu, params.element_kappa, topo.near_identity)
-    else:
-        e_el = quad_energies_u(u, topo.quads, topo.quad_local, topo.quad_elements,
-                               params.geom, growth.g_r, growth.g_theta, params.element_mu,
-                               params.element_kappa, topo.near_identity)
+    e_el = _elastic(topo, u, params, growth, hessians=False)
     e_wall = wall_energy(x[topo.outer_nodes], params.wall_weights, params.wall_radius,
                          params.dhat, params.wall_stiffness)
     return jnp.sum(e_el) + e_wall
@@ -44,13 +51,7 @@ def hessian_blocks(topo: TubeTopology, y, params: TubeParams, growth: Growth):
     ``topo.volumetric`` "quad"), wall nodes (n, 2, 2)."""
     u = y.reshape(-1, 2)
     x = params.X + u
-    if topo.quads is None:
-        h_el = element_hessians_u(u, topo.triangles, params.geom, growth.g_r, growth.g_theta,
-                                  params.element_mu, params.element_kappa, topo.near_identity)
-    else:
-        h_el = quad_hessians_u(u, topo.quads, topo.quad_local, topo.quad_elements,
-                               params.geom, growth.g_r, growth.g_theta, params.element_mu,
-                               params.element_kappa, topo.near_identity)
+    h_el = _elastic(topo, u, params, growth, hessians=True)
 
     def node_wall(xi, wi):
         return wall_energy(xi[None], wi[None], params.wall_radius, params.dhat,
