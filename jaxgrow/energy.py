@@ -218,9 +218,10 @@ def quad_energy_u(uq, local, dm_inv, area, e_r, g_r, g_theta, mu, kappa,
     det_f_minus_1 = D[:, 0, 0] + D[:, 1, 1] + D[:, 0, 0] * D[:, 1, 1] - D[:, 0, 1] * D[:, 1, 0]
     big_v = jnp.sum(area * det_g)
     dv = jnp.sum(area * (det_f_minus_1 + (1.0 - det_g)))  # v_q − V_q, round-off ∝ the strain
-    log_j = jnp.log1p(jnp.maximum(dv / big_v, -0.5))  # triangles un-inverted: v_q > 0
+    ok = dv / big_v > -1.0  # v_q > 0, as it is wherever both triangles are un-inverted
+    log_j = jnp.log1p(jnp.where(ok, dv / big_v, 0.0))  # NaN-safe: finite masked gradient
     kappa_q = jnp.sum(area * det_g * kappa) / big_v
-    return jnp.sum(area * w) + 0.5 * kappa_q * big_v * log_j**2
+    return jnp.where(ok, jnp.sum(area * w) + 0.5 * kappa_q * big_v * log_j**2, jnp.inf)
 
 
 def _quad_args(quads, local, elements, geom, g_r, g_theta, mu, kappa):

@@ -383,3 +383,16 @@ def test_quad_hessian_by_finite_differences_of_the_gradient():
             col = (np.asarray(grad(u + du)) - np.asarray(grad(u - du))).ravel() / (2 * eps)
             dof = 2 * nodes[a] + d
             np.testing.assert_allclose(H[:, dof], col, rtol=1e-5, atol=1e-6 * np.abs(col).max())
+
+
+def test_quad_energy_is_infinite_for_an_inverted_triangle():
+    mesh, u, geom, g_r, g_t = _quad_case(4, affine=False)
+    quads, local, elements = pair_triangles(mesh.triangles)
+    a, b, c = mesh.triangles[elements[7, 1]]
+    X = mesh.nodes
+    u = np.array(u)
+    u[a] = (X[b] + u[b]) + (X[c] + u[c]) - 2 * X[a] - u[a]  # x_a reflected through bc's midpoint
+    e = np.asarray(quad_energies_u(jnp.asarray(u), quads, local, elements, geom, g_r, g_t, MU,
+                                   KAPPA))
+    assert np.isinf(e[7]) and np.isfinite(np.delete(e, [q for q in range(len(quads))
+                                                        if a in quads[q]])).all()
