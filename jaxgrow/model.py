@@ -56,14 +56,11 @@ class ConfinedTube(TubePhysics):
         mu: shear modulus (default 1: stresses are then in units of μ).
         dhat_rel, stiffness_rel: wall barrier scaling, see :mod:`jaxgrow.contact`.
         options: Newton options (tolerance, iteration caps).
-        linear_solver: the sparse direct solver of every solve: a name of
-            :data:`jaxgrow.solvers.linear.LINEAR_SOLVERS` or a ``LinearSolver``; None: PARDISO
-            on x86-64, else KLU (``linear_solver_reason`` says why). Backends agree to
-            round-off, not bit for bit: past a crease or a snap their paths can part.
+        linear_solver: the sparse direct solver (a name of :data:`jaxgrow.solvers.linear.
+            LINEAR_SOLVERS` or a ``LinearSolver``; None: PARDISO on x86-64, else KLU, and
+            ``linear_solver_reason`` says why); backends agree to round-off, not bit for bit.
         layers: a layered tube (:class:`jaxgrow.layers.Layers`, ``mesh`` fitted to it) or None.
-        volumetric: "element" (default: κ/2 (ln J)² per triangle) or "quad" (per quad of two
-            triangles, on their mean J: :func:`jaxgrow.energy.quad_energy_u`; a mesh of the
-            "alternating" or "one-way" pattern).
+        volumetric: where κ/2 (ln J)² lives (:data:`jaxgrow.tube.params.VOLUMETRIC`).
     """
 
     def __init__(self, mesh: AnnulusMesh, gap: float = 0.0, kappa: float = DEFAULT_KAPPA,
