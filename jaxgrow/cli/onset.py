@@ -7,8 +7,8 @@ import os
 import sys
 
 from .. import theory
-from .common import (UsageError, add_geometry, add_overwrite, check_geometry, check_memory,
-                     check_mesh, number, progress_printer)
+from .common import (KAPPA_RANGE, UsageError, add_geometry, add_overwrite, check_geometry,
+                     check_memory, check_mesh, number, progress_printer)
 from .outputs import prepare_out
 
 #: the files of a finished onset run (an --out holding one is refused without --overwrite)
@@ -44,6 +44,8 @@ def add_parser(subparsers):
                    help="states the forward run accepts after the event before the new branch "
                    "is followed down (default 2; more starts from a larger crease, which a fine "
                    "mesh may need: a small crease can relax away once the imperfection is removed)")
+    o.add_argument("--kappa", type=number(), default=3e4,
+                   help="κ/μ, bulk-like modulus, in [10, 1e7] (default 3e4)")
     o.add_argument("--volumetric", choices=("element", "quad"), default="element",
                    help="the volumetric term per triangle (default) or per quad of two "
                    "triangles on their mean J (mean dilatation, less locking; not with --levels)")
@@ -123,6 +125,9 @@ def _validate(args):
         check_mesh(args.n_theta, args.n_r)
     if not 0.0 <= args.imperfection <= 0.2:
         raise UsageError(f"--imperfection must lie in [0, 0.2]; got {args.imperfection}")
+    if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
+        raise UsageError(f"--kappa (κ/μ) must lie in [{KAPPA_RANGE[0]:g}, {KAPPA_RANGE[1]:g}]; "
+                         f"got {args.kappa}")
     if args.levels and args.volumetric == "quad":
         raise UsageError("--volumetric quad needs a mesh of quads of two triangles; the banded "
                          "mesh of --levels has transition layers that are not: leave one out")
@@ -184,10 +189,11 @@ def run(args) -> int:
     res = energy_onset(args.ab, args.kind, g_max, gap=args.gap, n_theta=args.n_theta,
                        n_r=args.n_r, imperfection=args.imperfection, base_mesh=base_mesh,
                        past_event=args.past_event, start=start,
-                       progress=progress_printer(args.quiet), volumetric=args.volumetric)
+                       progress=progress_printer(args.quiet), volumetric=args.volumetric,
+                       kappa=args.kappa)
     out = res.summary()
     out["imperfection"] = args.imperfection
-    out["volumetric"] = args.volumetric
+    out["volumetric"], out["kappa_over_mu"] = args.volumetric, args.kappa
     out["started_from"] = None if start is None else {
         "file": None if args.start is None else os.path.abspath(args.start),
         "ring_model": args.from_ring is not None, "g": start.g,

@@ -39,6 +39,7 @@ CASES = [
     ("upper bound", "infer --observed {contour} --ab 0.6 --n-theta 100000 --out {new}"),
     ("upper bound", "infer --observed {contour} --ab 0.6 --max-steps 1000000 --out {new}"),
     ("upper bound", "onset --ab 0.6 --kind crease --n-theta 100000"),
+    ("upper bound", "onset --ab 0.6 --kind crease --kappa 1"),
     ("upper bound", "phase --ab 0.5:0.9:300 --out {new}"),
     ("upper bound", "phase --ab 0.5:0.9:1000000000 --out {new}"),
     ("upper bound", "gap --gap 0:1:300 --out {new}"),
