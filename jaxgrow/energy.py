@@ -30,6 +30,7 @@ __all__ = [
     "BlockPattern",
     "block_pattern",
     "pair_triangles",
+    "mean_dilatation",
     "quad_energies_u",
     "quad_hessians_u",
 ]
@@ -214,14 +215,22 @@ def quad_energy_u(uq, local, dm_inv, area, e_r, g_r, g_theta, mu, kappa,
         w = grown_energy_density_near_identity(D, g_r, g_theta, e_r, mu, zero)
     else:
         w = grown_energy_density(jnp.eye(2, dtype=D.dtype) + D, g_r, g_theta, e_r, mu, zero)
-    det_g = g_r * g_theta
     det_f_minus_1 = D[:, 0, 0] + D[:, 1, 1] + D[:, 0, 0] * D[:, 1, 1] - D[:, 0, 1] * D[:, 1, 0]
-    big_v = jnp.sum(area * det_g)
-    dv = jnp.sum(area * (det_f_minus_1 + (1.0 - det_g)))  # v_q − V_q, round-off ∝ the strain
-    ok = dv / big_v > -1.0  # v_q > 0, as it is wherever both triangles are un-inverted
-    log_j = jnp.log1p(jnp.where(ok, dv / big_v, 0.0))  # NaN-safe: finite masked gradient
-    kappa_q = jnp.sum(area * det_g * kappa) / big_v
+    log_j, big_v, kappa_q, ok = mean_dilatation(area, g_r * g_theta, det_f_minus_1, kappa)
     return jnp.where(ok, jnp.sum(area * w) + 0.5 * kappa_q * big_v * log_j**2, jnp.inf)
+
+
+def mean_dilatation(area, det_g, det_f_minus_1, kappa):
+    """ln J̄, V, κ_q and v > 0 of quads from their triangles' values along the last axis
+    (|T_k|, det G_k, det F_k − 1, κ_k; (..., 2) each): J̄ = v/V with v = Σ|T_k| det F_k,
+    V = Σ|T_k| det G_k, κ_q = Σ|T_k| det G_k κ_k / V (:func:`quad_energy_u`). ln J̄ is taken
+    of 1 + (v − V)/V, whose round-off is relative to the strain; 0 where v ≤ 0."""
+    big_v = jnp.sum(area * det_g, axis=-1)
+    dv = jnp.sum(area * (det_f_minus_1 + (1.0 - det_g)), axis=-1)  # v − V
+    ok = dv / big_v > -1.0  # v > 0, as it is wherever both triangles are un-inverted
+    log_j = jnp.log1p(jnp.where(ok, dv / big_v, 0.0))  # NaN-safe: finite masked gradient
+    kappa_q = jnp.sum(area * det_g * kappa, axis=-1) / big_v
+    return log_j, big_v, kappa_q, ok
 
 
 def _quad_args(quads, local, elements, geom, g_r, g_theta, mu, kappa):

@@ -49,6 +49,7 @@ from .drivers.strategy import StepMemory
 from .io import provenance, write_json
 from .mesh import annulus_mesh
 from .model import DEFAULT_KAPPA
+from .tube.params import VOLUMETRIC
 from .smooth_stage import smooth_stage
 from .sweep_files import (RESULT_COLUMNS, load_finished, phase_boundaries, result_row,
                           settings_conflicts, write_tables)
@@ -131,7 +132,7 @@ class SweepSettings:
             (90.0 <= self.smooth_angle_deg < 180.0, "smooth_angle_deg must lie in [90, 180)"),
             (self.detach_threshold > 0, "detach_threshold must be > 0"),
             (self.kappa > 0, "kappa must be > 0"),
-            (self.volumetric in ("element", "quad"), "volumetric must be 'element' or 'quad'"),
+            (self.volumetric in VOLUMETRIC, f"volumetric must be one of {VOLUMETRIC}"),
             (not (self.volumetric == "quad" and self.pattern == "crossed"),
              "volumetric 'quad' needs the 'alternating' or 'one-way' pattern"),
         ]

@@ -13,6 +13,7 @@ import sys
 
 __all__ = ["CLI_MIN_N_THETA", "CLI_MAX_N_THETA", "CLI_MIN_N_R", "CLI_MAX_N_R", "KAPPA_RANGE",
            "UsageError", "Parser", "number", "add_geometry", "add_layers", "layers_from_args", "add_run_options", "add_overwrite",
+           "add_volumetric", "check_kappa",
            "check_geometry", "check_mesh", "check_memory", "check_run_options",
            "progress_printer", "xla_cache_dir", "enable_xla_cache"]
 
@@ -128,6 +129,22 @@ def add_run_options(parser, out_help, quick_help, jobs_help):
     parser.add_argument("--quick", action="store_true", help=quick_help)
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     parser.add_argument("--jobs", type=number(int), default=None, help=jobs_help)
+
+
+def add_volumetric(parser, note: str = ""):
+    """``--volumetric element|quad`` (:data:`jaxgrow.tube.params.VOLUMETRIC`); ``note`` ends
+    its help."""
+    parser.add_argument("--volumetric", choices=("element", "quad"), default="element",
+                        help="the volumetric term κ/2 (ln J)² per triangle (default) or on the "
+                        "mean J of each quad's two triangles (mean dilatation: nearly "
+                        "incompressible triangles then do not lock)" + note)
+
+
+def check_kappa(kappa: float) -> None:
+    """UsageError unless κ/μ lies in :data:`KAPPA_RANGE`."""
+    if not KAPPA_RANGE[0] <= kappa <= KAPPA_RANGE[1]:
+        raise UsageError(f"--kappa (κ/μ) must lie in [{KAPPA_RANGE[0]:g}, {KAPPA_RANGE[1]:g}]; "
+                         f"got {kappa}")
 
 
 def add_overwrite(parser):

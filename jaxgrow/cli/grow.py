@@ -14,9 +14,9 @@ from ..model import ConfinedTube
 from ..resources import format_bytes
 from ..solvers.backends import LINEAR_SOLVERS
 from ..solvers.linear import DENSE_MAX_UNKNOWNS
-from .common import (KAPPA_RANGE, UsageError, add_confinement, add_geometry, add_layers,
-                     add_overwrite, check_geometry, confinement_from_args, layers_from_args,
-                     check_memory, check_mesh, number, progress_printer)
+from .common import (UsageError, add_confinement, add_geometry, add_layers, add_overwrite,
+                     add_volumetric, check_geometry, check_kappa, check_memory, check_mesh,
+                     confinement_from_args, layers_from_args, number, progress_printer)
 from .outputs import prepare_out
 
 #: the files of a finished run (an --out holding one is refused without --overwrite)
@@ -89,11 +89,7 @@ def add_parser(subparsers):
     g.add_argument("--pattern", choices=("alternating", "crossed", "one-way"), default="alternating",
                    help="triangulation of each quad (default alternating)")
     g.add_argument("--kappa", type=number(), default=3e4, help="κ/μ, bulk-like modulus (default 3e4)")
-    g.add_argument("--volumetric", choices=("element", "quad"), default="element",
-                   help="where the volumetric term κ/2 (ln J)² is evaluated: per triangle "
-                   "(default) or per quad of two triangles on their mean J (mean dilatation: "
-                   "nearly incompressible triangles then do not lock; not with --pattern "
-                   "crossed)")
+    add_volumetric(g, "; not with --pattern crossed")
     g.add_argument("--imperfection", type=number(), default=0.0,
                    help="radial perturbation of the inner surface, amplitude relative to h, in [0, 0.2) (default 0)")
     g.add_argument("--mode", type=number(int), help="single Fourier mode of the imperfection (default: random per node)")
@@ -250,9 +246,7 @@ def _validate(args):
         raise UsageError(f"--steps must lie in [1, 100000]; got {args.steps}")
     _resolve_mesh(args)
     _validate_mesh(args)
-    if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
-        raise UsageError(f"--kappa (κ/μ) must lie in [{KAPPA_RANGE[0]:g}, {KAPPA_RANGE[1]:g}]; "
-                         f"got {args.kappa}")
+    check_kappa(args.kappa)
     if args.volumetric == "quad" and args.pattern == "crossed":
         raise UsageError("--volumetric quad pairs two triangles per quad; --pattern crossed has "
                          "four (and does not lock): use --volumetric element")

@@ -7,8 +7,8 @@ import os
 import sys
 
 from .. import theory
-from .common import (KAPPA_RANGE, UsageError, add_geometry, add_overwrite, check_geometry,
-                     check_memory, check_mesh, number, progress_printer)
+from .common import (UsageError, add_geometry, add_overwrite, add_volumetric, check_geometry,
+                     check_kappa, check_memory, check_mesh, number, progress_printer)
 from .outputs import prepare_out
 
 #: the files of a finished onset run (an --out holding one is refused without --overwrite)
@@ -46,9 +46,7 @@ def add_parser(subparsers):
                    "mesh may need: a small crease can relax away once the imperfection is removed)")
     o.add_argument("--kappa", type=number(), default=3e4,
                    help="κ/μ, bulk-like modulus, in [10, 1e7] (default 3e4)")
-    o.add_argument("--volumetric", choices=("element", "quad"), default="element",
-                   help="the volumetric term per triangle (default) or per quad of two "
-                   "triangles on their mean J (mean dilatation, less locking; not with --levels)")
+    add_volumetric(o, "; not with --levels")
     o.add_argument("--imperfection", type=number(), default=0.01,
                    help="random inner-surface imperfection amplitude / h (default 0.01, seed 0)")
     o.add_argument("--from", dest="start", default=None, metavar="FILE",
@@ -125,9 +123,7 @@ def _validate(args):
         check_mesh(args.n_theta, args.n_r)
     if not 0.0 <= args.imperfection <= 0.2:
         raise UsageError(f"--imperfection must lie in [0, 0.2]; got {args.imperfection}")
-    if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
-        raise UsageError(f"--kappa (κ/μ) must lie in [{KAPPA_RANGE[0]:g}, {KAPPA_RANGE[1]:g}]; "
-                         f"got {args.kappa}")
+    check_kappa(args.kappa)
     if args.levels and args.volumetric == "quad":
         raise UsageError("--volumetric quad needs a mesh of quads of two triangles; the banded "
                          "mesh of --levels has transition layers that are not: leave one out")

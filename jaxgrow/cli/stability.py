@@ -6,7 +6,7 @@ import json
 import sys
 
 from ..io import _jsonable
-from .common import (UsageError, add_geometry, add_layers, check_geometry, check_memory,
+from .common import (UsageError, add_geometry, add_layers, add_volumetric, check_geometry, check_memory,
                      check_mesh, layers_from_args, number, progress_printer)
 
 #: the largest ODE mode number a scan may reach (each mode is a boundary-value solve of a few
@@ -22,9 +22,7 @@ def add_parser(subparsers):
     add_layers(s)
     s.add_argument("--n-theta", type=number(int), help="FE cells around (default 128)")
     s.add_argument("--n-r", type=number(int), help="FE cells through the wall (default 16)")
-    s.add_argument("--volumetric", choices=("element", "quad"), default="element",
-                   help="FE volumetric term per triangle (default) or per quad of two triangles "
-                   "on their mean J (mean dilatation: less locking)")
+    add_volumetric(s, " (the FE model)")
     s.add_argument("--n-max", type=number(int), default=60,
                    help=f"largest ODE mode number scanned, in [1, {MAX_N_MAX}] (default 60)")
     s.add_argument("--ode-only", action="store_true", help="skip the FE part (seconds instead of minutes)")

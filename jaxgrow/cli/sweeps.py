@@ -8,7 +8,7 @@ import math
 import os
 import sys
 
-from .common import (KAPPA_RANGE, UsageError, add_overwrite, check_memory, check_mesh, number,
+from .common import (KAPPA_RANGE, UsageError, add_overwrite, add_volumetric, check_memory, check_mesh, number,
                      progress_printer)
 from .outputs import prepare_out
 
@@ -27,9 +27,7 @@ def add_sweep_options(p):
     p.add_argument("--n-r", type=number(int), default=8, help="cells through the wall (default 8)")
     p.add_argument("--grading", type=number(), default=1.5, help="radial grading, in [1, 4] (default 1.5)")
     p.add_argument("--kappa", type=number(), default=3e4, help="κ/μ (default 3e4)")
-    p.add_argument("--volumetric", choices=("element", "quad"), default="element",
-                   help="the volumetric term per triangle (default) or on each quad's mean J "
-                   "(mean dilatation: less locking)")
+    add_volumetric(p)
     p.add_argument("--imperfection", type=number(), default=0.01,
                    help="inner-surface imperfection relative to h, in [0, 0.2) (default 0.01)")
     p.add_argument("--mode", type=number(int), help="single Fourier mode of the imperfection "

@@ -9,7 +9,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from ..energy import deformation_gradients
+from ..energy import deformation_gradients, mean_dilatation
 from ..material import cauchy_stress, von_mises
 from ..mesh import AnnulusMesh
 from .params import Growth, TubeParams, TubeTopology
@@ -74,12 +74,9 @@ def _quad_pressure(topo: TubeTopology, F, params: TubeParams, growth: Growth):
     """(E,) the pressure-like stress κ_q ln J̄_q / J̄_q of each element's quad
     (:func:`jaxgrow.energy.quad_energy_u`: J̄_q = Σ|T_k| det F_k / Σ|T_k| det G_k)."""
     e = topo.quad_elements
-    w = params.geom.area * growth.g_r * growth.g_theta
-    v = params.geom.area * _jacobians(F)
-    big_v = jnp.sum(w[e], axis=1)
-    j_bar = jnp.sum(v[e], axis=1) / big_v
-    kappa_q = jnp.sum((w * params.element_kappa)[e], axis=1) / big_v
-    p_q = kappa_q * jnp.log(j_bar) / j_bar
+    log_j, _, kappa_q, _ = mean_dilatation(params.geom.area[e], (growth.g_r * growth.g_theta)[e],
+                                           _jacobians(F)[e] - 1.0, params.element_kappa[e])
+    p_q = kappa_q * log_j / jnp.exp(log_j)
     return jnp.zeros(F.shape[0], F.dtype).at[e.ravel()].set(jnp.repeat(p_q, 2))
 
 

@@ -101,10 +101,11 @@ class TubeTopology:
         near_identity: element energies from the displacement gradient without forming F
             (:func:`jaxgrow.energy.element_energy_u_near_identity`; for stiff, barely
             strained materials).
-        volumetric: "element" or "quad" (:data:`VOLUMETRIC`). With "quad" the elastic
-            blocks of the Hessian are the (Q, 8, 8) quad blocks over ``quads`` (Q, 4),
-            whose triangles are ``quad_elements`` (Q, 2) with local nodes ``quad_local``
-            (Q, 2, 3) (:func:`jaxgrow.energy.pair_triangles`); None for "element".
+        quads, quad_local, quad_elements: None (the volumetric term per triangle), or for
+            the volumetric term per quad (:attr:`volumetric` "quad") the (Q, 4) nodes of the
+            quads over which the elastic Hessian blocks (Q, 8, 8) are taken, each quad's
+            local node indices of its triangles (Q, 2, 3) and the triangles (Q, 2)
+            (:func:`jaxgrow.energy.pair_triangles`).
     """
 
     triangles: jax.Array
@@ -116,7 +117,6 @@ class TubeTopology:
     cols: jax.Array
     growth_share: jax.Array | None = None
     near_identity: bool = False
-    volumetric: str = "element"
     quads: jax.Array | None = None
     quad_local: jax.Array | None = None
     quad_elements: jax.Array | None = None
@@ -144,8 +144,12 @@ class TubeTopology:
                    inner_nodes=jnp.asarray(mesh.inner_nodes, dtype=jnp.int32),
                    n_elements=int(mesh.n_elements), pattern=pattern,
                    rows=jnp.asarray(pattern.rows), cols=jnp.asarray(pattern.cols),
-                   growth_share=share, near_identity=bool(near_identity),
-                   volumetric=volumetric, **quad)
+                   growth_share=share, near_identity=bool(near_identity), **quad)
+
+    @property
+    def volumetric(self) -> str:
+        """"element" or "quad" (:data:`VOLUMETRIC`): where the volumetric term lives."""
+        return "element" if self.quads is None else "quad"
 
 
 def _shared(g, share):
