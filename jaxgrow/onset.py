@@ -61,7 +61,8 @@ class OnsetResult:
     ``branch``: per continuation point on the stable part of the new branch, from its start
     down to the fold: ``g``, ``energy_new``, ``energy_old`` (the wall-supported branch at the
     same g), ``delta`` = new − old, ``max_distance`` (largest nodal distance between the
-    two states, B), ``sharp_nodes`` (inner nodes whose lumen-side angle is below 90°, the
+    two states, B), ``tries`` (every Newton solve of the continuation, kept or lost: its
+    ``g``, ``newton_iterations`` and ``newton_status``), ``sharp_nodes`` (inner nodes whose lumen-side angle is below 90°, the
     crease event's test: one per closed crease tip, so a change along the branch means a
     crease opened or closed) and ``min_groove_angle_deg``. ``status``: "ok"; "incomplete"
     (a fold or a Maxwell g not found, see ``message``); or "failed" with ``message``.
@@ -147,7 +148,8 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
                  dimple_width: float | None = None, dg: float = 0.01,
                  dg_back: float = 0.005, fold_tol: float = 1e-4, separation: float = 1e-3,
                  past_event: int = 2, homotopy_steps: int = 4, g_min: float | None = None,
-                 max_steps: int = 400, base_mesh=None, start=None,
+                 max_steps: int = 400, branch_iterations: int | None = None,
+                 base_mesh=None, start=None,
                  progress: Callable[[str], None] | None = None, **tube_kwargs) -> OnsetResult:
     """Fold and Maxwell g of the ``kind`` ("crease" or "detach") branch of a tube A/B = ab
     with initial gap δ/h = gap on an n_theta × n_r mesh; see the module docstring.
@@ -163,13 +165,16 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
 
     g_max: the forward run's last g (the event must happen below it); dg: its step;
     dg_back: the first step down the new branch (lengthened up to 4 dg_back after easy
-    steps, halved each time the branch is lost); fold_tol: the step below which the fold
+    steps, halved each time the branch is lost; once a try has fallen onto the axisymmetric
+    branch, halved after every try: a bisection of the fold); fold_tol: the step below which the fold
     counts as bracketed (g_fold is then the lowest g solved on the branch, and the branch
     was lost at a try less than 2·fold_tol below it); separation: the smallest max nodal
     distance (units of B) from the axisymmetric state at the same g for a state to count as
     on the new branch, rigid rotations left out (:func:`branch_distance`); g_min: where the
     backward run gives up (default: the contact g, or 1); max_steps: its cap on Newton
-    solves. base_mesh: a perfect mesh of A/B = ab to use instead of ``annulus_mesh(ab,
+    solves; branch_iterations: a cap on each of its Newton solves' iterations (default: the
+    solver's own), so that a try past the fold, which Newton carries all the way onto the
+    axisymmetric branch, is given up early (a lost try either way). base_mesh: a perfect mesh of A/B = ab to use instead of ``annulus_mesh(ab,
     n_theta, n_r, grading, clustering)``, e.g. :func:`jaxgrow.mesh.banded_annulus_mesh`,
     refined toward the inner surface in both directions. start: a
     :class:`jaxgrow.transfer.MeshState` on the new branch (e.g. a coarser mesh's
@@ -311,15 +316,17 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     # 3. the new branch followed down in g (Newton, tangent predictor as in the forward run),
     # the axisymmetric branch re-solved at each g; the step halves whenever the branch is lost
     step, y_prev, g_prev, lost, y_b_old = dg_back, None, None, "", y_o
-    n_solves = 0
+    n_solves, bracketed = 0, False
+    tries = []  # (g, Newton iterations, NewtonStatus) of every solve, kept or lost
     while step >= fold_tol and n_solves < max_steps:
         g_try = g_list[-1] - step
         if g_try < g_min:
             lost = f"reached g_min={g_min} without losing the branch"
             break
         y_pred = tube.predict(y_b, g_list[-1], g_try, y_prev, g_prev)
-        st, _, _ = tube.solve_contact(y_pred, g=g_try)
+        st, _, _ = tube.solve_contact(y_pred, g=g_try, max_iterations=branch_iterations)
         n_solves += 1
+        tries.append((g_try, int(st.iteration), int(st.status)))
         ok = int(st.status) == NewtonStatus.CONVERGED
         y_o = old_branch(g_try) if ok else None
         d = branch_distance(st.y, y_o, X_ref) if y_o is not None else math.nan
@@ -331,20 +338,26 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
             e_old.append(total_energy(tube, y_o, g_try))
             say(f"new branch at g={g_try:.6f}: ΔE={e_new[-1] - e_old[-1]:+.4e}, max distance "
                 f"{d:.3e} B")
-            if int(st.iteration) <= 10:  # an easy step: lengthen (up to 4 dg_back)
+            if bracketed:  # the next try is the midpoint of the last kept and lost g
+                step *= 0.5
+            elif int(st.iteration) <= 10:  # an easy step: lengthen (up to 4 dg_back)
                 step = min(4.0 * dg_back, 1.5 * step)
         else:
             why = ("Newton failed" if not ok else "axisymmetric branch not re-solved"
                    if y_o is None else f"fell onto the axisymmetric branch (distance {d:.1e})")
             say(f"lost the branch at g={g_try:.6f} ({why}); step {step:.2e} -> {step / 2:.2e}")
-            step *= 0.5
+            # a try that falls onto the axisymmetric branch brackets the fold, from then on
+            # bisected; a Newton failure may be the solver's, not the branch's: halve only
+            step, bracketed = 0.5 * step, bracketed or (ok and y_o is not None)
     g_fold = g_list[-1] if step < fold_tol else None
     msg = "" if g_fold is not None else (lost or f"stopped after {n_solves} solves")
     delta = [a - b for a, b in zip(e_new, e_old)]
     branch = {"g": g_list, "energy_new": e_new, "energy_old": e_old, "delta": delta,
               "max_distance": dist,
               "sharp_nodes": [int(np.sum(a < CREASE_ANGLE_DEG)) for a in angles],
-              "min_groove_angle_deg": [float(np.min(a)) for a in angles]}
+              "min_groove_angle_deg": [float(np.min(a)) for a in angles],
+              "tries": {"g": [t[0] for t in tries], "newton_iterations": [t[1] for t in tries],
+                        "newton_status": [NewtonStatus(t[2]).name.lower() for t in tries]}}
 
     # 4. Maxwell
     g_mx, why = maxwell_crossing(g_list, delta)
