@@ -69,6 +69,8 @@ nav:
       - api/stability.md
       - api/wrinkling.md
       - api/onset.md
+      - api/onset_sequence.md
+      - api/convergence.md
       - api/elastica.md
       - api/check.md
       - api/linear.md

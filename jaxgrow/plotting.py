@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["new_figure", "save", "plot_mesh", "onset_figure"]
+__all__ = ["new_figure", "save", "plot_mesh", "onset_figure", "onset_sequence_figure"]
 
 
 def _plt():
@@ -81,6 +81,41 @@ def onset_figure(result, path):
     save(fig, path, caption=f"A/B = {result.ab}, δ/h = {result.gap:g}, {mesh_words(result.mesh)}: "
          f"energy of the {result.kind} branch minus that of the wall-supported branch at the "
          f"same g.")
+
+
+def onset_sequence_figure(result, path, reference=None):
+    """Two panels for a :class:`jaxgrow.onset_sequence.SequenceResult`: ΔE against g on each
+    mesh, and the fold and Maxwell g against the cell size h/h₀ (1 on the coarsest mesh) with
+    their extrapolations to h = 0 and error bars; ``reference`` (e.g. Hong's closed form) is
+    drawn as a line."""
+    fig, (ax, bx) = new_figure(9.0, 3.6, ncols=2)
+    n = len(result.levels)
+    h = np.array([2.0 ** -k for k in range(n)])
+    for lv, hk in zip(result.levels, h):
+        br = lv.get("branch") or {"g": [], "delta": []}
+        ax.plot(br["g"], br["delta"], "o-", ms=2.5,
+                label=f"{lv['mesh']['n_theta']}×{lv['mesh']['n_r']}")
+    ax.axhline(0.0, color="0.5", lw=0.8)
+    ax.set_xlabel("growth ratio g")
+    ax.set_ylabel("ΔE / (μB²)")
+    ax.legend(fontsize=7)
+    for key, ex, mark in (("g_maxwell", result.maxwell, "o"), ("g_fold", result.fold, "s")):
+        vals = np.array([np.nan if lv[key] is None else lv[key] for lv in result.levels])
+        name = "Maxwell" if key == "g_maxwell" else "fold"
+        line, = bx.plot(h, vals, mark + "-", ms=4, label=f"{name} g per mesh")
+        if ex.value is not None:
+            bx.errorbar([0.0], [ex.value], yerr=[ex.error], fmt=mark, color=line.get_color(),
+                        capsize=3, label=f"{name} extrapolated {ex.value:.4f} ± {ex.error:.4f}")
+    if reference is not None:
+        bx.axhline(reference[1], color="k", ls="--", lw=0.8, label=reference[0])
+    bx.set_xlabel("cell size h / h₀")
+    bx.set_ylabel("g")
+    bx.set_xlim(-0.05, 1.05)
+    bx.legend(fontsize=7)
+    save(fig, path, caption=f"A/B = {result.ab}, δ/h = {result.gap:g}, {result.kind}: left, "
+         "energy of the new branch minus that of the wall-supported branch on each mesh; "
+         "right, its fold and Maxwell g against the cell size, extrapolated to zero (Richardson "
+         "with the observed order; error bar: grid convergence index).")
 
 
 def mesh_words(mesh: dict) -> str:

@@ -131,11 +131,12 @@ def add_run_options(parser, out_help, quick_help, jobs_help):
     parser.add_argument("--jobs", type=number(int), default=None, help=jobs_help)
 
 
-def add_volumetric(parser, note: str = ""):
+def add_volumetric(parser, note: str = "", default: str | None = "element"):
     """``--volumetric element|quad`` (:data:`jaxgrow.tube.params.VOLUMETRIC`); ``note`` ends
-    its help."""
-    parser.add_argument("--volumetric", choices=("element", "quad"), default="element",
-                        help="the volumetric term κ/2 (ln J)² per triangle (default) or on the "
+    its help; ``default`` None leaves the choice to the command (its ``note`` says how)."""
+    parser.add_argument("--volumetric", choices=("element", "quad"), default=default,
+                        help="the volumetric term κ/2 (ln J)² per triangle"
+                        + (" (default)" if default == "element" else "") + " or on the "
                         "mean J of each quad's two triangles (mean dilatation: nearly "
                         "incompressible triangles then do not lock)" + note)
 

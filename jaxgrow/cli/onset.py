@@ -25,9 +25,18 @@ def add_parser(subparsers):
     o.add_argument("--g-max", type=number(), default=None,
                    help="the forward run's last g; the event must happen below it (default: "
                    "0.97 × the closure g)")
-    o.add_argument("--n-theta", type=number(int), default=128, help="cells around (default 128)")
-    o.add_argument("--n-r", type=number(int), help="cells through the wall (default 16; not "
-                   "with --levels)")
+    o.add_argument("--meshes", type=number(int), default=None,
+                   help="compute the onsets on this many meshes, each with twice the cells of "
+                   "the last in both directions, and extrapolate them to zero cell size with an "
+                   "error estimate (default 3; 1: one mesh, the only choice with --levels or "
+                   "--from)")
+    o.add_argument("--workers", type=number(int), default=2,
+                   help="with --meshes > 1: processes computing meshes at once, in [1, 8] "
+                   "(default 2; the finest mesh starts first)")
+    o.add_argument("--n-theta", type=number(int), default=None,
+                   help="cells around the coarsest mesh (default 64; 128 with one mesh)")
+    o.add_argument("--n-r", type=number(int), help="cells through the wall of the coarsest "
+                   "mesh (default 8; 16 with one mesh; not with --levels)")
     o.add_argument("--levels", type=number(int), default=0,
                    help="refine toward the inner surface: 0 (default) is the n-theta × n-r mesh; "
                    "L in [1, 4] is a banded mesh (jaxgrow.mesh.banded_annulus_mesh) with n-theta "
@@ -44,9 +53,12 @@ def add_parser(subparsers):
                    help="states the forward run accepts after the event before the new branch "
                    "is followed down (default 2; more starts from a larger crease, which a fine "
                    "mesh may need: a small crease can relax away once the imperfection is removed)")
-    o.add_argument("--kappa", type=number(), default=3e4,
-                   help="κ/μ, bulk-like modulus, in [10, 1e7] (default 3e4)")
-    add_volumetric(o, "; not with --levels")
+    o.add_argument("--kappa", type=number(), default=None,
+                   help="κ/μ, bulk-like modulus, in [10, 1e7] (default 1e3 with --volumetric "
+                   "quad, whose onsets it moves by < 0.1 %% from 3e4 at less cost; 3e4 with "
+                   "element)")
+    add_volumetric(o, " (default quad; element with --levels, whose mesh has no quads)",
+                   default=None)
     o.add_argument("--imperfection", type=number(), default=0.01,
                    help="random inner-surface imperfection amplitude / h (default 0.01, seed 0)")
     o.add_argument("--from", dest="start", default=None, metavar="FILE",
@@ -116,11 +128,36 @@ def _start_state(args):
 def _validate(args):
     """(banded mesh or None, the forward run's g_max, start state or None)."""
     check_geometry(args.ab, args.gap)
+    single = bool(args.levels) or args.start is not None
+    if args.meshes is None:
+        args.meshes = 1 if single else 3
+    from ..onset_sequence import MAX_MESHES
+
+    if not 1 <= args.meshes <= MAX_MESHES:
+        raise UsageError(f"--meshes must lie in [1, {MAX_MESHES}]; got {args.meshes}")
+    if single and args.meshes > 1:
+        raise UsageError("--levels and --from each give one mesh: use --meshes 1 (or leave "
+                         "--meshes out)")
+    if not 1 <= args.workers <= 8:
+        raise UsageError(f"--workers must lie in [1, 8]; got {args.workers}")
+    if args.n_theta is None:
+        args.n_theta = 128 if args.meshes == 1 else 64
+    if args.volumetric is None:
+        args.volumetric = "element" if args.levels else "quad"
+    if args.kappa is None:
+        args.kappa = 1e3 if args.volumetric == "quad" else 3e4
     if args.levels:
         check_mesh(args.n_theta, 16)  # --n-theta's bounds; the bands are checked below
     else:
-        args.n_r = 16 if args.n_r is None else args.n_r
+        args.n_r = (16 if args.meshes == 1 else 8) if args.n_r is None else args.n_r
         check_mesh(args.n_theta, args.n_r)
+        finest = 2 ** (args.meshes - 1)
+        try:
+            check_mesh(args.n_theta * finest, args.n_r * finest)
+        except UsageError as e:
+            raise UsageError(f"--meshes {args.meshes}: the finest mesh, "
+                             f"{args.n_theta * finest}×{args.n_r * finest}, is out of range "
+                             f"({e})") from None
     if not 0.0 <= args.imperfection <= 0.2:
         raise UsageError(f"--imperfection must lie in [0, 0.2]; got {args.imperfection}")
     check_kappa(args.kappa)
@@ -131,8 +168,9 @@ def _validate(args):
         raise UsageError(f"--past-event must lie in [1, 50]; got {args.past_event}")
     base_mesh = _banded_mesh(args)
     args.n_r = 16 if args.n_r is None else args.n_r  # not used with --levels
-    check_memory(base_mesh.n_dofs if base_mesh is not None else 2 * args.n_theta * (args.n_r + 1),
-                 self_contact=True)
+    finest = 2 ** (args.meshes - 1)
+    check_memory(base_mesh.n_dofs if base_mesh is not None
+                 else 2 * args.n_theta * finest * (args.n_r * finest + 1), self_contact=True)
     g_close = float(theory.g_close(args.ab, args.gap))
     g_max = 0.97 * g_close if args.g_max is None else args.g_max
     if not float(theory.g_contact(args.ab, args.gap)) < g_max < g_close:
@@ -156,23 +194,63 @@ def _validate(args):
 def _ring_start(args, base_mesh):
     """The ring model's lobe at g = --from-ring on the run's mesh (a MeshState), or None with
     the reason."""
-    from .. import elastica
     from ..mesh import annulus_mesh
-    from ..transfer import MeshState
+    from ..onset_sequence import ring_start
 
-    g = args.from_ring
-    ring = elastica.ring_of_tube(args.ab, g)
-    lobe = elastica.solve_ring(elastica.lobe_nodes(256, ring), ring)
-    if not lobe.converged or lobe.lobe_depth < elastica.LOBE_DEPTH:
-        return None, (f"the ring model has no detached state at g = {g} ({lobe.message}, lobe "
-                      f"depth {lobe.lobe_depth:.3f} t): try a larger --from-ring")
     mesh = base_mesh if base_mesh is not None else annulus_mesh(args.ab, args.n_theta, args.n_r)
-    y = elastica.tube_displacement(mesh.nodes, lobe.x, args.ab, g)
-    return MeshState.from_mesh(mesh, y, g), ""
+    return ring_start(args.ab, args.from_ring, mesh)
+
+
+def _run_sequence(args, g_max) -> int:
+    """``--meshes`` > 1: the onsets on each mesh and their extrapolation (the levels run in
+    spawned processes, which find the compiled-program cache through the environment)."""
+    from ..io import _jsonable, provenance, write_json
+    from ..onset_sequence import onset_sequence
+    from .common import xla_cache_dir
+
+    folder = xla_cache_dir()
+    if folder is not None and os.path.isdir(folder):
+        os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", folder)
+    progress = progress_printer(args.quiet)
+    res = onset_sequence(args.ab, args.kind, g_max, meshes=args.meshes, n_theta=args.n_theta,
+                         n_r=args.n_r, workers=args.workers, from_ring=args.from_ring,
+                         progress=progress, gap=args.gap, imperfection=args.imperfection,
+                         past_event=args.past_event, volumetric=args.volumetric,
+                         kappa=args.kappa)
+    out = res.summary()
+    out["imperfection"] = args.imperfection
+    out["volumetric"], out["kappa_over_mu"] = args.volumetric, args.kappa
+    out["started_from"] = None if args.from_ring is None else {"ring_model": True,
+                                                               "g": args.from_ring}
+    hong = float(theory.g_crease(args.ab, args.gap)) if args.kind == "crease" else None
+    out["g_crease_hong"] = hong
+    if args.out is not None:
+        full = dict(out, levels=res.levels, provenance=provenance())
+        write_json(os.path.join(args.out, "onset.json"), full)
+        from ..plotting import onset_sequence_figure
+
+        onset_sequence_figure(res, os.path.join(args.out, "onset.png"),
+                              None if hong is None else ("Hong's closed form", hong))
+    if args.json:
+        print(json.dumps(_jsonable(out), allow_nan=False))
+    else:
+        f = lambda v: "not found" if v is None else f"{v:.5f}"  # noqa: E731
+        e = lambda v: "" if v is None else f" ± {v:.5f}"  # noqa: E731
+        for lv in res.levels:
+            print(f"mesh {lv['mesh']['n_theta']}×{lv['mesh']['n_r']}: fold g {f(lv['g_fold'])}, "
+                  f"Maxwell g {f(lv['g_maxwell'])}, observed g {f(lv['g_observed'])}")
+        print(f"A/B = {args.ab}, δ/h = {args.gap}, {args.kind}, extrapolated to zero cell size: "
+              f"fold g {f(res.fold.value)}{e(res.fold.error)}, Maxwell g "
+              f"{f(res.maxwell.value)}{e(res.maxwell.error)}"
+              + ("" if hong is None else f" (Hong's closed form {hong:.5f})")
+              + (f" ({res.message})" if res.message else ""))
+    return 0 if res.status == "ok" else 1
 
 
 def run(args) -> int:
     base_mesh, g_max, start = _validate(args)
+    if args.meshes > 1:
+        return _run_sequence(args, g_max)
     from ..io import _jsonable, provenance, write_json
     from ..onset import energy_onset
 
