@@ -6,8 +6,8 @@ Two kinds of row, each on several meshes so that which way it moves is visible:
 - ``wrinkling``: the FE linear-bifurcation onset g_w of the wall-supported state
   (:func:`jaxgrow.stability.fe_wrinkling`) against the 1D calculation's
   (:func:`jaxgrow.wrinkling.wrinkling_onset`), which has no locking;
-- ``crease``: the crease's fold and Maxwell g (:func:`jaxgrow.onset.energy_onset`, the
-  ``jaxgrow onset --kind crease`` defaults) against Hong's closed form.
+- ``crease``: the crease's fold and Maxwell g on one mesh (:func:`jaxgrow.onset.energy_onset`
+  with its defaults: random imperfection 0.01 h, seed 0) against Hong's closed form.
 
     .venv/bin/python benchmarks/volumetric.py wrinkling AB:NTxNR:VOL[:KAPPA] [...]
     .venv/bin/python benchmarks/volumetric.py crease AB:NTxNR:VOL[:KAPPA] [...]

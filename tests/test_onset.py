@@ -141,10 +141,12 @@ def test_crease_onset_started_from_a_coarser_mesh_matches_the_forward_run(tmp_pa
     1.16719 / 1.16723, Maxwell 1.16801 / 1.16849)."""
     own = energy_onset(0.6, "crease", 1.3, n_theta=64, n_r=8)
     code = main(["onset", "--ab", "0.6", "--kind", "crease", "--n-theta", "64", "--n-r", "8",
-                 "--from", DATA_32x4, "--json", "--quiet", "--out", str(tmp_path)])
+                 "--volumetric", "element", "--from", DATA_32x4, "--json", "--quiet",
+                 "--out", str(tmp_path)])
     seq = json.loads(capsys.readouterr().out)
     assert own.status == "ok" and code == 0, (own.message, seq["message"])
     assert seq["g_observed"] is None and seq["started_from"]["g"] == pytest.approx(1.2525)
+    assert seq["kappa_over_mu"] == 3e4  # the per-triangle default
     assert seq["g_fold"] == pytest.approx(own.g_fold, abs=5e-4)
     assert seq["g_maxwell"] == pytest.approx(own.g_maxwell, abs=2e-3)
     # the branch start it wrote is an admissible state of the 64×8 mesh at its first g
