@@ -70,8 +70,11 @@ class SequenceResult:
 
 def ring_start(ab: float, g: float, mesh):
     """The reduced ring model's detached lobe at growth g (:mod:`jaxgrow.elastica`) built
-    onto ``mesh`` as a :class:`jaxgrow.transfer.MeshState`: (state, "") or (None, reason)."""
+    onto ``mesh`` (no gap: the wall at radius 1) as a :class:`jaxgrow.transfer.MeshState`:
+    (state, "") or (None, reason), None also where the built state is not admissible
+    (:func:`jaxgrow.check.check_mesh_state`)."""
     from . import elastica
+    from .check import check_mesh_state
     from .transfer import MeshState
 
     ring = elastica.ring_of_tube(ab, g)
@@ -80,6 +83,12 @@ def ring_start(ab: float, g: float, mesh):
         return None, (f"the ring model has no detached state at g = {g} ({lobe.message}, lobe "
                       f"depth {lobe.lobe_depth:.3f} t): try a larger --from-ring")
     y = elastica.tube_displacement(mesh.nodes, lobe.x, ab, g)
+    chk = check_mesh_state(mesh, y, 1.0)
+    if not chk.valid:  # a deep lobe of a thick wall: the offset surfaces cross themselves
+        return None, (f"the ring model's lobe at g = {g}, built onto the "
+                      f"{mesh.n_theta}×{mesh.n_r} mesh, is not admissible ({chk.n_crossings} "
+                      f"boundary crossings, {chk.n_inverted} inverted triangles): a smaller "
+                      "--from-ring gives a shallower lobe")
     return MeshState.from_mesh(mesh, y, g), ""
 
 

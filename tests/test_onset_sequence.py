@@ -113,3 +113,20 @@ def test_cli_two_meshes_in_two_processes_give_the_single_mesh_onsets(tmp_path, c
             last_lost, bisecting = g, bisecting or status == "converged"
     assert last_lost is not None and last_kept - last_lost < 2e-4  # the fold is bracketed
     assert (tmp_path / "onset.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_a_ring_lobe_that_crosses_itself_on_the_mesh_is_refused_with_a_hint():
+    """A/B = 0.8: the ring model's lobe at g = 1.15 is deep enough that the thick wall's
+    offset surfaces cross (the independent checker counts the crossings); at 1.13 it is
+    shallower and admissible."""
+    from jaxgrow.check import check_mesh_state
+    from jaxgrow.mesh import annulus_mesh
+    from jaxgrow.onset_sequence import ring_start
+
+    mesh = annulus_mesh(0.8, 64, 4)
+    state, why = ring_start(0.8, 1.15, mesh)
+    assert state is None and "boundary crossings" in why and "smaller --from-ring" in why
+    state, why = ring_start(0.8, 1.13, mesh)
+    assert why == "" and state.g == 1.13
+    assert check_mesh_state(mesh, state.y, 1.0).valid
