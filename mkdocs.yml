@@ -66,6 +66,7 @@ nav:
       - api/growth_fields.md
       - api/inverse.md
       - api/sweep.md
+      - api/ensemble.md
       - api/stability.md
       - api/wrinkling.md
       - api/onset.md

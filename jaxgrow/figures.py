@@ -20,6 +20,7 @@ from .runner import (EVOLUTION_RUNS, FIG3_AB, fig3_g_top, inner_hoop_stress, run
                      run_evolutions)
 
 __all__ = ["base_figures", "evolution_figures", "inner_hoop_stress", "phase_figure", "gap_figure",
+           "ensemble_figure",
            "base_plots", "evolution_strip", "evolution_strip_figure"]
 
 
@@ -255,3 +256,44 @@ def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,
     ``jobs`` = 2 runs the longest in a second process."""
     return run_evolutions(out_dir, evolution_strip, quick=quick, progress=progress, runs=runs,
                           json_name=json_name, jobs=jobs)
+
+
+def ensemble_figure(ensemble_json, out_png):
+    """An ensemble of sweeps (:mod:`jaxgrow.ensemble`): per case, the fraction of members in
+    each phase (stacked bars) and the spread of the crease and detachment g over the members
+    (median, with bars from min to max), against A/B (or δ/h where the cases share one A/B)."""
+    data = _load_rows(ensemble_json)
+    rows = data["cases"]
+    axis = "gap" if len({r["ab"] for r in rows}) == 1 and len(rows) > 1 else "ab"
+    x = np.array([r[axis] for r in rows])
+    width = 0.8 * (np.min(np.diff(np.sort(x))) if len(x) > 1 else 0.05)
+    fig, (ax, bx) = new_figure(9.0, 3.8, ncols=2)
+    bottom = np.zeros(len(rows))
+    for phase in PHASE_COLOURS:
+        f = np.array([r["phase_fractions"].get(phase, 0.0) for r in rows])
+        if f.any():
+            ax.bar(x, f, width, bottom=bottom, color=PHASE_COLOURS[phase], edgecolor="0.4",
+                   lw=0.5, label=phase)
+            bottom += f
+    ax.set_xlabel("A/B" if axis == "ab" else "δ/h")
+    ax.set_ylabel("fraction of members")
+    ax.set_ylim(0, 1.15)
+    ax.legend(fontsize=7, ncol=2, loc="upper center")
+    for event, mark in (("crease", "o"), ("detach", "s")):
+        med = np.array([np.nan if r[f"g_{event}_median"] is None else r[f"g_{event}_median"]
+                        for r in rows])
+        lo = np.array([np.nan if r[f"g_{event}_min"] is None else r[f"g_{event}_min"]
+                       for r in rows])
+        hi = np.array([np.nan if r[f"g_{event}_max"] is None else r[f"g_{event}_max"]
+                       for r in rows])
+        if np.isfinite(med).any():
+            bx.errorbar(x, med, yerr=[med - lo, hi - med], fmt=mark, capsize=3, ms=4,
+                        label=f"{event} g (median, min–max)")
+    bx.set_xlabel(ax.get_xlabel())
+    bx.set_ylabel("growth ratio g")
+    bx.legend(fontsize=7)
+    st = data["settings"]
+    save(fig, out_png, caption=f"{len(data['seeds'])} imperfection seeds, amplitude "
+         f"{st['imperfection']:g} h, mesh {st['n_theta']}×{st['n_r']}: left, the phase of each "
+         "member; right, the spread of the events over the members that saw them.")
+    return out_png

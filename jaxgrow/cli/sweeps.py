@@ -4,6 +4,7 @@ figure. Resumable: rerun with the same ``--out``."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -17,7 +18,7 @@ __all__ = ["add_sweep_options", "sweep_values", "run_sweep_command", "MAX_CASES"
 #: the most cases one sweep command runs (split a larger study into several folders)
 MAX_CASES = 256
 #: the files of a sweep's results folder
-RESULT_FILES = ("results.json", "results.csv", "sweep.json")
+RESULT_FILES = ("results.json", "results.csv", "sweep.json", "ensemble.json")
 
 
 def add_sweep_options(p):
@@ -33,6 +34,10 @@ def add_sweep_options(p):
     p.add_argument("--mode", type=number(int), help="single Fourier mode of the imperfection "
                    "(default: random per node)")
     p.add_argument("--seed", type=number(int), help="seed of the random imperfection (default 0)")
+    p.add_argument("--seeds", type=number(int), help="an ensemble: run the sweep once per seed "
+                   "0 … N−1 (N in [2, 64]), each in --out/seedK, and write ensemble.json/.csv "
+                   "(per case the fraction of members in each phase and the spread of the "
+                   "events) and ensemble.png")
     p.add_argument("--dg", type=number(), default=0.01,
                    help="growth step in g/g₀, g₀ = 1 + δ/B the growth ratio at contact (default 0.01)")
     p.add_argument("--g-max-fraction", type=number(), default=0.98,
@@ -70,6 +75,12 @@ def _settings(args):
         raise UsageError("--mode and --seed shape the imperfection: give --imperfection > 0 too")
     if args.mode is not None and args.seed is not None:
         raise UsageError("--seed draws a random imperfection, --mode sets a single mode: give one")
+    if args.seeds is not None:
+        if not 2 <= args.seeds <= 64:
+            raise UsageError(f"--seeds must lie in [2, 64]; got {args.seeds}")
+        if args.seed is not None or args.mode is not None or args.imperfection == 0:
+            raise UsageError("--seeds draws a random imperfection per member: give "
+                             "--imperfection > 0 and neither --seed nor --mode")
     if not 0.0 < args.dg <= 0.1:
         raise UsageError(f"--dg must lie in (0, 0.1]; got {args.dg}")
     if not 0.5 < args.g_max_fraction < 1.0:
@@ -100,14 +111,28 @@ def _prepare_folder(args, settings):
     that differ) unless ``--overwrite``, which removes that sweep's files first."""
     from ..sweep import settings_conflicts
 
-    if os.path.isdir(args.out) and not args.overwrite:
+    if os.path.isdir(args.out) and not args.overwrite and args.seeds is None:
         conflicts = settings_conflicts(args.out, settings)
         if conflicts:
             raise UsageError(f"--out {args.out!r} holds a sweep with other settings "
                              f"({'; '.join(conflicts)}); rerun with those settings to resume "
                              "it, give --overwrite to replace it, or use another folder")
+    if args.seeds is not None and os.path.isdir(args.out) and not args.overwrite:
+        if os.path.exists(os.path.join(args.out, "sweep.json")):
+            raise UsageError(f"--out {args.out!r} holds a single sweep; an ensemble keeps its "
+                             "members in seed0, seed1, …: use another folder, or --overwrite")
+        for k in range(args.seeds):
+            conflicts = settings_conflicts(os.path.join(args.out, f"seed{k}"),
+                                           dataclasses.replace(settings, seed=k))
+            if conflicts:
+                raise UsageError(f"--out {args.out!r}: seed{k} holds a sweep with other "
+                                 f"settings ({'; '.join(conflicts)}); rerun with those settings "
+                                 "to resume it, give --overwrite to replace it, or use another "
+                                 "folder")
     args.out_prepared = prepare_out(args.out, overwrite=args.overwrite, results=RESULT_FILES,
-                                    resumable=True, stale=("cases/*.json", "*.png"))
+                                    resumable=True, stale=(
+                                        "cases/*.json", "*.png", "ensemble.csv", "seed*/*.json",
+                                        "seed*/*.csv", "seed*/*.png", "seed*/cases/*.json"))
 
 
 def sweep_values(text, name, lo, hi, lo_open, hi_open):
@@ -161,19 +186,32 @@ def run_sweep_command(args, cases, kind) -> int:
                  f"dask LocalCluster, {args.workers} workers" if args.workers else "this process")
         progress(f"jaxgrow {kind}: {len(cases)} cases on a {settings.n_theta}×{settings.n_r} mesh "
                  f"({where}); results in {args.out}")
+    seeds = [settings.seed] if args.seeds is None else list(range(args.seeds))
+    by_seed = {}
     try:
-        results = run_sweep(cases, settings, args.out, method=args.method,
-                            batch_size=args.batch_size or 0, client=client, progress=progress,
-                            case_progress=progress if args.verbose else None, argv=sys.argv)
+        for k in seeds:
+            folder = args.out if args.seeds is None else os.path.join(args.out, f"seed{k}")
+            if progress and args.seeds is not None:
+                progress(f"jaxgrow {kind}: ensemble member {k + 1} of {len(seeds)} (seed {k})")
+            by_seed[k] = run_sweep(cases, dataclasses.replace(settings, seed=k), folder,
+                                   method=args.method, batch_size=args.batch_size or 0,
+                                   client=client, progress=progress,
+                                   case_progress=progress if args.verbose else None,
+                                   argv=sys.argv)
+            fig = (phase_figure if kind == "phase" else gap_figure)(
+                os.path.join(folder, "results.json"), os.path.join(folder, f"{kind}.png"))
     finally:
         if client is not None:
             client.close()
         if cluster is not None:
             cluster.close()
-    fig = (phase_figure if kind == "phase" else gap_figure)(
-        os.path.join(args.out, "results.json"), os.path.join(args.out, f"{kind}.png"))
-    _print_table(results)
-    print(f"wrote {args.out}/results.json, results.csv, {os.path.basename(fig)}, cases/*.json")
+    results = [r for k in seeds for r in by_seed[k]]
+    if args.seeds is None:
+        _print_table(results)
+        print(f"wrote {args.out}/results.json, results.csv, {os.path.basename(fig)}, "
+              "cases/*.json")
+    else:
+        _write_ensemble(args, settings, by_seed)
     bad = [r for r in results if not r["complete"]]
     if bad:
         print(f"jaxgrow {kind}: {len(bad)} of {len(results)} cases did not finish "
@@ -181,6 +219,29 @@ def run_sweep_command(args, cases, kind) -> int:
                                                             for r in bad), file=sys.stderr)
         return 1
     return 0
+
+
+def _write_ensemble(args, settings, by_seed):
+    """ensemble.json/.csv and ensemble.png of the members' sweeps; the table printed."""
+    from ..ensemble import summarize, write_ensemble
+    from ..figures import ensemble_figure
+    from ..sweep_files import result_row
+
+    rows = summarize({k: [result_row(r) for r in res] for k, res in by_seed.items()})
+    shared = {k: v for k, v in settings.as_dict().items() if k != "seed"}
+    write_ensemble(args.out, shared, sorted(by_seed), rows)
+    ensemble_figure(os.path.join(args.out, "ensemble.json"),
+                    os.path.join(args.out, "ensemble.png"))
+    f = lambda v: "-" if v is None else f"{v:.4f}"  # noqa: E731
+    print(f"{'A/B':>6} {'δ/h':>6} {'members':>7}  phases (fraction of complete members)"
+          f"{'':>6} crease min–max     detach min–max")
+    for r in rows:
+        fr = ", ".join(f"{p} {v:.2f}" for p, v in r["phase_fractions"].items()) or "-"
+        print(f"{r['ab']:6.3f} {r['gap']:6.3f} {r['complete']:>3}/{r['members']:<3}  {fr:<42} "
+              f"{f(r['g_crease_min'])}–{f(r['g_crease_max'])}  "
+              f"{f(r['g_detach_min'])}–{f(r['g_detach_max'])}")
+    print(f"wrote {args.out}/ensemble.json, ensemble.csv, ensemble.png, and each member's "
+          f"sweep in {args.out}/seed0 … seed{max(by_seed)}")
 
 
 def _print_table(results):

@@ -1,0 +1,92 @@
+"""jaxgrow.ensemble and ``jaxgrow phase --seeds``: one sweep per imperfection seed, summarised
+per case (phase fractions, event spreads)."""
+
+import csv
+import json
+
+import pytest
+
+from jaxgrow.cli import main
+from jaxgrow.ensemble import summarize
+
+
+def _row(ab, phase, crease=None, detach=None, complete=True):
+    return {"key": f"ab{ab:.4f}_gap0.0000", "ab": ab, "gap": 0.0, "phase": phase,
+            "complete": complete, "g_crease": crease, "g_detach": detach}
+
+
+def test_fractions_and_spreads_count_the_complete_members_only():
+    rows = summarize({
+        0: [_row(0.6, "crease", 1.17), _row(0.9, "detach", detach=1.80)],
+        1: [_row(0.6, "crease", 1.19), _row(0.9, "detach", detach=1.84)],
+        2: [_row(0.6, "crease-then-detach", 1.18, 1.30), _row(0.9, "detach", detach=1.82)],
+        3: [_row(0.6, "undetermined", complete=False), _row(0.9, "detach", detach=1.90)],
+    })
+    a, b = rows
+    assert (a["members"], a["complete"]) == (4, 3)
+    assert a["phase_fractions"] == pytest.approx({"crease": 2 / 3, "crease-then-detach": 1 / 3})
+    assert a["majority_phase"] == "crease" and not a["robust"]
+    assert a["seeds_by_phase"] == {"crease": [0, 1], "crease-then-detach": [2]}
+    assert (a["g_crease_n"], a["g_crease_min"], a["g_crease_median"], a["g_crease_max"]) == \
+        (3, 1.17, 1.18, 1.19)
+    assert a["g_detach_n"] == 1 and a["g_detach_median"] == 1.30
+    assert b["robust"] and b["phase_fractions"] == {"detach": 1.0}
+    assert b["g_detach_median"] == pytest.approx(1.83) and b["g_crease_n"] == 0
+    assert b["g_crease_min"] is None
+
+
+def _fake_batches(monkeypatch):
+    """run_batch replaced by a stand-in whose phase and events depend on the seed: A/B 0.6
+    creases for seeds 0 and 1 and creases then detaches for seed 2; A/B 0.9 detaches."""
+    from jaxgrow import sweep
+
+    def run_batch(cases, settings, method="vmap", progress=None):
+        out = []
+        for c in cases:
+            r = sweep._failed_case(c, settings, "")
+            s = settings.seed
+            phase = ("detach" if c.ab > 0.8 else "crease" if s < 2 else "crease-then-detach")
+            r.update(status="complete", complete=True, phase=phase, g_end=1.2,
+                     events=dict(r["events"], crease=None if c.ab > 0.8 else 1.16 + 0.01 * s,
+                                 detach=1.8 + 0.01 * s if c.ab > 0.8 else
+                                 (1.3 if s == 2 else None)))
+            r["timing"] = {}
+            out.append(r)
+        return out
+    monkeypatch.setattr(sweep, "run_batch", run_batch)
+
+
+def test_cli_phase_seeds_writes_each_member_and_the_ensemble(tmp_path, capsys, monkeypatch):
+    _fake_batches(monkeypatch)
+    out = tmp_path / "ens"
+    code = main(["phase", "--ab", "0.6,0.9", "--seeds", "3", "--n-theta", "32", "--n-r", "4",
+                 "--quiet", "--out", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0
+    for k in range(3):
+        member = json.loads((out / f"seed{k}" / "results.json").read_text())
+        assert member["settings"]["seed"] == k and (out / f"seed{k}" / "phase.png").exists()
+    ens = json.loads((out / "ensemble.json").read_text())
+    assert ens["seeds"] == [0, 1, 2] and "seed" not in ens["settings"]
+    a, b = ens["cases"]
+    assert a["phase_fractions"] == pytest.approx({"crease": 2 / 3, "crease-then-detach": 1 / 3})
+    assert (a["g_crease_min"], a["g_crease_max"]) == pytest.approx((1.16, 1.18))
+    assert b["robust"] and b["g_detach_median"] == pytest.approx(1.81)
+    with open(out / "ensemble.csv") as fh:
+        table = list(csv.DictReader(fh))
+    assert table[0]["phase_fractions"] == "crease:0.6667;crease-then-detach:0.3333"
+    assert table[1]["robust"] == "True" and table[1]["g_crease_min"] == ""
+    assert (out / "ensemble.png").stat().st_size > 1000
+    assert "crease 0.67, crease-then-detach 0.33" in printed
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--seeds", "1"], "--seeds must lie in [2, 64]"),
+    (["--seeds", "3", "--seed", "2"], "neither --seed nor --mode"),
+    (["--seeds", "3", "--imperfection", "0"], "give --imperfection > 0"),
+])
+def test_cli_seeds_options_are_checked_in_one_line(tmp_path, capsys, argv, needle):
+    code = main(["phase", "--ab", "0.6", *argv, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
