@@ -62,9 +62,9 @@ class OnsetResult:
     down to the fold: ``g``, ``energy_new``, ``energy_old`` (the wall-supported branch at the
     same g), ``delta`` = new − old, ``max_distance`` (largest nodal distance between the
     two states, B), ``tries`` (every Newton solve of the continuation, kept or lost: its
-    ``g``, ``newton_iterations`` and ``newton_status``), ``sharp_nodes`` (inner nodes whose lumen-side angle is below 90°, the
-    crease event's test: one per closed crease tip, so a change along the branch means a
-    crease opened or closed) and ``min_groove_angle_deg``. ``status``: "ok"; "incomplete"
+    ``g``, ``newton_iterations`` and ``newton_status``), ``sharp_nodes`` (inner nodes whose
+    lumen-side angle is below 90°, the crease event's test: one per closed crease tip, so a
+    change along the branch means a crease opened or closed) and ``min_groove_angle_deg``. ``status``: "ok"; "incomplete"
     (a fold or a Maxwell g not found, see ``message``); or "failed" with ``message``.
     ``start_state``: the new branch's first state on this mesh (a
     :class:`jaxgrow.transfer.MeshState`), from which a finer mesh's onset can start.
@@ -148,8 +148,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
                  dimple_width: float | None = None, dg: float = 0.01,
                  dg_back: float = 0.005, fold_tol: float = 1e-4, separation: float = 1e-3,
                  past_event: int = 2, homotopy_steps: int = 4, g_min: float | None = None,
-                 max_steps: int = 400, branch_iterations: int | None = None,
-                 base_mesh=None, start=None,
+                 max_steps: int = 400, base_mesh=None, start=None,
                  progress: Callable[[str], None] | None = None, **tube_kwargs) -> OnsetResult:
     """Fold and Maxwell g of the ``kind`` ("crease" or "detach") branch of a tube A/B = ab
     with initial gap δ/h = gap on an n_theta × n_r mesh; see the module docstring.
@@ -166,15 +165,13 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     g_max: the forward run's last g (the event must happen below it); dg: its step;
     dg_back: the first step down the new branch (lengthened up to 4 dg_back after easy
     steps, halved each time the branch is lost; once a try has fallen onto the axisymmetric
-    branch, halved after every try: a bisection of the fold); fold_tol: the step below which the fold
-    counts as bracketed (g_fold is then the lowest g solved on the branch, and the branch
+    branch, halved after every try: a bisection of the fold); fold_tol: the step below which
+    the fold counts as bracketed (g_fold is then the lowest g solved on the branch, and the branch
     was lost at a try less than 2·fold_tol below it); separation: the smallest max nodal
     distance (units of B) from the axisymmetric state at the same g for a state to count as
     on the new branch, rigid rotations left out (:func:`branch_distance`); g_min: where the
     backward run gives up (default: the contact g, or 1); max_steps: its cap on Newton
-    solves; branch_iterations: a cap on each of its Newton solves' iterations (default: the
-    solver's own), so that a try past the fold, which Newton carries all the way onto the
-    axisymmetric branch, is given up early (a lost try either way). base_mesh: a perfect mesh of A/B = ab to use instead of ``annulus_mesh(ab,
+    solves. base_mesh: a perfect mesh of A/B = ab to use instead of ``annulus_mesh(ab,
     n_theta, n_r, grading, clustering)``, e.g. :func:`jaxgrow.mesh.banded_annulus_mesh`,
     refined toward the inner surface in both directions. start: a
     :class:`jaxgrow.transfer.MeshState` on the new branch (e.g. a coarser mesh's
@@ -324,7 +321,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
             lost = f"reached g_min={g_min} without losing the branch"
             break
         y_pred = tube.predict(y_b, g_list[-1], g_try, y_prev, g_prev)
-        st, _, _ = tube.solve_contact(y_pred, g=g_try, max_iterations=branch_iterations)
+        st, _, _ = tube.solve_contact(y_pred, g=g_try)
         n_solves += 1
         tries.append((g_try, int(st.iteration), int(st.status)))
         ok = int(st.status) == NewtonStatus.CONVERGED

@@ -131,7 +131,7 @@ def _validate(args):
     single = bool(args.levels) or args.start is not None
     if args.meshes is None:
         args.meshes = 1 if single else 3
-    from ..onset_sequence import MAX_MESHES
+    from ..onset_sequence import MAX_MESHES, level_meshes
 
     if not 1 <= args.meshes <= MAX_MESHES:
         raise UsageError(f"--meshes must lie in [1, {MAX_MESHES}]; got {args.meshes}")
@@ -151,13 +151,12 @@ def _validate(args):
     else:
         args.n_r = (16 if args.meshes == 1 else 8) if args.n_r is None else args.n_r
         check_mesh(args.n_theta, args.n_r)
-        finest = 2 ** (args.meshes - 1)
+        nt, nr = level_meshes(args.n_theta, args.n_r, args.meshes)[-1]
         try:
-            check_mesh(args.n_theta * finest, args.n_r * finest)
+            check_mesh(nt, nr)
         except UsageError as e:
-            raise UsageError(f"--meshes {args.meshes}: the finest mesh, "
-                             f"{args.n_theta * finest}×{args.n_r * finest}, is out of range "
-                             f"({e})") from None
+            raise UsageError(f"--meshes {args.meshes}: the finest mesh, {nt}×{nr}, is out of "
+                             f"range ({e})") from None
     if not 0.0 <= args.imperfection <= 0.2:
         raise UsageError(f"--imperfection must lie in [0, 0.2]; got {args.imperfection}")
     check_kappa(args.kappa)
@@ -168,9 +167,9 @@ def _validate(args):
         raise UsageError(f"--past-event must lie in [1, 50]; got {args.past_event}")
     base_mesh = _banded_mesh(args)
     args.n_r = 16 if args.n_r is None else args.n_r  # not used with --levels
-    finest = 2 ** (args.meshes - 1)
-    check_memory(base_mesh.n_dofs if base_mesh is not None
-                 else 2 * args.n_theta * finest * (args.n_r * finest + 1), self_contact=True)
+    nt, nr = level_meshes(args.n_theta, args.n_r, args.meshes)[-1]
+    check_memory(base_mesh.n_dofs if base_mesh is not None else 2 * nt * (nr + 1),
+                 self_contact=True)
     g_close = float(theory.g_close(args.ab, args.gap))
     g_max = 0.97 * g_close if args.g_max is None else args.g_max
     if not float(theory.g_contact(args.ab, args.gap)) < g_max < g_close:
