@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
+import jax.scipy.linalg  # noqa: F401  (cho_solve)
 import numpy as np
 
 from jaxgrow import theory
@@ -148,9 +149,67 @@ class RingSolve:
     lobe_depth: float
 
 
-def _energy_fns(n, wall):
+#: outcome codes of the compiled Newton loop, and their messages
+_CONVERGED, _ROUNDOFF, _NO_DECREASE, _NON_FINITE, _MAX_ITER = range(5)
+
+
+def _absolute_eigen_step(h, g):
+    """−|H|⁻¹ g, |H| the Hessian with its eigenvalues replaced by their absolute values
+    (floored at 1e-10 of the largest): a descent direction where H is indefinite."""
+    w, v = jnp.linalg.eigh(h)
+    floor = 1e-10 * jnp.max(jnp.abs(w))
+    return -(v @ ((v.T @ g) / jnp.maximum(jnp.abs(w), floor)))
+
+
+def _newton_loop(n, wall):
+    """The compiled Newton iteration of :func:`solve_ring` for N = ``n`` nodes: one XLA
+    program per (N, wall), with the ring, pressure and tolerances as traced arguments."""
     f = lambda y, r, p: _energy(y.reshape(n, 2), r, p, wall)  # noqa: E731
-    return jax.jit(f), jax.jit(jax.grad(f)), jax.jit(jax.hessian(f))
+    grad, hess = jax.grad(f), jax.hessian(f)
+
+    def run(y0, r, p, scale, tol, max_iter, max_step):
+        def line_search(y, e, step, alpha, slope):
+            def cond(c):
+                a, e_new = c
+                ok = jnp.isfinite(e_new) & (e_new <= e + 1e-4 * a * slope)
+                return (a > 1e-12) & ~ok
+
+            def body(c):
+                a = 0.5 * c[0]
+                return a, f(y + a * step, r, p)
+
+            return jax.lax.while_loop(cond, body, (alpha, f(y + alpha * step, r, p)))
+
+        def cond(c):
+            return c[3] < 0
+
+        def body(c):
+            y, e, it, _ = c
+            it = it + 1
+            g = grad(y, r, p)
+            res = jnp.linalg.norm(g) / scale
+            h = hess(y, r, p)
+            chol = jnp.linalg.cholesky(h)
+            step = jax.lax.cond(jnp.all(jnp.isfinite(chol)),
+                                lambda: -jax.scipy.linalg.cho_solve((chol, True), g),
+                                lambda: _absolute_eigen_step(h, g))
+            longest = jnp.max(jnp.linalg.norm(step.reshape(n, 2), axis=1))
+            alpha, e_new = line_search(y, e, step, jnp.minimum(1.0, max_step / longest),
+                                       g @ step)
+            searched = alpha > 1e-12
+            code = jnp.where(~jnp.isfinite(res), _NON_FINITE,
+                   jnp.where(res <= tol, _CONVERGED,
+                   jnp.where(~searched, jnp.where(res <= ROUNDOFF_RESIDUAL, _ROUNDOFF,
+                                                  _NO_DECREASE),
+                   jnp.where(it >= max_iter, _MAX_ITER, -1))))
+            move = (code < 0) | (code == _MAX_ITER)
+            return (jnp.where(move, y + alpha * step, y), jnp.where(move, e_new, e), it,
+                    code)
+
+        e0 = f(y0, r, p)
+        return jax.lax.while_loop(cond, body, (y0, e0, 0, -1))
+
+    return jax.jit(run), jax.jit(grad)
 
 
 _FNS: dict = {}
@@ -159,51 +218,32 @@ _FNS: dict = {}
 def solve_ring(x0, ring: Ring, pressure: float = 0.0, wall: bool = True, tol: float = 1e-9,
                max_iter: int = 200, max_move: float = 0.25) -> RingSolve:
     """Newton's method with a backtracking line search on the energy, from ``x0`` (N, 2),
-    along the Hessian's eigenvectors with the absolute values of its eigenvalues (a descent
-    direction where the Hessian is indefinite), no node moving more than ``max_move`` t in a
+    the Newton step where the Hessian is positive definite (Cholesky) and otherwise the step
+    along its eigenvectors with the absolute values of its eigenvalues, no node moving more than ``max_move`` t in a
     step. Converged when |∇E| ≤ tol K ℓ, or when the line search finds no decrease with
     |∇E| ≤ ROUNDOFF_RESIDUAL K ℓ (the wall penalty's round-off floor); otherwise, or at a
-    non-finite value, it ends unconverged with the reason."""
+    non-finite value, it ends unconverged with the reason. The iteration runs as one
+    compiled loop."""
     require_float64()
     x0 = np.asarray(x0, dtype=float)
     n = x0.shape[0]
     if (n, wall) not in _FNS:
-        _FNS[n, wall] = _energy_fns(n, wall)
-    fe, fg, fh = _FNS[n, wall]
+        _FNS[n, wall] = _newton_loop(n, wall)
+    run, grad = _FNS[n, wall]
     r, p = _ring_array(ring), jnp.asarray(float(pressure))
     scale = ring.stretching * ring.natural_length / n
-    y = jnp.asarray(x0.reshape(-1))
-    e = float(fe(y, r, p))
-    message, ok, it = f"no convergence in {max_iter} iterations", False, 0
-    for it in range(1, max_iter + 1):
-        g = fg(y, r, p)
-        res = float(jnp.linalg.norm(g)) / scale
-        if not np.isfinite(res):
-            message = "non-finite gradient"
-            break
-        if res <= tol:
-            ok, message = True, "converged"
-            break
-        w, v = jnp.linalg.eigh(fh(y, r, p))
-        floor = 1e-10 * float(jnp.max(jnp.abs(w)))
-        step = -(v @ ((v.T @ g) / jnp.maximum(jnp.abs(w), floor)))
-        longest = float(jnp.max(jnp.linalg.norm(step.reshape(n, 2), axis=1)))
-        alpha, slope = min(1.0, max_move * ring.thickness / longest), float(g @ step)
-        while alpha > 1e-12:
-            e_new = float(fe(y + alpha * step, r, p))
-            if np.isfinite(e_new) and e_new <= e + 1e-4 * alpha * slope:
-                break
-            alpha *= 0.5
-        else:
-            ok = res <= ROUNDOFF_RESIDUAL
-            message = ("converged to round-off" if ok else
-                       f"the line search found no decrease (residual {res:.1e})")
-            break
-        y, e = y + alpha * step, e_new
+    y, e, it, code = run(jnp.asarray(x0.reshape(-1)), r, p, scale, tol, max_iter,
+                         max_move * ring.thickness)
+    code, it = int(code), int(it)
+    res = float(jnp.linalg.norm(grad(y, r, p))) / scale
+    message = {_CONVERGED: "converged", _ROUNDOFF: "converged to round-off",
+               _NO_DECREASE: f"the line search found no decrease (residual {res:.1e})",
+               _NON_FINITE: "non-finite gradient",
+               _MAX_ITER: f"no convergence in {max_iter} iterations"}[code]
     x = np.asarray(y).reshape(n, 2)
-    res = float(jnp.linalg.norm(fg(y, r, p))) / scale
     depth = (ring.confinement - float(np.min(np.linalg.norm(x, axis=1)))) / ring.thickness
-    return RingSolve(x=x, energy=e, residual=res, iterations=it, converged=ok, message=message,
+    return RingSolve(x=x, energy=float(e), residual=res, iterations=it,
+                     converged=code in (_CONVERGED, _ROUNDOFF), message=message,
                      lobe_depth=depth)
 
 
