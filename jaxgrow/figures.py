@@ -258,10 +258,14 @@ def evolution_figures(out_dir, quick=False, progress=None, runs=EVOLUTION_RUNS,
                           json_name=json_name, jobs=jobs)
 
 
-def ensemble_figure(ensemble_json, out_png):
+def ensemble_figure(ensemble_json, out_png, energy_json=None):
     """An ensemble of sweeps (:mod:`jaxgrow.ensemble`): per case, the fraction of members in
     each phase (stacked bars) and the spread of the crease and detachment g over the members
-    (median, with bars from min to max), against A/B (or δ/h where the cases share one A/B)."""
+    (median, with bars from min to max), against A/B (or δ/h where the cases share one A/B).
+    With ``energy_json`` (:func:`jaxgrow.energy_phase.write_energy`), the energy-based phase
+    of each A/B as a row of squares above the bars, and Hong's crease threshold and the ring
+    model's detachment Maxwell g (with its error; hollow where outside the ring's
+    validity) beside the events."""
     data = _load_rows(ensemble_json)
     rows = data["cases"]
     axis = "gap" if len({r["ab"] for r in rows}) == 1 and len(rows) > 1 else "ab"
@@ -289,11 +293,34 @@ def ensemble_figure(ensemble_json, out_png):
         if np.isfinite(med).any():
             bx.errorbar(x, med, yerr=[med - lo, hi - med], fmt=mark, capsize=3, ms=4,
                         label=f"{event} g (median, min–max)")
+    if energy_json is not None:
+        _energy_overlay(ax, bx, _load_rows(energy_json)["cases"])
     bx.set_xlabel(ax.get_xlabel())
     bx.set_ylabel("growth ratio g")
     bx.legend(fontsize=7)
     st = data["settings"]
     save(fig, out_png, caption=f"{len(data['seeds'])} imperfection seeds, amplitude "
          f"{st['imperfection']:g} h, mesh {st['n_theta']}×{st['n_r']}: left, the phase of each "
-         "member; right, the spread of the events over the members that saw them.")
+         "member; right, the spread of the events over the members that saw them."
+         + (" Squares: the energy-based phase (white: undetermined); dashed: Hong's crease "
+            "threshold; diamonds: the ring model's detachment Maxwell g." if energy_json
+            else ""))
     return out_png
+
+
+def _energy_overlay(ax, bx, cases):
+    """The energy-based phases (squares at the top of ``ax``) and Maxwell points (on ``bx``)."""
+    x = np.array([c["ab"] for c in cases])
+    ax.scatter(x, np.full(len(x), 1.08), marker="s", s=40, edgecolors="0.3",
+               c=[PHASE_COLOURS.get(c["phase"], "#ffffff") for c in cases],
+               label="energy-based (top row)")
+    ax.set_ylim(0, 1.4)
+    ax.legend(fontsize=7, ncol=3, loc="upper center")
+    bx.plot(x, [c["g_crease_hong"] for c in cases], "k--", lw=1, label="crease, Hong")
+    for applies, face in ((True, "C3"), (False, "none")):
+        sel = [c for c in cases if c["g_detach_ring"] is not None and c["ring_applies"] == applies]
+        if sel:
+            bx.errorbar([c["ab"] for c in sel], [c["g_detach_ring"] for c in sel],
+                        yerr=[c["g_detach_error"] or 0.0 for c in sel], fmt="D", ms=4,
+                        mfc=face, mec="C3", ecolor="C3", capsize=2,
+                        label="detach Maxwell, ring" + ("" if applies else " (outside validity)"))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .common import check_geometry, number
+from .common import UsageError, check_geometry, number
 from .sweeps import add_sweep_options, run_sweep_command, sweep_values
 
 
@@ -13,6 +13,11 @@ def add_parser(subparsers):
     ph.add_argument("--ab", required=True, help="A/B values: start:stop:count or a,b,c, each in (0, 1)")
     ph.add_argument("--gap", type=number(), default=0.0, help="gap δ/h ≥ 0 for every case (default 0)")
     add_sweep_options(ph)
+    ph.add_argument("--energy", action="store_true",
+                    help="also the energy-based phase per A/B (Hong's crease threshold against "
+                    "the ring model's detachment Maxwell point, jaxgrow.energy_phase; about "
+                    "10–60 s per A/B ≥ 0.7): writes energy.json/.csv, and with the forward "
+                    "phases' boundaries as intervals; needs --gap 0")
     ph.set_defaults(func=run)
     return ph
 
@@ -21,5 +26,7 @@ def run(args) -> int:
     from ..sweep import Case
 
     check_geometry(0.5, args.gap)
+    if args.energy and args.gap > 0:
+        raise UsageError("--energy needs --gap 0: the ring model behind it has no gap to the wall")
     abs_ = sweep_values(args.ab, "--ab", 0.0, 1.0, lo_open=True, hi_open=True)
     return run_sweep_command(args, [Case(round(a, 10), args.gap) for a in abs_], "phase")

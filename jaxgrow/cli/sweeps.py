@@ -5,6 +5,7 @@ figure. Resumable: rerun with the same ``--out``."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 import sys
@@ -211,7 +212,14 @@ def run_sweep_command(args, cases, kind) -> int:
         print(f"wrote {args.out}/results.json, results.csv, {os.path.basename(fig)}, "
               "cases/*.json")
     else:
-        _write_ensemble(args, settings, by_seed)
+        ensemble_rows = _write_ensemble(args, settings, by_seed)
+    if getattr(args, "energy", False):
+        if args.seeds is None:
+            forward = [{"ab": r["case"]["ab"], "phase": r["phase"] if r["complete"] else None}
+                       for r in results]
+        else:
+            forward = [{"ab": r["ab"], "phase": r["majority_phase"]} for r in ensemble_rows]
+        _write_energy(args, sorted({r["case"]["ab"] for r in results}), forward, progress)
     bad = [r for r in results if not r["complete"]]
     if bad:
         print(f"jaxgrow {kind}: {len(bad)} of {len(results)} cases did not finish "
@@ -242,6 +250,37 @@ def _write_ensemble(args, settings, by_seed):
               f"{f(r['g_detach_min'])}–{f(r['g_detach_max'])}")
     print(f"wrote {args.out}/ensemble.json, ensemble.csv, ensemble.png, and each member's "
           f"sweep in {args.out}/seed0 … seed{max(by_seed)}")
+    return rows
+
+
+def _write_energy(args, abs_, forward, progress):
+    """energy.json/.csv: the energy-based phase of each A/B, its boundaries and those of
+    the forward phases, as intervals; the table printed."""
+    from ..energy_phase import energy_phase, write_energy
+
+    phases = []
+    for k, ab in enumerate(abs_):
+        if progress:
+            progress(f"jaxgrow phase: energy-based phase of A/B = {ab:g} ({k + 1} of {len(abs_)})")
+        phases.append(energy_phase(ab))
+    fj, _ = write_energy(args.out, phases, forward)
+    if args.seeds is not None:
+        from ..figures import ensemble_figure
+
+        ensemble_figure(os.path.join(args.out, "ensemble.json"),
+                        os.path.join(args.out, "ensemble.png"), fj)
+    f = lambda v: "-" if v is None else f"{v:.4f}"  # noqa: E731
+    print(f"{'A/B':>6} {'energy phase':>13} {'crease Hong':>11} {'detach ring':>11} {'±':>7}  why")
+    for p in phases:
+        print(f"{p.ab:6.3f} {p.phase:>13} {f(p.g_crease_hong):>11} {f(p.g_detach_ring):>11} "
+              f"{f(p.g_detach_error):>7}  {p.message}")
+    with open(fj) as fh:
+        doc = json.load(fh)
+    for name, key in (("energy-based", "boundaries"), ("forward", "forward_boundaries")):
+        for b in doc.get(key, []):
+            print(f"{name} boundary: A/B in [{b['lower']:g}, {b['upper']:g}] "
+                  f"({b['below']} below, {b['above']} above)")
+    print(f"wrote {args.out}/energy.json, energy.csv")
 
 
 def _print_table(results):

@@ -1,0 +1,186 @@
+"""The energy-based phase of a confined growing tube: which instability's Maxwell point comes
+first on an imperfection-free tube.
+
+A forward run reports where an imperfect tube leaves its current state; the energy-based
+answer asks instead at which g another state first has the lower energy. Per A/B:
+
+- **crease**: Hong's threshold λr/λθ = 2.4 on the inner surface
+  (:func:`jaxgrow.theory.g_crease`), the zero-cell-size limit of the finite-element crease
+  Maxwell point (``jaxgrow onset --kind crease``: within 1 % of it at A/B = 0.6 and 0.65,
+  with an error estimate that covers the difference);
+- **detach**: the Maxwell point E_detached = E_attached of the reduced ring model
+  (:mod:`jaxgrow.elastica`) on two ring resolutions, N and 2N nodes. The error quoted is
+  the difference of the two plus the ring model's own error, δg ≈ :data:`RING_MODEL_ERROR`
+  (t/ρ)² g (t the grown thickness, ρ the midline's confinement radius at the Maxwell
+  point): the finite-element Maxwell points extrapolated to zero cell size lie below the
+  ring's by 0.22 (t/ρ)² g at A/B = 0.8, 0.24 (t/ρ)² g at 0.9 and 0.33 (t/ρ)² g at 0.95 (there
+  within the finite elements' own error). The ring model is used up to
+  t/ρ = :data:`RING_VALIDITY` at its Maxwell point, the thickest wall it has been compared
+  with the finite elements at (A/B = 0.8).
+
+The phase is ``detach`` where the ring model applies and its Maxwell g lies below Hong's
+by more than its error, ``crease`` where it lies above by more than its error, and
+``undetermined`` otherwise, with the reason: outside the ring model's validity (its value,
+if any, is kept as indicative), no detached state found, or the two within the error.
+A boundary between two A/B values of different phase is reported as the interval between
+them (:func:`boundaries`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from . import theory
+
+__all__ = ["EnergyPhase", "energy_phase", "boundaries", "RING_VALIDITY", "RING_MODEL_ERROR",
+           "RING_NODES",
+           "ENERGY_COLUMNS"]
+
+#: the largest t/ρ at the Maxwell point for which the ring model's value is used
+RING_VALIDITY = 0.26
+#: the ring model's error in the Maxwell g, in units of (t/ρ)² g
+RING_MODEL_ERROR = 0.25
+#: the coarse ring resolution; the fine one doubles it
+RING_NODES = 64
+
+#: columns of ``energy.csv``
+ENERGY_COLUMNS = ("ab", "gap", "phase", "g_crease_hong", "g_detach_ring", "g_detach_error",
+                  "g_detach_fold", "thickness_over_rho", "ring_applies", "message")
+
+
+@dataclass(frozen=True)
+class EnergyPhase:
+    """The energy-based phase of one tube (module docstring).
+
+    g_crease_hong: Hong's crease g. g_detach_ring: the ring model's Maxwell g on 2N nodes
+    (None where no detached state was found); g_detach_error: |g(2N) − g(N)| plus the ring
+    model's error RING_MODEL_ERROR (t/ρ)² g;
+    g_detach_levels: ((N, g_maxwell, g_fold), ...) per ring resolution; g_detach_fold: the
+    detached branch's fold on 2N nodes; thickness_over_rho: t/ρ at the Maxwell point;
+    ring_applies: t/ρ ≤ RING_VALIDITY there; phase: "crease", "detach" or "undetermined",
+    with the reason in ``message``."""
+
+    ab: float
+    gap: float
+    g_crease_hong: float
+    g_detach_ring: float | None
+    g_detach_error: float | None
+    g_detach_levels: tuple
+    g_detach_fold: float | None
+    thickness_over_rho: float | None
+    ring_applies: bool
+    phase: str
+    message: str
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        d["g_detach_levels"] = [list(v) for v in self.g_detach_levels]
+        return d
+
+
+def _ring_maxwell(ab: float, n: int):
+    """(g_maxwell, g_fold, t/ρ at the Maxwell point, message) of the ring model on n nodes.
+    The lobe is seeded at g = 1.2 first (a lobe seeded much higher can grow deep enough to
+    cross itself, which the ring model does not forbid), then at 1.3 and near lumen closure
+    where the lower starts find no detached state."""
+    from . import elastica as el
+
+    top = 1.0 + 0.9 * (float(theory.g_close(ab)) - 1.0)
+    starts = [g for g in (1.2, 1.3) if g < top] or [top]
+    for g_start in starts:
+        branch = el.detached_branch(ab, g_start, n=n)
+        if branch.g_maxwell is not None:
+            ring = el.ring_of_tube(ab, branch.g_maxwell)
+            return (branch.g_maxwell, branch.g_fold, ring.thickness / ring.confinement,
+                    branch.message)
+    return None, branch.g_fold, None, branch.message or "no Maxwell point on the branch"
+
+
+def energy_phase(ab: float, gap: float = 0.0, ring_nodes: int = RING_NODES) -> EnergyPhase:
+    """The energy-based phase of the tube A/B = ``ab`` with gap δ/h = ``gap`` (module
+    docstring), the ring model on ``ring_nodes`` and twice as many nodes. The ring model
+    has no gap: for ``gap`` > 0 the detachment side is undetermined."""
+    theory.validate_geometry(ab, gap)
+    if ring_nodes < 16 or ring_nodes % 2:
+        raise ValueError(f"ring_nodes must be an even number ≥ 16; got {ring_nodes}")
+    g_c = float(theory.g_crease(ab, gap))
+    base = {"ab": float(ab), "gap": float(gap), "g_crease_hong": g_c}
+    if gap > 0:
+        return EnergyPhase(**base, g_detach_ring=None, g_detach_error=None, g_detach_levels=(),
+                           g_detach_fold=None, thickness_over_rho=None, ring_applies=False,
+                           phase="undetermined",
+                           message="the ring model has no gap to the wall: detachment's "
+                                   "Maxwell point not computed")
+    levels = []
+    for n in (ring_nodes, 2 * ring_nodes):
+        g_m, g_f, ratio, msg = _ring_maxwell(ab, n)
+        levels.append((n, g_m, g_f, ratio, msg))
+    (n1, g1, _, _, msg1), (n2, g2, f2, ratio, msg2) = levels
+    kept = tuple((n, g_m, g_f) for n, g_m, g_f, _, _ in levels)
+    if g1 is None or g2 is None:
+        return EnergyPhase(**base, g_detach_ring=g2, g_detach_error=None, g_detach_levels=kept,
+                           g_detach_fold=f2, thickness_over_rho=ratio, ring_applies=False,
+                           phase="undetermined",
+                           message=f"the ring model found no detached state's Maxwell point "
+                                   f"({msg1 if g1 is None else msg2})")
+    err = abs(g2 - g1) + RING_MODEL_ERROR * ratio ** 2 * g2
+    applies = ratio <= RING_VALIDITY
+    row = dict(base, g_detach_ring=g2, g_detach_error=err, g_detach_levels=kept,
+               g_detach_fold=f2, thickness_over_rho=ratio, ring_applies=applies)
+    if not applies:
+        return EnergyPhase(**row, phase="undetermined",
+                           message=f"t/ρ = {ratio:.3f} at the ring's Maxwell point, beyond the "
+                                   f"ring model's validity ({RING_VALIDITY}); its value "
+                                   f"g = {g2:.4f} is indicative only")
+    if g2 + err < g_c:
+        return EnergyPhase(**row, phase="detach",
+                           message=f"detaching lowers the energy from g = {g2:.4f} ± {err:.4f}, "
+                                   f"below the crease threshold {g_c:.4f}")
+    if g2 - err > g_c:
+        return EnergyPhase(**row, phase="crease",
+                           message=f"creasing lowers the energy from g = {g_c:.4f}, below the "
+                                   f"detachment's Maxwell point {g2:.4f} ± {err:.4f}")
+    return EnergyPhase(**row, phase="undetermined",
+                       message=f"detachment's Maxwell point {g2:.4f} ± {err:.4f} and the crease "
+                               f"threshold {g_c:.4f} agree within the error")
+
+
+def boundaries(rows, key: str = "ab", phase: str = "phase") -> list[dict]:
+    """Phase boundaries as intervals: for rows sorted by ``key`` (dicts with ``key`` and a
+    phase under ``phase``), one {"lower", "upper", "below", "above"} per pair of neighbours
+    whose phases differ (None phases skipped), the boundary lying in [lower, upper]."""
+    pts = sorted((r[key], r[phase]) for r in rows if r.get(phase) is not None)
+    return [{"lower": a, "upper": b, "below": pa, "above": pb}
+            for (a, pa), (b, pb) in zip(pts, pts[1:]) if pa != pb]
+
+
+def write_energy(out_dir, phases: list[EnergyPhase], forward_rows=None) -> list[str]:
+    """``energy.json`` (the phases, their boundaries, and where ``forward_rows`` is given,
+    the boundaries of those rows' phases: the majority phase of an ensemble or the phase of
+    a single sweep, under the key ``phase``) and ``energy.csv`` (:data:`ENERGY_COLUMNS`) in
+    ``out_dir``; returns their paths."""
+    import csv
+    import io as _io
+    import os
+
+    from .io import atomic_write, write_json
+
+    rows = [p.as_dict() for p in sorted(phases, key=lambda p: (p.ab, p.gap))]
+    doc = {"what": "energy-based phase per A/B: Hong's crease threshold against the ring "
+                   "model's detachment Maxwell point (jaxgrow.energy_phase)",
+           "ring_validity_thickness_over_rho": RING_VALIDITY,
+           "ring_model_error": RING_MODEL_ERROR, "ring_nodes": [RING_NODES, 2 * RING_NODES],
+           "columns": list(ENERGY_COLUMNS), "cases": rows, "boundaries": boundaries(rows)}
+    if forward_rows is not None:
+        doc["forward_boundaries"] = boundaries(forward_rows)
+    fj = os.path.join(out_dir, "energy.json")
+    write_json(fj, doc)
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(ENERGY_COLUMNS)
+    for r in rows:
+        w.writerow(["" if r[k] is None else r[k] for k in ENERGY_COLUMNS])
+    fc = os.path.join(out_dir, "energy.csv")
+    with atomic_write(fc) as fh:
+        fh.write(buf.getvalue())
+    return [fj, fc]
