@@ -67,6 +67,7 @@ nav:
       - api/inverse.md
       - api/sweep.md
       - api/ensemble.md
+      - api/energy_phase.md
       - api/stability.md
       - api/wrinkling.md
       - api/onset.md

@@ -302,9 +302,10 @@ def detached_branch(ab: float, g_start: float, n: int = 256, dg: float = 0.01,
                     wall_stiffness: float = WALL_STIFFNESS) -> DetachedBranch:
     """Seed a lobe at ``g_start`` (:func:`lobe_nodes`), solve, then step down in g by ``dg``
     from each solved state; a step whose solve fails or falls back onto the wall (lobe depth
-    below LOBE_DEPTH) is halved, until it is under ``fold_tol``: the fold. g_maxwell: where
-    E_detached − E_attached changes sign along the branch, located by regula falsi on fresh
-    solves between the two branch points around it."""
+    below LOBE_DEPTH) is halved, until it is under ``fold_tol``: the fold. A step past first
+    contact is halved as well. g_maxwell: where E_detached − E_attached changes sign along
+    the branch, located by regula falsi on fresh solves between the two branch points
+    around it."""
     out = DetachedBranch(ab=float(ab), n=int(n))
     ring = ring_of_tube(ab, g_start, mu, wall_stiffness)
     st = solve_ring(lobe_nodes(n, ring, seed_depth, seed_width), ring)
@@ -331,9 +332,12 @@ def detached_branch(ab: float, g_start: float, n: int = 256, dg: float = 0.01,
     while len(out.g) < max_points:
         g_try = g - step
         if g_try < 1.0 or g_try <= theory.g_contact(ab):
-            out.message = f"the branch reaches g = {g:.5f} without a fold (contact at " \
-                          f"{theory.g_contact(ab):.4f})"
-            break
+            step *= 0.5  # a step past first contact: shorten it, the fold may lie before
+            if step < fold_tol:
+                out.message = f"the branch reaches g = {g:.5f} without a fold (contact at " \
+                              f"{theory.g_contact(ab):.4f})"
+                break
+            continue
         ring = ring_of_tube(ab, g_try, mu, wall_stiffness)
         st = solve_ring(x * (ring.confinement / out_rho[-1]), ring)
         if st.converged and st.lobe_depth >= LOBE_DEPTH:

@@ -100,6 +100,7 @@ CASES = [
     ("option without effect", "onset --ab 0.6 --kind crease --overwrite"),
     ("option without effect", "phase --ab 0.6 --seeds 3 --seed 2 --out {new}"),
     ("not available", "onset --ab 0.6 --kind crease --levels 1 --volumetric quad"),
+    ("not available", "phase --ab 0.6 --gap 0.5 --energy --out {new}"),
     ("not available", "onset --ab 0.6 --kind crease --levels 1 --meshes 2"),
     ("option without effect", "onset --ab 0.9 --kind crease --from-ring 1.2"),
     ("upper bound", "onset --ab 0.9 --kind detach --from-ring 3"),
