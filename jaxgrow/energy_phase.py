@@ -13,7 +13,7 @@ answer asks instead at which g another state first has the lower energy. Per A/B
   the difference of the two plus the ring model's own error, δg ≈ :data:`RING_MODEL_ERROR`
   (t/ρ)² g (t the grown thickness, ρ the midline's confinement radius at the Maxwell
   point): the finite-element Maxwell points extrapolated to zero cell size lie below the
-  ring's by 0.21 (t/ρ)² g at A/B = 0.8, 0.23 (t/ρ)² g at 0.9 and 0.33 (t/ρ)² g at 0.95 (there
+  ring's by 0.21, 0.22, 0.23 and 0.33 (t/ρ)² g at A/B = 0.8, 0.85, 0.9 and 0.95 (the last
   within the finite elements' own error). The ring model is used up to
   t/ρ = :data:`RING_VALIDITY` at its Maxwell point, the thickest wall it has been compared
   with the finite elements at (A/B = 0.8).
