@@ -115,3 +115,22 @@ def test_tube_built_on_a_lobe_is_an_admissible_finite_element_state():
     steiner = area(lobe.x) - perimeter * d + np.pi * d ** 2
     assert area(inner) == pytest.approx(steiner, rel=0.03)
     assert area(inner) < 0.8 * np.pi * float(theory.inner_radius(g, ab)) ** 2  # a deep lobe
+
+
+def test_thinnest_tube_branch_is_followed_past_coarse_steps_to_its_fold():
+    """A/B = 0.95 with steps of 0.02 from g = 1.3: the step that would pass first contact
+    (g = 1) is shortened, and the branch ends at its fold, which agrees with the finite
+    elements' fold extrapolated to zero cell size (committed, a second method) within the
+    latter's error estimate."""
+    import json
+    import os
+
+    path = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "results", "onset",
+                        "ab0.95_detach_ring_meshes3", "onset.json")
+    with open(path) as fh:
+        fe = json.load(fh)
+    b = el.detached_branch(0.95, 1.3, n=64, dg=0.02)
+    assert b.status == "ok", b.message
+    assert 1.0 < b.g_fold < 1.02 and b.g_fold < b.g_maxwell
+    assert abs(b.g_fold - fe["g_fold"]) <= fe["g_fold_error"]
+    assert abs(b.g_maxwell - fe["g_maxwell"]) <= fe["g_maxwell_error"]
