@@ -28,13 +28,16 @@ them (:func:`boundaries`).
 
 from __future__ import annotations
 
+import csv
+import io as _io
+import os
 from dataclasses import asdict, dataclass
 
 from . import theory
+from .io import atomic_write, write_json
 
-__all__ = ["EnergyPhase", "energy_phase", "boundaries", "RING_VALIDITY", "RING_MODEL_ERROR",
-           "RING_NODES",
-           "ENERGY_COLUMNS"]
+__all__ = ["EnergyPhase", "energy_phase", "boundaries", "write_energy", "RING_VALIDITY",
+           "RING_MODEL_ERROR", "RING_NODES", "ENERGY_COLUMNS"]
 
 #: the largest t/ρ at the Maxwell point for which the ring model's value is used
 RING_VALIDITY = 0.26
@@ -159,12 +162,6 @@ def write_energy(out_dir, phases: list[EnergyPhase], forward_rows=None) -> list[
     the boundaries of those rows' phases: the majority phase of an ensemble or the phase of
     a single sweep, under the key ``phase``) and ``energy.csv`` (:data:`ENERGY_COLUMNS`) in
     ``out_dir``; returns their paths."""
-    import csv
-    import io as _io
-    import os
-
-    from .io import atomic_write, write_json
-
     rows = [p.as_dict() for p in sorted(phases, key=lambda p: (p.ab, p.gap))]
     doc = {"what": "energy-based phase per A/B: Hong's crease threshold against the ring "
                    "model's detachment Maxwell point (jaxgrow.energy_phase)",
