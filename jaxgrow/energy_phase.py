@@ -23,7 +23,7 @@ by more than its error, ``crease`` where it lies above by more than its error, a
 ``undetermined`` otherwise, with the reason: outside the ring model's validity (its value,
 if any, is kept as indicative), no detached state found, or the two within the error.
 A boundary between two A/B values of different phase is reported as the interval between
-them (:func:`boundaries`).
+them (:func:`jaxgrow.sweep_files.phase_boundaries`).
 """
 
 from __future__ import annotations
@@ -34,9 +34,10 @@ import os
 from dataclasses import asdict, dataclass
 
 from . import theory
-from .io import atomic_write, write_json
+from .io import atomic_write, provenance, write_json
+from .sweep_files import phase_boundaries
 
-__all__ = ["EnergyPhase", "energy_phase", "boundaries", "write_energy", "RING_VALIDITY",
+__all__ = ["EnergyPhase", "energy_phase", "write_energy", "RING_VALIDITY",
            "RING_MODEL_ERROR", "RING_NODES", "ENERGY_COLUMNS"]
 
 #: the largest t/ρ at the Maxwell point for which the ring model's value is used
@@ -84,12 +85,12 @@ class EnergyPhase:
 def _ring_maxwell(ab: float, n: int):
     """(g_maxwell, g_fold, t/ρ at the Maxwell point, message) of the ring model on n nodes.
     The lobe is seeded at g = 1.2 first (a lobe seeded much higher can grow deep enough to
-    cross itself, which the ring model does not forbid), then at 1.3 and near lumen closure
-    where the lower starts find no detached state."""
+    cross itself, which the ring model does not forbid), then at 1.3 and at 90 % of the way
+    to lumen closure where the lower starts find no detached state."""
     from . import elastica as el
 
     top = 1.0 + 0.9 * (float(theory.g_close(ab)) - 1.0)
-    starts = [g for g in (1.2, 1.3) if g < top] or [top]
+    starts = [g for g in (1.2, 1.3) if g < top] + [top]
     for g_start in starts:
         branch = el.detached_branch(ab, g_start, n=n)
         if branch.g_maxwell is not None:
@@ -148,28 +149,24 @@ def energy_phase(ab: float, gap: float = 0.0, ring_nodes: int = RING_NODES) -> E
                                f"threshold {g_c:.4f} agree within the error")
 
 
-def boundaries(rows, key: str = "ab", phase: str = "phase") -> list[dict]:
-    """Phase boundaries as intervals: for rows sorted by ``key`` (dicts with ``key`` and a
-    phase under ``phase``), one {"lower", "upper", "below", "above"} per pair of neighbours
-    whose phases differ (None phases skipped), the boundary lying in [lower, upper]."""
-    pts = sorted((r[key], r[phase]) for r in rows if r.get(phase) is not None)
-    return [{"lower": a, "upper": b, "below": pa, "above": pb}
-            for (a, pa), (b, pb) in zip(pts, pts[1:]) if pa != pb]
-
-
 def write_energy(out_dir, phases: list[EnergyPhase], forward_rows=None) -> list[str]:
-    """``energy.json`` (the phases, their boundaries, and where ``forward_rows`` is given,
-    the boundaries of those rows' phases: the majority phase of an ensemble or the phase of
-    a single sweep, under the key ``phase``) and ``energy.csv`` (:data:`ENERGY_COLUMNS`) in
-    ``out_dir``; returns their paths."""
+    """``energy.json`` and ``energy.csv`` (:data:`ENERGY_COLUMNS`) in ``out_dir``; returns
+    their paths. ``energy.json`` holds the phases, their ``boundaries`` (as
+    :func:`jaxgrow.sweep_files.phase_boundaries` gives them: ``between`` two A/B values,
+    ``from`` and ``to`` phases) and, where ``forward_rows`` is given (dicts with ``ab``,
+    ``gap`` and ``phase``: the majority phase of an ensemble or a single sweep's phase, None
+    for a case without one), the boundaries of those phases as ``forward_boundaries``."""
     rows = [p.as_dict() for p in sorted(phases, key=lambda p: (p.ab, p.gap))]
     doc = {"what": "energy-based phase per A/B: Hong's crease threshold against the ring "
                    "model's detachment Maxwell point (jaxgrow.energy_phase)",
            "ring_validity_thickness_over_rho": RING_VALIDITY,
            "ring_model_error": RING_MODEL_ERROR, "ring_nodes": [RING_NODES, 2 * RING_NODES],
-           "columns": list(ENERGY_COLUMNS), "cases": rows, "boundaries": boundaries(rows)}
+           "provenance": provenance(), "columns": list(ENERGY_COLUMNS), "cases": rows,
+           "boundaries": phase_boundaries([dict(r, complete=True) for r in rows])}
     if forward_rows is not None:
-        doc["forward_boundaries"] = boundaries(forward_rows)
+        fwd = sorted(forward_rows, key=lambda r: (r["ab"], r["gap"]))
+        doc["forward_boundaries"] = phase_boundaries(
+            [dict(r, complete=r["phase"] is not None) for r in fwd])
     fj = os.path.join(out_dir, "energy.json")
     write_json(fj, doc)
     buf = _io.StringIO()

@@ -1,5 +1,5 @@
 """jaxgrow.energy_phase and ``jaxgrow phase --energy``: which Maxwell point comes first, and
-phase boundaries as intervals."""
+the boundaries of both diagrams as intervals."""
 
 import csv
 import json
@@ -9,19 +9,9 @@ import pytest
 
 from jaxgrow import theory
 from jaxgrow.cli import main
-from jaxgrow.energy_phase import RING_VALIDITY, boundaries, energy_phase
+from jaxgrow.energy_phase import RING_VALIDITY, energy_phase
 
 RESULTS = os.path.join(os.path.dirname(__file__), "..", "benchmarks", "results", "onset")
-
-
-def test_boundaries_are_the_intervals_between_neighbours_of_different_phase():
-    rows = [{"ab": 0.9, "phase": "detach"}, {"ab": 0.5, "phase": "crease"},
-            {"ab": 0.6, "phase": "crease"}, {"ab": 0.7, "phase": None},
-            {"ab": 0.8, "phase": "crease-then-detach"}, {"ab": 0.95, "phase": "detach"}]
-    assert boundaries(rows) == [
-        {"lower": 0.6, "upper": 0.8, "below": "crease", "above": "crease-then-detach"},
-        {"lower": 0.8, "upper": 0.9, "below": "crease-then-detach", "above": "detach"}]
-    assert boundaries([{"ab": 0.6, "phase": "crease"}]) == []
 
 
 def test_thin_tube_detaches_first_and_the_ring_agrees_with_the_finite_elements():
@@ -73,10 +63,10 @@ def test_cli_phase_energy_writes_both_phases_and_their_boundaries(tmp_path, caps
     assert a["phase"] == "undetermined" and "indicative" in a["message"]
     assert b["phase"] == "detach"
     assert b["g_detach_error"] == pytest.approx(1e-4 + 0.25 * 0.11 ** 2 * 1.05)
-    assert doc["boundaries"] == [{"lower": 0.6, "upper": 0.9, "below": "undetermined",
-                                  "above": "detach"}]
-    assert doc["forward_boundaries"] == [{"lower": 0.6, "upper": 0.9, "below": "crease",
-                                          "above": "detach"}]
+    assert doc["boundaries"] == [{"axis": "ab", "between": [0.6, 0.9], "from": "undetermined",
+                                  "to": "detach"}]
+    assert doc["forward_boundaries"] == [{"axis": "ab", "between": [0.6, 0.9],
+                                          "from": "crease", "to": "detach"}]
     with open(out / "energy.csv") as fh:
         table = list(csv.DictReader(fh))
     assert [r["phase"] for r in table] == ["undetermined", "detach"]

@@ -215,10 +215,11 @@ def run_sweep_command(args, cases, kind) -> int:
         ensemble_rows = _write_ensemble(args, settings, by_seed)
     if getattr(args, "energy", False):
         if args.seeds is None:
-            forward = [{"ab": r["case"]["ab"], "phase": r["phase"] if r["complete"] else None}
-                       for r in results]
+            forward = [{"ab": r["case"]["ab"], "gap": r["case"]["gap"],
+                        "phase": r["phase"] if r["complete"] else None} for r in results]
         else:
-            forward = [{"ab": r["ab"], "phase": r["majority_phase"]} for r in ensemble_rows]
+            forward = [{"ab": r["ab"], "gap": r["gap"], "phase": r["majority_phase"]}
+                       for r in ensemble_rows]
         _write_energy(args, sorted({r["case"]["ab"] for r in results}), forward, progress)
     bad = [r for r in results if not r["complete"]]
     if bad:
@@ -278,8 +279,9 @@ def _write_energy(args, abs_, forward, progress):
         doc = json.load(fh)
     for name, key in (("energy-based", "boundaries"), ("forward", "forward_boundaries")):
         for b in doc.get(key, []):
-            print(f"{name} boundary: A/B in [{b['lower']:g}, {b['upper']:g}] "
-                  f"({b['below']} below, {b['above']} above)")
+            lo, hi = b["between"]
+            print(f"{name} boundary: A/B in [{lo:g}, {hi:g}] ({b['from']} below, {b['to']} "
+                  "above)")
     print(f"wrote {args.out}/energy.json, energy.csv")
 
 
