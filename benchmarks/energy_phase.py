@@ -16,7 +16,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from jaxgrow.energy_phase import energy_phase, write_energy  # noqa: E402
+from jaxgrow.energy_phase import energy_document, energy_phase, write_energy  # noqa: E402
 
 if __name__ == "__main__":
     folder = sys.argv[1]
@@ -29,4 +29,4 @@ if __name__ == "__main__":
         p = energy_phase(round(float(ab), 10))
         phases.append(p)
         print(f"A/B {p.ab:.2f}: {p.phase} ({time.time() - t0:.1f} s) {p.message}", flush=True)
-    print("wrote", *write_energy(folder, phases, forward))
+    print("wrote", *write_energy(folder, energy_document(phases, forward)))

@@ -38,8 +38,8 @@ from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
-import jax.scipy.linalg  # noqa: F401  (cho_solve)
 import numpy as np
+from jax.scipy.linalg import cho_solve
 
 from jaxgrow import theory
 from jaxgrow.solvers.linear import require_float64
@@ -191,7 +191,7 @@ def _newton_loop(n, wall):
             h = hess(y, r, p)
             chol = jnp.linalg.cholesky(h)
             step = jax.lax.cond(jnp.all(jnp.isfinite(chol)),
-                                lambda: -jax.scipy.linalg.cho_solve((chol, True), g),
+                                lambda: -cho_solve((chol, True), g),
                                 lambda: _absolute_eigen_step(h, g))
             longest = jnp.max(jnp.linalg.norm(step.reshape(n, 2), axis=1))
             alpha, e_new = line_search(y, e, step, jnp.minimum(1.0, max_step / longest),
@@ -217,13 +217,13 @@ _FNS: dict = {}
 
 def solve_ring(x0, ring: Ring, pressure: float = 0.0, wall: bool = True, tol: float = 1e-9,
                max_iter: int = 200, max_move: float = 0.25) -> RingSolve:
-    """Newton's method with a backtracking line search on the energy, from ``x0`` (N, 2),
-    the Newton step where the Hessian is positive definite (Cholesky) and otherwise the step
-    along its eigenvectors with the absolute values of its eigenvalues, no node moving more than ``max_move`` t in a
-    step. Converged when |∇E| ≤ tol K ℓ, or when the line search finds no decrease with
-    |∇E| ≤ ROUNDOFF_RESIDUAL K ℓ (the wall penalty's round-off floor); otherwise, or at a
-    non-finite value, it ends unconverged with the reason. The iteration runs as one
-    compiled loop."""
+    """Newton's method with a backtracking line search on the energy, from ``x0`` (N, 2):
+    the Newton step where the Hessian is positive definite (Cholesky), otherwise the step
+    along its eigenvectors with the absolute values of its eigenvalues, no node moving more
+    than ``max_move`` t in a step. Converged when |∇E| ≤ tol K ℓ, or when the line search
+    finds no decrease with |∇E| ≤ ROUNDOFF_RESIDUAL K ℓ (the wall penalty's round-off
+    floor); otherwise, or at a non-finite value, it ends unconverged with the reason. The
+    iteration runs as one compiled loop."""
     require_float64()
     x0 = np.asarray(x0, dtype=float)
     n = x0.shape[0]

@@ -28,16 +28,14 @@ them (:func:`jaxgrow.sweep_files.phase_boundaries`).
 
 from __future__ import annotations
 
-import csv
-import io as _io
 import os
 from dataclasses import asdict, dataclass
 
 from . import theory
-from .io import atomic_write, provenance, write_json
+from .io import provenance, write_csv, write_json
 from .sweep_files import phase_boundaries
 
-__all__ = ["EnergyPhase", "energy_phase", "write_energy", "RING_VALIDITY",
+__all__ = ["EnergyPhase", "energy_phase", "energy_document", "write_energy", "RING_VALIDITY",
            "RING_MODEL_ERROR", "RING_NODES", "ENERGY_COLUMNS"]
 
 #: the largest t/ρ at the Maxwell point for which the ring model's value is used
@@ -115,12 +113,9 @@ def energy_phase(ab: float, gap: float = 0.0, ring_nodes: int = RING_NODES) -> E
                            phase="undetermined",
                            message="the ring model has no gap to the wall: detachment's "
                                    "Maxwell point not computed")
-    levels = []
-    for n in (ring_nodes, 2 * ring_nodes):
-        g_m, g_f, ratio, msg = _ring_maxwell(ab, n)
-        levels.append((n, g_m, g_f, ratio, msg))
-    (n1, g1, _, _, msg1), (n2, g2, f2, ratio, msg2) = levels
-    kept = tuple((n, g_m, g_f) for n, g_m, g_f, _, _ in levels)
+    (g1, f1, _, msg1), (g2, f2, ratio, msg2) = (_ring_maxwell(ab, n)
+                                                for n in (ring_nodes, 2 * ring_nodes))
+    kept = ((ring_nodes, g1, f1), (2 * ring_nodes, g2, f2))
     if g1 is None or g2 is None:
         return EnergyPhase(**base, g_detach_ring=g2, g_detach_error=None, g_detach_levels=kept,
                            g_detach_fold=f2, thickness_over_rho=ratio, ring_applies=False,
@@ -149,13 +144,13 @@ def energy_phase(ab: float, gap: float = 0.0, ring_nodes: int = RING_NODES) -> E
                                f"threshold {g_c:.4f} agree within the error")
 
 
-def write_energy(out_dir, phases: list[EnergyPhase], forward_rows=None) -> list[str]:
-    """``energy.json`` and ``energy.csv`` (:data:`ENERGY_COLUMNS`) in ``out_dir``; returns
-    their paths. ``energy.json`` holds the phases, their ``boundaries`` (as
+def energy_document(phases: list[EnergyPhase], forward_rows=None) -> dict:
+    """What ``energy.json`` holds: the phases (sorted by A/B), their ``boundaries`` (as
     :func:`jaxgrow.sweep_files.phase_boundaries` gives them: ``between`` two A/B values,
-    ``from`` and ``to`` phases) and, where ``forward_rows`` is given (dicts with ``ab``,
-    ``gap`` and ``phase``: the majority phase of an ensemble or a single sweep's phase, None
-    for a case without one), the boundaries of those phases as ``forward_boundaries``."""
+    ``from`` and ``to`` phases), the provenance, and where ``forward_rows`` is given (dicts
+    with ``ab``, ``gap`` and ``phase``: the majority phase of an ensemble or a single sweep's
+    phase, None for a case without one), the boundaries of those phases as
+    ``forward_boundaries``."""
     rows = [p.as_dict() for p in sorted(phases, key=lambda p: (p.ab, p.gap))]
     doc = {"what": "energy-based phase per A/B: Hong's crease threshold against the ring "
                    "model's detachment Maxwell point (jaxgrow.energy_phase)",
@@ -167,14 +162,13 @@ def write_energy(out_dir, phases: list[EnergyPhase], forward_rows=None) -> list[
         fwd = sorted(forward_rows, key=lambda r: (r["ab"], r["gap"]))
         doc["forward_boundaries"] = phase_boundaries(
             [dict(r, complete=r["phase"] is not None) for r in fwd])
-    fj = os.path.join(out_dir, "energy.json")
+    return doc
+
+
+def write_energy(out_dir, doc: dict) -> list[str]:
+    """``energy.json`` (the :func:`energy_document` ``doc``) and ``energy.csv`` (its cases,
+    :data:`ENERGY_COLUMNS`) in ``out_dir``; returns their paths."""
+    fj, fc = os.path.join(out_dir, "energy.json"), os.path.join(out_dir, "energy.csv")
     write_json(fj, doc)
-    buf = _io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(ENERGY_COLUMNS)
-    for r in rows:
-        w.writerow(["" if r[k] is None else r[k] for k in ENERGY_COLUMNS])
-    fc = os.path.join(out_dir, "energy.csv")
-    with atomic_write(fc) as fh:
-        fh.write(buf.getvalue())
+    write_csv(fc, ENERGY_COLUMNS, doc["cases"])
     return [fj, fc]

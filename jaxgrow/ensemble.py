@@ -10,12 +10,10 @@ where every complete member agrees; otherwise the fractions are the answer.
 
 from __future__ import annotations
 
-import csv
-import io as _io
 import os
 import statistics
 
-from .io import atomic_write, write_json
+from .io import write_csv, write_json
 
 __all__ = ["summarize", "write_ensemble", "ENSEMBLE_COLUMNS", "SPREAD_EVENTS"]
 
@@ -74,14 +72,9 @@ def write_ensemble(out_dir, settings: dict, seeds, rows: list[dict]) -> list[str
     fj = os.path.join(out_dir, "ensemble.json")
     write_json(fj, {"settings": settings, "seeds": list(seeds), "columns": list(ENSEMBLE_COLUMNS),
                     "cases": rows})
-    buf = _io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(ENSEMBLE_COLUMNS)
-    for r in rows:
-        cells = dict(r, phase_fractions=";".join(f"{p}:{f:.4g}"
-                                                 for p, f in r["phase_fractions"].items()))
-        w.writerow(["" if cells[k] is None else cells[k] for k in ENSEMBLE_COLUMNS])
     fc = os.path.join(out_dir, "ensemble.csv")
-    with atomic_write(fc) as fh:
-        fh.write(buf.getvalue())
+    write_csv(fc, ENSEMBLE_COLUMNS,
+              [dict(r, phase_fractions=";".join(f"{p}:{f:.4g}"
+                                                for p, f in r["phase_fractions"].items()))
+               for r in rows])
     return [fj, fc]

@@ -73,6 +73,21 @@ def write_json(path, obj) -> None:
         fh.write("\n")
 
 
+def write_csv(path, columns, rows) -> None:
+    """Write ``rows`` (dicts) as CSV with the header ``columns`` atomically; None becomes an
+    empty cell, every other value its ``str``."""
+    import csv
+    import io as _io
+
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow(["" if r[k] is None else r[k] for k in columns])
+    with atomic_write(path) as fh:
+        fh.write(buf.getvalue())
+
+
 def source_revision() -> dict | None:
     """The git commit jaxgrow runs from and whether tracked files differ from it, or None
     when the package is not in a git checkout (an installed wheel) or git is unavailable."""

@@ -5,7 +5,6 @@ figure. Resumable: rerun with the same ``--out``."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 import sys
@@ -212,15 +211,12 @@ def run_sweep_command(args, cases, kind) -> int:
         print(f"wrote {args.out}/results.json, results.csv, {os.path.basename(fig)}, "
               "cases/*.json")
     else:
-        ensemble_rows = _write_ensemble(args, settings, by_seed)
-    if getattr(args, "energy", False):
-        if args.seeds is None:
-            forward = [{"ab": r["case"]["ab"], "gap": r["case"]["gap"],
-                        "phase": r["phase"] if r["complete"] else None} for r in results]
-        else:
-            forward = [{"ab": r["ab"], "gap": r["gap"], "phase": r["majority_phase"]}
-                       for r in ensemble_rows]
-        _write_energy(args, sorted({r["case"]["ab"] for r in results}), forward, progress)
+        _write_ensemble(args, settings, by_seed, energy=getattr(args, "energy", False),
+                        progress=progress)
+    if getattr(args, "energy", False) and args.seeds is None:
+        _write_energy(args, [{"ab": r["case"]["ab"], "gap": r["case"]["gap"],
+                              "phase": r["phase"] if r["complete"] else None}
+                             for r in results], progress)
     bad = [r for r in results if not r["complete"]]
     if bad:
         print(f"jaxgrow {kind}: {len(bad)} of {len(results)} cases did not finish "
@@ -230,8 +226,10 @@ def run_sweep_command(args, cases, kind) -> int:
     return 0
 
 
-def _write_ensemble(args, settings, by_seed):
-    """ensemble.json/.csv and ensemble.png of the members' sweeps; the table printed."""
+def _write_ensemble(args, settings, by_seed, energy=False, progress=None):
+    """ensemble.json/.csv and ensemble.png of the members' sweeps (with ``energy``, also the
+    energy-based phase of the cases' A/B against their majority phases, drawn on the same
+    figure); the table printed."""
     from ..ensemble import summarize, write_ensemble
     from ..figures import ensemble_figure
     from ..sweep_files import result_row
@@ -239,8 +237,11 @@ def _write_ensemble(args, settings, by_seed):
     rows = summarize({k: [result_row(r) for r in res] for k, res in by_seed.items()})
     shared = {k: v for k, v in settings.as_dict().items() if k != "seed"}
     write_ensemble(args.out, shared, sorted(by_seed), rows)
+    energy_json = _write_energy(args, [{"ab": r["ab"], "gap": r["gap"],
+                                        "phase": r["majority_phase"]} for r in rows],
+                                progress) if energy else None
     ensemble_figure(os.path.join(args.out, "ensemble.json"),
-                    os.path.join(args.out, "ensemble.png"))
+                    os.path.join(args.out, "ensemble.png"), energy_json)
     f = lambda v: "-" if v is None else f"{v:.4f}"  # noqa: E731
     print(f"{'A/B':>6} {'δ/h':>6} {'members':>7}  phases (fraction of complete members)"
           f"{'':>6} crease min–max     detach min–max")
@@ -251,38 +252,34 @@ def _write_ensemble(args, settings, by_seed):
               f"{f(r['g_detach_min'])}–{f(r['g_detach_max'])}")
     print(f"wrote {args.out}/ensemble.json, ensemble.csv, ensemble.png, and each member's "
           f"sweep in {args.out}/seed0 … seed{max(by_seed)}")
-    return rows
 
 
-def _write_energy(args, abs_, forward, progress):
-    """energy.json/.csv: the energy-based phase of each A/B, its boundaries and those of
-    the forward phases, as intervals; the table printed."""
-    from ..energy_phase import energy_phase, write_energy
+def _write_energy(args, forward, progress):
+    """energy.json/.csv: the energy-based phase of each A/B of ``forward`` (rows with ``ab``,
+    ``gap`` and the forward ``phase``), its boundaries and those of the forward phases, as
+    intervals; the table printed. Returns the path of energy.json."""
+    from ..energy_phase import energy_document, energy_phase, write_energy
 
+    abs_ = sorted({r["ab"] for r in forward})
     phases = []
     for k, ab in enumerate(abs_):
         if progress:
             progress(f"jaxgrow phase: energy-based phase of A/B = {ab:g} ({k + 1} of {len(abs_)})")
         phases.append(energy_phase(ab))
-    fj, _ = write_energy(args.out, phases, forward)
-    if args.seeds is not None:
-        from ..figures import ensemble_figure
-
-        ensemble_figure(os.path.join(args.out, "ensemble.json"),
-                        os.path.join(args.out, "ensemble.png"), fj)
+    doc = energy_document(phases, forward)
+    fj, _ = write_energy(args.out, doc)
     f = lambda v: "-" if v is None else f"{v:.4f}"  # noqa: E731
     print(f"{'A/B':>6} {'energy phase':>13} {'crease Hong':>11} {'detach ring':>11} {'±':>7}  why")
     for p in phases:
         print(f"{p.ab:6.3f} {p.phase:>13} {f(p.g_crease_hong):>11} {f(p.g_detach_ring):>11} "
               f"{f(p.g_detach_error):>7}  {p.message}")
-    with open(fj) as fh:
-        doc = json.load(fh)
     for name, key in (("energy-based", "boundaries"), ("forward", "forward_boundaries")):
-        for b in doc.get(key, []):
+        for b in doc[key]:
             lo, hi = b["between"]
             print(f"{name} boundary: A/B in [{lo:g}, {hi:g}] ({b['from']} below, {b['to']} "
                   "above)")
     print(f"wrote {args.out}/energy.json, energy.csv")
+    return fj
 
 
 def _print_table(results):
