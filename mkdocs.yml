@@ -65,6 +65,7 @@ nav:
       - api/equilibrium.md
       - api/growth_fields.md
       - api/inverse.md
+      - api/contours.md
       - api/sweep.md
       - api/ensemble.md
       - api/energy_phase.md

@@ -91,7 +91,10 @@ def gauge_fix(y, X, weights):
 def reference_nodes(tube: ConfinedTube, ab):
     """(N, 2) reference nodes of ``tube.mesh``'s topology at inner radius A/B = ``ab`` (jnp,
     differentiable in ab). Matches :func:`jaxgrow.mesh.annulus_mesh` (no imperfection)."""
-    mesh = tube.mesh
+    return _reference_nodes_of(tube.mesh, ab)
+
+
+def _reference_nodes_of(mesh, ab):
     if mesh.is_banded:
         raise ValueError("reference_nodes rebuilds annulus_mesh geometry; a banded mesh "
                          "(banded_annulus_mesh) is not supported here")
@@ -118,16 +121,29 @@ def reference_nodes(tube: ConfinedTube, ab):
 
 def tube_params(tube: ConfinedTube, ab=None, gap=None, kappa=None) -> TubeParams:
     """Differentiable :class:`TubeParams` for A/B = ab, δ/h = gap, κ/μ = kappa (jnp scalars;
-    defaults: the tube's). Equal to ``tube.make_params()`` at the defaults (to round-off)."""
+    defaults: the tube's). Equal to ``tube.make_params()`` at the defaults (to round-off).
+
+    A layered mesh (``interfaces=``) or one with an imperfection keeps its own reference nodes:
+    its parameters are then differentiable in δ/h and κ/μ but not in A/B (``ValueError`` for
+    a given ``ab``)."""
+    fixed = not _rebuildable(tube.mesh)
+    if fixed and ab is not None:
+        raise ValueError("tube_params: a layered or imperfect mesh keeps its own reference "
+                         "nodes, so its parameters are not differentiable in A/B: leave ab out")
     ab = tube.mesh.ab if ab is None else ab
     gap = tube.gap if gap is None else gap
     kappa = tube.kappa_rel if kappa is None else kappa
     ab, gap, kappa = (jnp.asarray(v, jnp.float64) for v in (ab, gap, kappa))
     mu = tube.mu
-    X = reference_nodes(tube, ab)
+    if fixed:  # a layered or imperfect mesh: its own nodes (not differentiable in A/B)
+        X = jnp.asarray(tube.mesh.nodes)
+        R = tube.mesh.layer_radii()
+        layer = float(R[-1] - R[-2])
+    else:
+        X = reference_nodes(tube, ab)
+        s = (np.arange(tube.mesh.n_r + 1) / tube.mesh.n_r) ** tube.mesh.grading
+        layer = (1.0 - ab) * float(s[-1] - s[-2])
     geom = element_geometry(X, tube.triangles)
-    s = (np.arange(tube.mesh.n_r + 1) / tube.mesh.n_r) ** tube.mesh.grading
-    layer = (1.0 - ab) * float(s[-1] - s[-2])
     dhat, k_b = wall_barrier_parameters(mu, layer, tube.dhat_rel, tube.stiffness_rel)
     xo = X[tube.outer_nodes]
     seg = jnp.linalg.norm(xo - jnp.roll(xo, -1, axis=0), axis=1)
@@ -137,6 +153,15 @@ def tube_params(tube: ConfinedTube, ab=None, gap=None, kappa=None) -> TubeParams
         dhat=f(dhat), wall_stiffness=f(k_b), mu=f(mu), kappa=kappa * mu,
         stiffness=tube.params.stiffness, force_scale=mu * jnp.sqrt(jnp.sum(geom.area)),
     )
+
+
+def _rebuildable(mesh) -> bool:
+    """True when :func:`reference_nodes` rebuilds ``mesh``'s nodes (a single-layer
+    annulus_mesh without imperfection)."""
+    if mesh.is_banded or mesh.interface_rings:
+        return False
+    rebuilt = np.asarray(_reference_nodes_of(mesh, mesh.ab))
+    return bool(np.allclose(rebuilt, mesh.nodes, rtol=0.0, atol=1e-12))
 
 
 PIN_STIFFNESS = 1.0  # k/μ of the rotation pin (any k > 0 gives the same equilibrium)

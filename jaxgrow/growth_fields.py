@@ -9,8 +9,13 @@ Every field is written in log space, so growth stays positive for any real param
                    P_k the Legendre polynomials (isotropic; c_0 = ln of the wall mean).
 - ``fourier:K``    θ = [ln g_0, a_1, b_1, … a_K, b_K]: ln g(Θ) = ln g_0 + Σ_k a_k cos kΘ + b_k sin kΘ
                    (isotropic; for small amplitudes g ≈ g_0 (1 + Σ a_k cos kΘ + b_k sin kΘ)).
+- ``layered``      θ = [ln g_inner, ln g_outer, ln M]:  a two-layer tube (a mesh with one
+                   interface, :func:`jaxgrow.mesh.annulus_mesh` ``interfaces=``): each layer's
+                   isotropic growth, and the inner layer's modulus ratio M = μ_inner/μ_outer,
+                   which :meth:`GrowthField.material_params` puts into the tube's parameters
+                   (μ and κ of the inner layer's elements scale with M together).
 
-R and Θ are the reference polar coordinates of the centre of each mesh *quad* (the mean of its
+For all but ``layered``, R and Θ are the reference polar coordinates of the centre of each mesh *quad* (the mean of its
 triangles' centroids, ``params.geom``), and all triangles of a quad get the same growth. That
 matters: the crossed quad's centre is a singular vertex, where the P1 divergences of the four
 triangles obey one alternating relation, so a growth (volume) target that differs between them
@@ -30,7 +35,7 @@ import numpy as np
 
 from .model import Growth, TubeParams
 
-__all__ = ["GrowthField", "uniform", "anisotropic", "radial", "fourier", "parse_field"]
+__all__ = ["GrowthField", "uniform", "anisotropic", "radial", "fourier", "layered", "parse_field"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,7 +43,8 @@ class GrowthField:
     """A parametrised growth field (static description; θ is a (n_params,) array).
 
     Attributes:
-        kind: "uniform" | "anisotropic" | "radial" | "fourier"; order: K (0 when unused).
+        kind: "uniform" | "anisotropic" | "radial" | "fourier" | "layered"; order: K (0 when
+            unused).
         names: natural parameter names, e.g. ("g",) or ("g0", "a1", "b1", …).
         log_mask: (n_params,) bool, True where the natural parameter is exp(θ_i).
     """
@@ -80,6 +86,9 @@ class GrowthField:
         """Per-element Growth (E,) from θ on ``mesh``'s topology (element e lies in quad
         e mod n_θ·n_r); ab = A/B of ``params`` (default mesh.ab; for ξ of ``radial``)."""
         theta = jnp.asarray(theta, jnp.float64)
+        if self.kind == "layered":
+            g = jnp.where(jnp.asarray(_inner_elements(mesh)), jnp.exp(theta[0]), jnp.exp(theta[1]))
+            return Growth(g_r=g, g_theta=g)
         if mesh.is_banded:
             raise ValueError("growth fields are defined on annulus_mesh quads; a banded mesh "
                              "(banded_annulus_mesh) is not supported")
@@ -115,6 +124,26 @@ class GrowthField:
             return Growth(g_r=g, g_theta=g)
         raise AssertionError(self.kind)
 
+    def material_params(self, theta, params: TubeParams, mesh) -> TubeParams:
+        """``params`` with the moduli θ sets: for ``layered``, stiffness_e = M = exp(θ₂) on
+        the inner layer's elements and 1 on the outer layer's (so stresses are in units of
+        the outer layer's μ); every other field leaves ``params`` as they are."""
+        if self.kind != "layered":
+            return params
+        theta = jnp.asarray(theta, jnp.float64)
+        stiffness = jnp.where(jnp.asarray(_inner_elements(mesh)), jnp.exp(theta[2]), 1.0)
+        return dataclasses.replace(params, stiffness=stiffness)
+
+
+def _inner_elements(mesh) -> np.ndarray:
+    """(E,) bool: the elements of the inner layer of a two-layer mesh; ``ValueError`` for a
+    mesh with no interface or more than one."""
+    if len(mesh.interface_rings) != 1:
+        raise ValueError(f"the layered field needs a mesh with one layer interface (an inner "
+                         f"layer: annulus_mesh(..., interfaces=(C,))); this mesh has "
+                         f"{len(mesh.interface_rings)}")
+    return mesh.material_layer() == 0
+
 
 def uniform() -> GrowthField:
     return GrowthField("uniform", 0, ("g",), (True,))
@@ -140,14 +169,23 @@ def fourier(K: int) -> GrowthField:
     return GrowthField("fourier", int(K), names, (True,) + (False,) * (2 * int(K)))
 
 
+def layered() -> GrowthField:
+    """θ = [ln g_inner, ln g_outer, ln M] of a two-layer tube (module doc)."""
+    return GrowthField("layered", 0, ("g_inner", "g_outer", "mu_ratio"), (True, True, True))
+
+
 def parse_field(spec: str) -> GrowthField:
-    """"uniform" | "anisotropic" | "radial:K" | "fourier:K" → GrowthField (ValueError if not)."""
+    """"uniform" | "anisotropic" | "radial:K" | "fourier:K" | "layered" → GrowthField
+    (ValueError if not)."""
     spec = str(spec).strip()
     if spec == "uniform":
         return uniform()
+    if spec == "layered":
+        return layered()
     if spec == "anisotropic":
         return anisotropic()
     kind, _, k = spec.partition(":")
     if kind in ("radial", "fourier") and k.isdigit():
         return (radial if kind == "radial" else fourier)(int(k))
-    raise ValueError(f"--params must be uniform, anisotropic, radial:K or fourier:K; got {spec!r}")
+    raise ValueError(f"--params must be uniform, anisotropic, radial:K, fourier:K or layered; "
+                     f"got {spec!r}")

@@ -10,6 +10,11 @@ loading on it (|v_i| > 0.01) gets σ = ∞.
 For a confined axisymmetric tube the lumen sees only g_r·g_θ (r² = Rc² − g_r g_θ (B² − R²))
 while the tube is on the wall; off it, the free tube's lumen is set mostly by g_θ, so which
 direction is flat depends on whether the state touches the wall (:func:`wall_contact`).
+
+For a two-layer tube on its wall (the ``layered`` field, θ = ln(g_i, g_o, M)) the
+axisymmetric lumen follows from the grown area alone, π(Rc² − a²) = π g_i²(C² − A²) +
+π g_o²(B² − C²), whatever the moduli: such a contour pins one combination of the layers'
+growth and nothing of M. Only a non-axisymmetric (wrinkled) contour carries M.
 """
 
 from __future__ import annotations

@@ -41,6 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .equilibrium import check_converged, make_equilibrium, tube_params
+from .contours import polygon_area, signed_distances, trig_refine
 from .growth_fields import GrowthField
 from .identifiability import (NonIdentifiableWarning, gauss_newton_report, held_directions,
                               wall_contact)
@@ -133,60 +134,6 @@ class Observation:
         return float("nan")
 
 
-# ---------------------------------------------------------------------- geometry of contours
-def polygon_area(c):
-    """Shoelace area of a closed counter-clockwise polygon c (n, 2)."""
-    cn = jnp.roll(c, -1, axis=0)
-    return 0.5 * jnp.sum(c[:, 0] * cn[:, 1] - cn[:, 0] * c[:, 1])
-
-
-def trig_refine(c, m: int):
-    """(n·m, 2) the closed curve through c (n, 2) by trigonometric interpolation, sampled m
-    times more finely: z = x + iy is zero-padded in Fourier space (the Nyquist term split in
-    two), so the refined curve passes through every c_i (at every m-th sample).
-
-    Why. The deformed inner nodes are equally spaced in the reference angle, and a smooth lumen
-    is represented far better by their interpolant than by their polygon: observed points on
-    the true curve lie outside each chord by up to r(1 − cos(π/n)) (1.2e-3 r for n = 64), a
-    bias of ~2.5e-4 in a fitted uniform g on 64×8 that the refinement removes (measured:
-    −2.5e-4 → −1e-5). For a creased contour (corners) use m = 1: the interpolant rings."""
-    m = int(m)
-    if m <= 1:
-        return c
-    n = c.shape[0]
-    Z = jnp.fft.fft(c[:, 0] + 1j * c[:, 1])
-    h = n // 2
-    if n % 2 == 0:
-        Zp = jnp.concatenate([Z[:h], 0.5 * Z[h:h + 1], jnp.zeros(n * (m - 1) - 1, Z.dtype),
-                              0.5 * Z[h:h + 1], Z[h + 1:]])
-    else:
-        Zp = jnp.concatenate([Z[:h + 1], jnp.zeros(n * (m - 1), Z.dtype), Z[h + 1:]])
-    z = jnp.fft.ifft(Zp) * m
-    return jnp.stack([z.real, z.imag], axis=1)
-
-
-def signed_distances(points, c):
-    """(M,) signed distance of points (M, 2) to the closed CCW polygon c (n, 2); > 0 outside
-    the polygon (toward the wall). Smooth in c except where the closest segment switches."""
-    a = c
-    b = jnp.roll(c, -1, axis=0)
-    e = b - a  # (n, 2)
-    ee = jnp.sum(e * e, axis=1)
-    pa = points[:, None, :] - a[None]  # (M, n, 2)
-    t = jnp.sum(pa * e[None], axis=2) / ee[None]
-    tc = jnp.clip(t, 0.0, 1.0)
-    d = pa - tc[..., None] * e[None]
-    d2 = jnp.sum(d * d, axis=2)
-    k = jnp.argmin(d2, axis=1)
-    m = jnp.arange(points.shape[0])
-    n = jnp.stack([e[:, 1], -e[:, 0]], axis=1) / jnp.sqrt(ee)[:, None]  # outward for CCW
-    normal_dist = jnp.sum(pa[m, k] * n[k], axis=1)
-    interior = (t[m, k] > 0.0) & (t[m, k] < 1.0)
-    dk2 = d2[m, k]
-    safe = jnp.sqrt(jnp.where(interior | (dk2 <= 0), 1.0, dk2))
-    return jnp.where(interior, normal_dist, jnp.sign(normal_dist) * safe)
-
-
 # ---------------------------------------------------------------------- the problem
 class InverseProblem:
     """Forward model + observation for one tube topology.
@@ -267,8 +214,10 @@ class InverseProblem:
     # forward ----------------------------------------------------------------
     def solve(self, theta, y0=None):
         """EquilibriumResult at θ (differentiable in θ)."""
-        g = self.field.growth(theta, self.params, self.tube.mesh)
-        return self.equilibrium(self.params, g, self.y_init if y0 is None else y0)
+        mesh = self.tube.mesh
+        params = self.field.material_params(theta, self.params, mesh)
+        g = self.field.growth(theta, params, mesh)
+        return self.equilibrium(params, g, self.y_init if y0 is None else y0)
 
     def contours(self, y):
         """(inner (n_θ, 2), outer (n_θ, 2)) deformed boundary loops, counter-clockwise."""
@@ -313,7 +262,8 @@ class InverseProblem:
     # starting point -------------------------------------------------------------
     def initial_guess(self):
         """θ₀: uniform g from the observed lumen area with the incompressible closed form
-        a² = Rc² − g²(B² − A²) (or 1.05 without an area); other coefficients 0."""
+        a² = Rc² − g²(B² − A²) (or 1.05 without an area); other coefficients 0 (``layered``:
+        both layers at that g, M that of the tube's own layers)."""
         A = self.tube.mesh.ab
         rc = float(self.params.wall_radius)
         area = self.obs.area_estimate()
@@ -326,6 +276,9 @@ class InverseProblem:
         th = np.zeros(f.n_params)
         if f.kind == "anisotropic":
             th[:] = math.log(g)
+        elif f.kind == "layered":  # both layers at g, M from the tube's own layers
+            mu, layer = np.asarray(self.params.stiffness), self.tube.mesh.material_layer()
+            th[:] = math.log(g), math.log(g), math.log(float(mu[layer == 0][0] / mu[layer == 1][0]))
         else:
             th[0] = math.log(g)
         return jnp.asarray(th)
@@ -485,7 +438,8 @@ def synthesize(tube: ConfinedTube, field: GrowthField, theta, n_points: int | No
     path = [theta] if grow_steps <= 0 else [
         theta * (k / grow_steps) for k in range(1, grow_steps + 1)]
     for th in path:
-        res = eq(params, field.growth(th, params, tube.mesh), y)
+        p = field.material_params(th, params, tube.mesh)
+        res = eq(p, field.growth(th, p, tube.mesh), y)
         check_converged(res, "synthetic observation")
         y = res.y
     c = np.asarray((params.X + y.reshape(-1, 2))[tube.inner_nodes])

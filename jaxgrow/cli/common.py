@@ -53,25 +53,29 @@ def add_geometry(parser, ab_help="A/B in (0, 1)"):
     parser.add_argument("--gap", type=number(), default=0.0, help="initial gap δ/h ≥ 0 (default 0)")
 
 
-def add_layers(parser):
-    """``--inner-layer T``, ``--mu-ratio M`` and ``--grow both|inner`` (a two-layer tube)."""
+def add_layers(parser, grow: bool = True, mu_help: str | None = None):
+    """``--inner-layer T``, ``--mu-ratio M`` and (with ``grow``) ``--grow both|inner``
+    (a two-layer tube)."""
     parser.add_argument("--inner-layer", type=number(), default=None, metavar="T",
                         help="an inner layer of thickness fraction T = (C − A)/(B − A) in (0, 1) "
                         "(default: one material)")
     parser.add_argument("--mu-ratio", type=number(), default=None, metavar="M",
-                        help="μ_inner/μ_outer of the inner layer, > 0 (default 1; stresses are in "
-                        "units of the outer layer's μ)")
-    parser.add_argument("--grow", choices=("both", "inner"), default=None,
-                        help="which layers grow with g (default both)")
+                        help=mu_help or "μ_inner/μ_outer of the inner layer, > 0 (default 1; "
+                        "stresses are in units of the outer layer's μ)")
+    if grow:
+        parser.add_argument("--grow", choices=("both", "inner"), default=None,
+                            help="which layers grow with g (default both)")
 
 
 def layers_from_args(args):
     """The :class:`jaxgrow.layers.Layers` of ``--inner-layer/--mu-ratio/--grow``, or None;
     ``UsageError`` for values outside their ranges or layer options without --inner-layer."""
+    grow = getattr(args, "grow", None)
     if args.inner_layer is None:
-        if args.mu_ratio is not None or args.grow is not None:
-            raise UsageError("--mu-ratio and --grow describe an inner layer: give --inner-layer T "
-                             "too")
+        if args.mu_ratio is not None or grow is not None:
+            what = "--mu-ratio and --grow describe" if hasattr(args, "grow") else \
+                "--mu-ratio describes"
+            raise UsageError(f"{what} an inner layer: give --inner-layer T too")
         return None
     if not 0.0 < args.inner_layer < 1.0:
         raise UsageError(f"--inner-layer (thickness fraction T) must lie in the open interval "
@@ -81,7 +85,7 @@ def layers_from_args(args):
         raise UsageError(f"--mu-ratio (μ_inner/μ_outer) must be > 0; got {mu_ratio}")
     from ..layers import Layers
 
-    return Layers.inner_layer(args.ab, args.inner_layer, mu_ratio, args.grow or "both")
+    return Layers.inner_layer(args.ab, args.inner_layer, mu_ratio, grow or "both")
 
 
 #: ``--confinement`` choices
