@@ -10,8 +10,20 @@ that of a frictionless elastic confinement too (no shear acts on a circle), whic
 :func:`jaxgrow.theory.layered_state` gives in closed form with ``mu_confinement=m`` and
 ``confinement_outer=D``; as m → ∞ it is the rigid wall's.
 
-A frictionless elastic confinement (the tube free to slide on, or leave, the confinement's
-inner surface) needs contact between the two bodies; this module's model is the bonded one.
+**Frictionless** (:class:`ElasticContactTube`, mesh :func:`sliding_mesh`): the tube and the
+confinement are two bodies, the tube free to slide on, and to leave, the confinement's inner
+surface Rc ≤ R. Their mesh is one ring-structured mesh whose cell layer between R = 1 and
+R = Rc holds no elements; Rc = 1 + δh for an initial gap δ > 0, and with none the two
+surfaces are 10⁻⁹ B apart (:data:`SEPARATION`) and the solve starts from the tube shrunk
+by 2d̂_s (d̂_s the contact barrier's range), so that the barrier is not active in the
+start state; the tube then touches its confinement as soon as it grows. Contact is the IPC
+point–edge barrier and CCD of self-contact (:mod:`jaxgrow.self_contact`) between the tube's
+outer surface and the confinement's inner one (nodes of each against edges of the other),
+beside the tube's inner surface on itself: frictionless, as the barrier acts along each
+pair's distance. The assembly is free (its rigid translations and rotation are projected out
+of the Newton steps); the tube's rotation inside the confinement costs nothing either, which
+the Hessian's diagonal shift keeps solvable. Detachment is measured from the confinement's
+deformed inner surface (:meth:`ElasticContactTube.contact_record`).
 
 Mesh: the tube's rings are those of :func:`jaxgrow.mesh.annulus_mesh` (graded toward A,
 an interface ring per layer); the confinement's rings are spaced geometrically,
@@ -32,10 +44,11 @@ from .contact_tube import ContactTube
 from .layers import Layers, fitted_radial_positions
 from .mesh import AnnulusMesh, annulus_mesh
 from .model import ConfinedTube
-from .tube.events import path_events
+from .tube.events import DETACH_THRESHOLD, path_events
 
 __all__ = ["Confinement", "CONFINEMENT_CHOICES", "confined_radial_positions",
-           "confined_mesh", "BondedTube", "BondedContactTube", "FREE_WALL_RADIUS", "KAPPA_CAP"]
+           "confined_mesh", "sliding_mesh", "BondedTube", "BondedContactTube",
+           "ElasticContactTube", "FREE_WALL_RADIUS", "KAPPA_CAP", "SEPARATION"]
 
 #: ``--confinement`` choices: a rigid wall, a frictionless elastic annulus, a bonded one.
 CONFINEMENT_CHOICES = ("rigid", "elastic", "bonded")
@@ -45,6 +58,12 @@ CONFINEMENT_CHOICES = ("rigid", "elastic", "bonded")
 #: at ~4·10⁻⁷ for μ_c/μ = 10⁴); the capped confinement is still nearly incompressible:
 #: κ_c/μ_c ≥ 3·10³ (Poisson's ratio ≥ 0.4998) up to μ_c/μ = 10⁴ at κ/μ = 3·10⁴.
 KAPPA_CAP = 1e3
+
+#: Reference distance (units of B) between the tube's outer surface and a sliding
+#: confinement's inner surface when there is no gap: the two node rings are distinct and
+#: every element of both bodies keeps its area; the solve starts from the tube shrunk out of
+#: the contact barrier's reach (:meth:`ElasticContactTube.initial_displacement`).
+SEPARATION = 1e-9
 
 #: Radius (units of D) of the model's rigid wall, far enough that its barrier (range d̂ ≪ D)
 #: never acts: the outer surface R = D is then traction free.
@@ -83,16 +102,22 @@ class Confinement:
             return int(self.cells)
         return max(1, math.ceil(math.log(self.outer) / (2.0 * math.pi / n_theta) - 1e-9))
 
-    def material_layers(self, ab: float, layers: Layers | None = None) -> Layers:
+    def material_layers(self, ab: float, layers: Layers | None = None,
+                        inner_radius: float | None = None) -> Layers:
         """The mesh's layers: the tube's (``layers``, None: one material) and the confinement
-        (modulus ``mu``, growth share 0) outside the interface R = B = 1."""
+        (modulus ``mu``, growth share 0) outside the interface R = B = 1; with
+        ``inner_radius`` Rc > 1 the confinement starts at Rc, after an empty layer 1 ≤ R ≤ Rc
+        (:func:`sliding_mesh`)."""
         tube = Layers(radii=(), mu=(1.0,), share=(1.0,)) if layers is None else layers
-        return Layers(radii=(*tube.radii, 1.0), mu=(*tube.mu, self.mu),
-                      share=(*tube.share, 0.0))
+        if inner_radius is None:
+            return Layers(radii=(*tube.radii, 1.0), mu=(*tube.mu, self.mu),
+                          share=(*tube.share, 0.0))
+        return Layers(radii=(*tube.radii, 1.0, float(inner_radius)),
+                      mu=(*tube.mu, 1.0, self.mu), share=(*tube.share, 0.0, 0.0))
 
-    def describe(self, n_theta: int) -> dict:
+    def describe(self, n_theta: int, kind: str = "bonded") -> dict:
         """JSON-ready description (for results files)."""
-        return {"kind": "bonded", "mu_relative": self.mu, "outer": self.outer,
+        return {"kind": kind, "mu_relative": self.mu, "outer": self.outer,
                 "cells": self.radial_cells(n_theta)}
 
 
@@ -117,6 +142,32 @@ def confined_mesh(ab: float, confinement: Confinement, n_theta: int = 128, n_r: 
                         interfaces=(*tube_interfaces, 1.0), radii=R)
 
 
+def sliding_mesh(ab: float, confinement: Confinement, n_theta: int = 128, n_r: int = 16,
+                 grading: float = 1.5, pattern: str = "alternating",
+                 layers: Layers | None = None, gap: float = 0.0) -> AnnulusMesh:
+    """The tube A ≤ R ≤ 1 and its confinement Rc ≤ R ≤ D as two bodies of one mesh (units
+    of B; the module doc): node rings as :func:`confined_mesh`'s, the confinement's from Rc,
+    and no elements between R = 1 and R = Rc = 1 + max(gap·(1 − A/B), SEPARATION)."""
+    if pattern == "crossed":
+        raise ValueError("a sliding confinement's mesh needs pattern 'alternating' or "
+                         "'one-way' (a crossed quad's centre node would be left without "
+                         "elements in the empty cell layer)")
+    rc = 1.0 + max(gap * (1.0 - ab), SEPARATION)
+    if not confinement.outer > rc:
+        raise ValueError(f"the confinement's outer radius D = {confinement.outer:g} must "
+                         f"exceed its inner radius Rc = {rc:g}")
+    tube_interfaces = () if layers is None else layers.radii
+    tube, _ = fitted_radial_positions(ab, n_r, grading, tube_interfaces)
+    n_c = confinement.radial_cells(n_theta)
+    k = np.arange(n_c + 1)
+    R = np.concatenate([tube, rc * (confinement.outer / rc) ** (k / n_c)])
+    full = annulus_mesh(ab, n_theta, len(R) - 1, pattern=pattern, grading=grading,
+                        interfaces=(*tube_interfaces, 1.0, rc), radii=R)
+    keep = full.element_layer != n_r  # the cell layer 1 ≤ R ≤ Rc
+    return dataclasses.replace(full, triangles=full.triangles[keep],
+                               element_layer=full.element_layer[keep])
+
+
 class _Bonded:
     """The bonded-confinement part of :class:`BondedTube` and :class:`BondedContactTube`:
     the confinement as the outermost material layer, the rigid wall moved out of reach."""
@@ -134,11 +185,14 @@ class _Bonded:
             raise ValueError(f"the mesh's outer radius {outer:g} is not the confinement's "
                              f"D = {confinement.outer:g}: build it with confined_mesh")
         gap = (FREE_WALL_RADIUS * confinement.outer - 1.0) / (1.0 - mesh.ab)
-        full = confinement.material_layers(mesh.ab, layers)
+        full = self._material_layers(mesh, confinement, layers)
         stiffness, _ = full.element_values(mesh)
         outside = mesh.material_layer() == full.n_layers - 1
         self._bulk = np.where(outside, min(confinement.mu, KAPPA_CAP), stiffness)
         super().__init__(mesh, gap=gap, layers=full, **kwargs)
+
+    def _material_layers(self, mesh, confinement, layers):
+        return confinement.material_layers(mesh.ab, layers)
 
     def make_params(self, mesh: AnnulusMesh | None = None, gap: float | None = None):
         """:meth:`jaxgrow.model.ConfinedTube.make_params` with the confinement's capped κ."""
@@ -173,3 +227,82 @@ class BondedContactTube(_Bonded, ContactTube):
         closure measured against π A² (the tube touches its confinement from g = 1)."""
         return path_events(path.g, path.extra, self.mesh.ab, math.inf, closure_fraction,
                            crease_angle_deg, g_contact=1.0)
+
+
+class ElasticContactTube(_Bonded, ContactTube):
+    """A (possibly layered) tube in frictionless contact with an elastic confinement, free to
+    slide on and to leave its inner surface (the module doc).
+
+    Args:
+        mesh: :func:`sliding_mesh` of the same ``confinement`` and ``layers`` (it carries the
+            initial gap).
+        confinement: the :class:`Confinement`.
+        layers: the tube's own layers (:class:`jaxgrow.layers.Layers`) or None.
+        **kwargs: :class:`jaxgrow.contact_tube.ContactTube`'s options (no ``gap``).
+    """
+
+    def __init__(self, mesh: AnnulusMesh, confinement: Confinement,
+                 layers: Layers | None = None, **kwargs):
+        rings, R = mesh.interface_rings, mesh.layer_radii()
+        if len(rings) < 2 or abs(R[rings[-2]] - 1.0) > 1e-12 or not R[rings[-1]] > 1.0 \
+                or rings[-1] != rings[-2] + 1:
+            raise ValueError("an elastic confinement's mesh has the tube's outer surface R = 1 "
+                             "and the confinement's inner one Rc > 1 as its last two interface "
+                             "rings: build it with sliding_mesh")
+        self.tube_ring, self.confinement_ring = int(rings[-2]), int(rings[-1])
+        # in contact: the tube's inner and outer surface, the confinement's inner surface
+        self.contact_rings = (self.tube_ring, self.confinement_ring)
+        #: Rc (units of B): the confinement's reference inner radius
+        self.confinement_radius = float(R[rings[-1]])
+        super().__init__(mesh, confinement, layers, **kwargs)
+
+    def initial_displacement(self, params=None):
+        """Start point at g = 1: zero, or, where the surfaces are closer than 2d̂_s, the tube
+        shrunk about the centre so that its outer surface lies 2d̂_s inside Rc."""
+        params = self.params if params is None else params
+        X = jnp.asarray(params.X)
+        shrink = 2.0 * self.contact_dhat - (self.confinement_radius - 1.0)
+        tube = jnp.arange(self.mesh.n_nodes) < (self.tube_ring + 1) * self.mesh.n_theta
+        return jnp.where(tube[:, None] & (shrink > 0), -max(shrink, 0.0) * X, 0.0).ravel()
+
+    @property
+    def initial_gap(self) -> float:
+        """δ/h = (Rc − B)/(B − A) of the reference configuration."""
+        return (self.confinement_radius - 1.0) / (1.0 - self.mesh.ab)
+
+    def _material_layers(self, mesh, confinement, layers):
+        return confinement.material_layers(mesh.ab, layers, self.confinement_radius)
+
+
+    def confinement_gaps(self, y, params=None) -> np.ndarray:
+        """(n_θ,) distance (units of B) of each node of the tube's outer surface from the
+        confinement's deformed inner surface (the polygon of its nodes)."""
+        params = self.params if params is None else params
+        x = np.asarray(params.X) + np.asarray(y).reshape(-1, 2)
+        i = np.arange(self.mesh.n_theta)
+        p = x[self.tube_ring * self.mesh.n_theta + i]
+        a = x[self.confinement_ring * self.mesh.n_theta + i]
+        e = np.roll(a, -1, axis=0) - a
+        t = np.clip(np.einsum("mnk,nk->mn", p[:, None] - a[None], e) / np.sum(e * e, 1), 0, 1)
+        d = p[:, None] - (a[None] + t[..., None] * e[None])
+        return np.sqrt(np.min(np.sum(d * d, axis=2), axis=1))
+
+    def contact_record(self, y, contact, params=None) -> dict:
+        """:meth:`ContactTube.contact_record`, its ``max_wall_gap`` measured from the
+        confinement's inner surface (:meth:`confinement_gaps`)."""
+        rec = super().contact_record(y, contact, params)
+        rec["max_wall_gap"] = float(np.max(self.confinement_gaps(y, params)))
+        return rec
+
+    def events(self, path, detach_threshold: float = DETACH_THRESHOLD,
+               closure_fraction: float = 0.01, crease_angle_deg: float = 90.0):
+        """:func:`jaxgrow.tube.events.path_events`, detachment from the confinement."""
+        return path_events(path.g, path.extra, self.mesh.ab, detach_threshold,
+                           closure_fraction, crease_angle_deg,
+                           g_contact=float(theory.g_contact(self.mesh.ab, self.initial_gap)))
+
+    def inner_radius_closed_form(self, g: float) -> float:
+        """a/B of the closed-form axisymmetric state in the confinement Rc ≤ R ≤ D
+        (:func:`jaxgrow.theory.layered_state` with this mesh's gap)."""
+        return float(theory.layered_state(g, self.mesh.ab, self.tube_layers, self.initial_gap,
+                                          self.confinement.mu, self.confinement.outer).a)

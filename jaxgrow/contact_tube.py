@@ -102,10 +102,9 @@ class ContactTube(ConfinedTube):
         super().__init__(mesh, gap=gap, kappa=kappa, mu=mu, options=options, **kwargs)
         self.rate_options = RateOptions(rate=float(rate), inertia=bool(inertia))
         self.inertia_correction = bool(inertia_correction) and self.solver.provides_inertia
-        self.snap_options = SnapOptions(snap_dg=float(snap_dg),
-                                        relax_on_budget=bool(relax_on_budget))
+        self.snap_options = SnapOptions(float(snap_dg), bool(relax_on_budget))
         self.relax_options, self.contact_options = relax_options, contact_options
-        self.boundary = tc.Boundary.of(mesh)
+        self.boundary = tc.Boundary.of(mesh, self.contact_rings)
         self.boundary_nodes, self.boundary_edges = self.boundary.nodes, self.boundary.edges
         self.edge_length = self.boundary.edge_length
         self.contact_dhat, self.contact_stiffness = sc.pair_barrier_parameters(
@@ -115,6 +114,7 @@ class ContactTube(ConfinedTube):
         self._set_capacity(capacity or contact_options.capacity_per_node * self.boundary.nodes.size)
 
     snap_dg = property(lambda self: self.snap_options.snap_dg)
+    contact_rings = None  # node rings in contact besides the inner surface (None: the outer)
 
     def _set_capacity(self, capacity: int):
         self.layout = tc.ContactLayout.of(capacity, self.pattern.nnz,

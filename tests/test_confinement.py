@@ -1,12 +1,13 @@
-"""Compliant (bonded) confinement: the near-identity energy against the standard one, the
-rigid-body projection, the confined mesh, and the FE tube in an elastic annulus against the
-closed form of jaxgrow.theory.layered_state and against the rigid wall."""
+"""Compliant confinement, bonded and frictionless: the near-identity energy against the
+standard one, the rigid-body projection, the confined and the sliding mesh, and the FE tube in
+an elastic annulus against the closed form of jaxgrow.theory.layered_state and against the
+rigid wall."""
 
 import numpy as np
 import pytest
 
 from jaxgrow import theory
-from jaxgrow.confinement import Confinement, confined_mesh
+from jaxgrow.confinement import SEPARATION, Confinement, confined_mesh, sliding_mesh
 from jaxgrow.layers import Layers
 
 AB = 0.6
@@ -141,8 +142,12 @@ def _cli(*args):
 
 
 @pytest.mark.parametrize("bad, match", [
-    (["--confinement", "elastic", "--mu-confinement", "1", "--confinement-outer", "4"],
-     "no finite-element model"),
+    (["--confinement", "elastic", "--mu-confinement", "1", "--confinement-outer", "4",
+      "--no-self-contact"], "--no-self-contact"),
+    (["--confinement", "elastic", "--mu-confinement", "1", "--confinement-outer", "4",
+      "--pattern", "crossed"], "--pattern alternating"),
+    (["--confinement", "elastic", "--mu-confinement", "1", "--confinement-outer", "1.2",
+      "--gap", "0.5"], "--confinement-outer"),
     (["--confinement", "bonded", "--mu-confinement", "1", "--confinement-outer", "4",
       "--gap", "0.1"], "--gap must be 0"),
     (["--confinement", "bonded", "--mu-confinement", "0", "--confinement-outer", "4"],
@@ -202,3 +207,143 @@ def test_bonded_events_have_no_detachment_and_the_reference_lumen(x64):
     assert ev == {"crease": 1.1, "crease_contact": None, "detach": None, "lumen_closed": None}
     assert phase == "crease"
     assert path_events(path.g, extra, AB)[0]["detach"] == 1.1  # what a wall would call it
+
+
+# ---------------------------------------------------------------- frictionless (sliding)
+
+def _bodies(mesh):
+    """Connected components of the mesh's elements (node sets), by union–find."""
+    parent = np.arange(mesh.n_nodes)
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b, c in mesh.triangles:
+        for u, v in ((a, b), (b, c)):
+            parent[find(u)] = find(v)
+    roots = np.array([find(i) for i in range(mesh.n_nodes)])
+    return [np.flatnonzero(roots == r) for r in np.unique(roots)]
+
+
+@pytest.mark.parametrize("gap", [0.0, 0.5])
+def test_sliding_mesh_has_two_bodies_apart_by_the_gap(gap):
+    """The tube (rings 0 … n_r) and the confinement (from Rc = 1 + max(δh, SEPARATION) to D)
+    share no element; no element lies between them; a crossed pattern is refused."""
+    c = Confinement(1.0, 4.0)
+    mesh = sliding_mesh(AB, c, 32, 4, gap=gap)
+    R = mesh.layer_radii()
+    rc = 1.0 + max(gap * (1 - AB), SEPARATION)
+    assert R[4] == 1.0 and R[5] == pytest.approx(rc, abs=1e-15) and R[-1] == pytest.approx(4.0)
+    bodies = _bodies(mesh)
+    assert [b.size for b in bodies] == [32 * 5, mesh.n_nodes - 32 * 5]
+    assert bodies[0].max() == 32 * 5 - 1
+    assert not np.any(mesh.element_layer == 4)
+    with pytest.raises(ValueError, match="crossed"):
+        sliding_mesh(AB, c, 32, 4, pattern="crossed")
+
+
+def test_sliding_start_is_out_of_the_barriers_reach(x64):
+    """With no gap the start state puts the tube's outer surface 2d̂_s inside the
+    confinement (confinement_gaps: the distance to the confinement's polygon), so no contact
+    pair is active in it; with a gap the start is the reference state."""
+    from jaxgrow.confinement import ElasticContactTube
+
+    c = Confinement(1.0, 4.0)
+    tube = ElasticContactTube(sliding_mesh(AB, c, 32, 4), c)
+    y0 = np.asarray(tube.initial_displacement())
+    # a node Δ inside a vertex of the confinement's polygon is Δ·cos(π/n_θ) from its edges
+    np.testing.assert_allclose(tube.confinement_gaps(y0),
+                               2 * tube.contact_dhat * np.cos(np.pi / 32),
+                               rtol=1e-9)
+    assert tube.contact_record(y0, tube.build_contact(y0))["active_outer_contacts"] == 0
+    gapped = ElasticContactTube(sliding_mesh(AB, c, 32, 4, gap=0.5), c)
+    assert not np.any(np.asarray(gapped.initial_displacement()))
+    assert gapped.initial_gap == pytest.approx(0.5, rel=1e-14)
+
+
+def test_the_tube_slides_in_its_confinement_at_no_cost(x64):
+    """Frictionless: at a converged state (g = 1.05, μ_c/μ = 1, 32×4) the tube rotated by two
+    cell angles (a symmetry of the alternating mesh) inside the unmoved confinement has the
+    same energy to round-off: the bodies meet only through the contact barrier. (Glued
+    bodies would shear their interface.)"""
+    import jax.numpy as jnp
+
+    from jaxgrow.confinement import ElasticContactTube
+
+    c = Confinement(1.0, 4.0)
+    tube = ElasticContactTube(sliding_mesh(AB, c, 32, 4), c)
+    path = tube.grow(1.05, dg=0.025)
+    assert path.status == "converged", path.message
+    y = np.asarray(path.u[-1]).reshape(-1, 2)
+    X = np.asarray(tube.params.X)
+    x = X + y
+    n_tube = 5 * 32
+    phi = 2 * 2 * np.pi / 32
+    Q = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+    xr = x.copy()
+    xr[:n_tube] = x[:n_tube] @ Q.T
+    contact = tube.build_contact(y.ravel())
+    growth = tube.growth(1.05)
+    e0 = float(tube.contact_energy(jnp.asarray(y.ravel()), tube.params, growth, contact))
+    yr = (xr - X).ravel()
+    e1 = float(tube.contact_energy(jnp.asarray(yr), tube.params, growth, tube.build_contact(yr)))
+    assert abs(e1 - e0) < 1e-10 * abs(e0)
+
+
+def _sliding(mu, D, layers=None, n=(64, 8), g=1.15, gap=0.0):
+    from jaxgrow.confinement import ElasticContactTube
+
+    c = Confinement(mu, D)
+    tube = ElasticContactTube(sliding_mesh(AB, c, *n, layers=layers, gap=gap), c, layers=layers)
+    path = tube.grow(g, dg=0.05)
+    assert path.status == "converged", path.message
+    return tube, path
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("layers", [None, Layers.inner_layer(AB, 0.2, 10.0)],
+                         ids=["one material", "T0.2 M10"])
+def test_fe_inner_radius_in_a_frictionless_confinement_against_the_closed_form(x64, layers):
+    """μ_c/μ = 1, D = 4, g = 1.15 (64×8 tube), the tube free to slide: the FE inner radius
+    within 3e-3 of theory.layered_state (measured 5.5e-4 for one material), the path's
+    ``inner_radius_theory`` being that closed form; the tube stays on its confinement."""
+    tube, path = _sliding(1.0, 4.0, layers)
+    exact = theory.layered_state(1.15, AB, layers, tube.initial_gap, 1.0, 4.0).a
+    assert path.inner_radius_theory[-1] == pytest.approx(exact, rel=1e-12)
+    assert abs(path.inner_radius[-1] / exact - 1) < 3e-3
+    assert max(path.extra["max_wall_gap"][1:]) < 2 * tube.contact_dhat
+
+
+@pytest.mark.slow
+def test_stiff_frictionless_confinement_recovers_the_rigid_wall(x64):
+    """μ_c/μ = 10⁴: the sliding FE inner radius within 0.5 % of the rigid-wall FE on the same
+    tube mesh (measured 8e-4 relative at g = 1.15)."""
+    from jaxgrow.mesh import annulus_mesh
+    from jaxgrow.model import ConfinedTube
+
+    _, path = _sliding(1e4, 4.0)
+    rigid = ConfinedTube(annulus_mesh(AB, 64, 8)).grow(1.15, dg=0.05)
+    assert abs(path.inner_radius[-1] / rigid.inner_radius[-1] - 1) < 5e-3
+
+
+def test_cli_grow_elastic_summary(tmp_path):
+    """`jaxgrow grow --confinement elastic` with a gap: the summary's closed form is that of
+    the compliant confinement with the gap, the FE inner radius within 3e-3 of it, the
+    confinement described as elastic, self-contact on (the bodies' contact)."""
+    import json
+
+    out = tmp_path / "run"
+    res = _cli("grow", "--ab", "0.6", "--gap", "0.25", "--g-max", "1.2", "--steps", "4",
+               "--n-theta", "32", "--n-r", "4", "--confinement", "elastic",
+               "--mu-confinement", "2", "--confinement-outer", "3", "--out", str(out), "--quiet")
+    assert res.returncode == 0, res.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["parameters"]["confinement"] == {"kind": "elastic", "mu_relative": 2.0,
+                                              "outer": 3.0, "cells": 6}
+    exact = theory.layered_state(1.2, AB, None, 0.25, 2.0, 3.0).a
+    assert s["inner_radius_theory"][-1] == pytest.approx(exact, rel=1e-12)
+    assert abs(s["inner_radius"][-1] / exact - 1) < 3e-3
+    assert s["events"]["detach"] is None and "confinement's deformed" in s["definitions"]["events"]

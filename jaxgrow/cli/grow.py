@@ -73,8 +73,9 @@ def add_parser(subparsers):
     g = subparsers.add_parser("grow", help="finite-element growth path, writes summary.json and final.vtu")
     add_geometry(g)
     add_layers(g)
-    add_confinement(g, "(bonded: glued to the tube at R = B, its outer surface free; the "
-                    "finite-element model of a frictionless one is not built: elastic is refused)")
+    add_confinement(g, "(elastic: in frictionless contact with the tube, which can slide on "
+                    "and leave it; bonded: glued to the tube at R = B; either way its outer "
+                    "surface is free)")
     g.add_argument("--g-max", type=number(), required=True, help="final growth ratio, in (1, g_close)")
     g.add_argument("--steps", type=number(int), help="growth steps from g=1 (default: increments of 0.01)")
     g.add_argument("--n-theta", type=number(int), default=None,
@@ -161,11 +162,22 @@ BONDED_DEFINITIONS = {
                            "(jaxgrow.theory.layered_state with mu_confinement)",
 }
 
+#: what changes in the summary.json of a run in a frictionless elastic confinement
+ELASTIC_DEFINITIONS = {
+    **BONDED_DEFINITIONS,
+    "min_wall_gap": "smallest distance of the confinement's outer surface to the model's far "
+                    "wall (10³ D, never acting); the tube's distance from its confinement is "
+                    "max_wall_gap in the self-contact records",
+    "events": "as for a rigid wall, with detach measured from the confinement's deformed "
+              "inner surface",
+}
+
 
 def _validate_mesh(args):
     args.n_dofs = check_mesh(args.n_theta, args.n_r, even=args.pattern == "alternating")
-    if args.bonded is not None:
-        args.n_dofs = 2 * args.n_theta * (args.n_r + 1 + args.bonded.radial_cells(args.n_theta))
+    if args.bonded is not None:  # a sliding confinement's inner surface is a ring of its own
+        rings = args.n_r + 1 + args.bonded.radial_cells(args.n_theta) + (args.confinement == "elastic")
+        args.n_dofs = 2 * args.n_theta * rings
     if not 1.0 <= args.grading <= 4.0:
         raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
     if args.layers is not None:
@@ -191,16 +203,16 @@ def _snapshot_values(args) -> list:
 
 
 def _bonded_confinement(args):
-    """The :class:`jaxgrow.confinement.Confinement` of ``--confinement bonded``, or None."""
+    """The :class:`jaxgrow.confinement.Confinement` of ``--confinement bonded|elastic``, or
+    None for the rigid wall."""
     mu_c, outer = confinement_from_args(args)
-    if args.confinement == "elastic":
-        raise UsageError("--confinement elastic (frictionless contact with an elastic annulus) "
-                         "has a closed form (jaxgrow theory --confinement elastic) but no "
-                         "finite-element model yet; --confinement bonded glues the tube to it")
     if mu_c is None:
         return None
-    if args.gap != 0:
+    if args.confinement == "bonded" and args.gap != 0:
         raise UsageError("--confinement bonded glues the tube to the confinement: --gap must be 0")
+    if args.confinement == "elastic" and args.pattern == "crossed":
+        raise UsageError("--confinement elastic needs --pattern alternating or one-way (a crossed "
+                         "mesh's quad centres would be left without elements between the bodies)")
     from ..confinement import Confinement
 
     return Confinement(mu_c, outer)
@@ -214,7 +226,7 @@ def _bonded_g_close(args):
     """g at which the lumen of the bonded tube closes (closed form, a ≤ 10⁻³ A; bisection),
     or None where it stays open up to BONDED_G_MAX."""
     def closed(g):
-        return theory.layered_state(g, args.ab, args.layers, 0.0, args.bonded.mu,
+        return theory.layered_state(g, args.ab, args.layers, args.gap, args.bonded.mu,
                                     args.bonded.outer).a <= 1e-3 * args.ab
 
     lo, hi = 1.0, BONDED_G_MAX
@@ -254,6 +266,11 @@ def _validate(args):
         raise UsageError(f"--imperfection must lie in [0, 0.2) (relative to h); got {args.imperfection}")
     if args.mode is not None and not 0 <= args.mode <= args.n_theta // 2:
         raise UsageError(f"--mode must lie in [0, n_theta/2 = {args.n_theta // 2}]; got {args.mode}")
+    if args.confinement == "elastic":  # the tube meets its confinement through the barrier
+        if args.self_contact is False:
+            raise UsageError("--confinement elastic: the tube touches its confinement through "
+                             "the contact barrier, which --no-self-contact would remove")
+        args.self_contact = True
     if args.self_contact is None:
         args.self_contact = args.imperfection > 0
     if not (math.isfinite(args.rate) and 0.0 <= args.rate <= 100.0):
@@ -305,7 +322,12 @@ def _solve(args, mesh, progress):
     """(tube, path) of the run the arguments ask for."""
     kw = dict(gap=args.gap, kappa=args.kappa, linear_solver=args.linear_solver,
               layers=args.layers, volumetric=args.volumetric)
-    if args.bonded is not None:
+    if args.bonded is not None and args.confinement == "elastic":
+        from ..confinement import ElasticContactTube
+
+        del kw["gap"]  # the mesh carries it
+        tube = ElasticContactTube(mesh, args.bonded, rate=args.rate, inertia=args.inertia, **kw)
+    elif args.bonded is not None:
         from ..confinement import BondedContactTube, BondedTube
 
         del kw["gap"]
@@ -365,14 +387,15 @@ def _summary(args, tube, path, snapshot_files) -> dict:
             "layers": None if args.layers is None else args.layers.describe(),
             "resolution": args.resolution,
             "confinement": ({"kind": "rigid"} if args.bonded is None
-                            else args.bonded.describe(args.n_theta)),
+                            else args.bonded.describe(args.n_theta, args.confinement)),
             "kappa_over_mu": args.kappa, "volumetric": args.volumetric, "mu": 1.0, "wall_radius": float(p.wall_radius),
             "barrier_dhat": float(p.dhat), "barrier_stiffness": float(p.wall_stiffness),
             "newton_rtol": tube.options.rtol, "linear_solver": tube.linear_solver,
             "linear_solver_reason": tube.linear_solver_reason,
         },
-        definitions=(DEFINITIONS if args.bonded is None
-                     else {**DEFINITIONS, **BONDED_DEFINITIONS}),
+        definitions=(DEFINITIONS if args.bonded is None else {
+            **DEFINITIONS, **(ELASTIC_DEFINITIONS if args.confinement == "elastic"
+                              else BONDED_DEFINITIONS)}),
         provenance=provenance(),
     )
     return summary
@@ -380,7 +403,12 @@ def _summary(args, tube, path, snapshot_files) -> dict:
 
 def run(args) -> int:
     _validate(args)
-    if args.bonded is not None:
+    if args.bonded is not None and args.confinement == "elastic":
+        from ..confinement import sliding_mesh
+
+        mesh = sliding_mesh(args.ab, args.bonded, args.n_theta, args.n_r, args.grading,
+                            args.pattern, args.layers, args.gap)
+    elif args.bonded is not None:
         from ..confinement import confined_mesh
 
         mesh = confined_mesh(args.ab, args.bonded, args.n_theta, args.n_r, args.grading,

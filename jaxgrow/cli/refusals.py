@@ -83,8 +83,10 @@ CASES = [
     ("option without effect", "grow --ab 0.6 --g-max 1.1 --mu-confinement 1 --out {new}"),
     ("option without effect", "grow --ab 0.6 --g-max 1.1 --confinement bonded "
                               "--mu-confinement 1 --confinement-outer 4 --gap 0.1 --out {new}"),
+    ("option without effect", "grow --ab 0.6 --g-max 1.1 --confinement elastic "
+     "--mu-confinement 1 --confinement-outer 4 --no-self-contact --out {new}"),
     ("not available", "grow --ab 0.6 --g-max 1.1 --confinement elastic --mu-confinement 1 "
-                    "--confinement-outer 4 --out {new}"),
+                    "--confinement-outer 4 --pattern crossed --out {new}"),
     ("upper bound", "grow --ab 0.6 --g-max 1.1 --confinement bonded --mu-confinement 0 "
                     "--confinement-outer 4 --out {new}"),
     ("upper bound", "grow --ab 0.6 --g-max 1.1 --confinement bonded --mu-confinement 1 "
@@ -97,6 +99,11 @@ CASES = [
     ("option without effect", "phase --ab 0.6 --imperfection 0 --mode 4 --out {new}"),
     ("option without effect", "phase --ab 0.6 --verbose --quiet --out {new}"),
     ("option without effect", "infer --observed {contour} --ab 0.6 --max-steps 0 --out {new}"),
+    ("option without effect", "infer --observed {contour} --ab 0.6 --params layered "
+                              "--out {new}"),
+    ("option without effect", "infer --observed {contour} --ab 0.6 --mu-ratio 3 --out {new}"),
+    ("upper bound", "infer --observed {contour} --ab 0.6 --inner-layer 1.2 --out {new}"),
+    ("option without effect", "infer --observed {contour} --ab 0.6 --mode 4 --out {new}"),
     ("option without effect", "stability --ab 0.6 --ode-only --n-r 8"),
     ("option without effect", "stability --ab 0.6 --ode-only --volumetric quad"),
     ("option without effect", "figures base --jobs 2 --out {new}"),

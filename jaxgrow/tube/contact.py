@@ -132,9 +132,19 @@ class Boundary:
     bn: jax.Array
 
     @classmethod
-    def of(cls, mesh: AnnulusMesh) -> "Boundary":
-        nodes = np.concatenate([mesh.inner_nodes, mesh.outer_nodes]).astype(np.int64)
-        edges = np.concatenate([mesh.inner_edges, mesh.outer_edges]).astype(np.int64)
+    def of(cls, mesh: AnnulusMesh, rings=None) -> "Boundary":
+        """The inner and outer surfaces of ``mesh``; with ``rings`` (node-ring indices after
+        ring 0), the inner surface and those rings instead, each a closed loop (e.g. the two
+        faces of a split interface)."""
+        if rings is None:
+            nodes = np.concatenate([mesh.inner_nodes, mesh.outer_nodes]).astype(np.int64)
+            edges = np.concatenate([mesh.inner_edges, mesh.outer_edges]).astype(np.int64)
+        else:
+            i = np.arange(mesh.n_theta)
+            loops = [j * mesh.n_theta + i for j in rings]
+            nodes = np.concatenate([mesh.inner_nodes, *loops]).astype(np.int64)
+            edges = np.concatenate([mesh.inner_edges] + [
+                np.stack([lp, np.roll(lp, -1)], 1) for lp in loops]).astype(np.int64)
         xb = mesh.nodes[edges]
         lengths = np.linalg.norm(xb[:, 1] - xb[:, 0], axis=1)
         is_inner = np.zeros(mesh.n_nodes, bool)
