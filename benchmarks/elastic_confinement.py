@@ -11,6 +11,8 @@ Parts (``--only NAME`` runs one):
   rigid wall (``ContactTube``) and of the sliding confinement with μ_c/μ = 10⁴ (and 1, 10),
   D = 4: A/B = 0.6 on 64×8 to g = 1.25 (crease), A/B = 0.9 on 64×4 to g = 2.0 (detach). Each
   run's events, phase, Newton iterations and wall time.
+- ``crease_fine``: A/B = 0.6 on 64×8 again, the rigid wall and μ_c/μ = 10⁴, in steps of
+  0.0025 to g = 1.21: the crease g to a quarter of the step above.
 
 Results: ``benchmarks/results/elastic_confinement.json`` (machine, versions, command).
 Run from the repository root: ``.venv/bin/python benchmarks/elastic_confinement.py``.
@@ -66,7 +68,7 @@ def axisymmetric():
     return rows
 
 
-def _run(kind, ab, n, g_max, mu=None):
+def _run(kind, ab, n, g_max, mu=None, dg=0.01):
     mesh = jg.annulus_mesh(ab, *n).with_imperfection(0.01, seed=0)
     if kind == "rigid":
         tube = ContactTube(mesh)
@@ -75,13 +77,15 @@ def _run(kind, ab, n, g_max, mu=None):
         mesh = sliding_mesh(ab, c, *n).with_imperfection(0.01, seed=0)
         tube = ElasticContactTube(mesh, c)
     t0 = time.perf_counter()
-    path = tube.grow(g_max, dg=0.01)
+    path = tube.grow(g_max, dg=dg)
     events, phase = tube.events(path)
     row = {"kind": kind, "ab": ab, "mesh": list(n), "mu_confinement": mu, "outer": D,
            "g_max": g_max, "status": str(path.status), "message": path.message,
            "g_last": path.g[-1], "events": events, "phase": phase,
-           "states": len(path.g), "newton_iterations": path.newton_iterations,
+           "dg": dg, "states": len(path.g), "newton_iterations": path.newton_iterations,
            "inner_radius": path.inner_radius, "g": path.g,
+           "min_groove_angle_deg": path.extra.get("min_groove_angle_deg"),
+           "max_wall_gap": path.extra.get("max_wall_gap"),
            "wall_time_s": time.perf_counter() - t0}
     print(json.dumps({k: row[k] for k in ("kind", "ab", "mu_confinement", "status", "g_last",
                                           "events", "phase", "wall_time_s")}), flush=True)
@@ -101,9 +105,20 @@ def events(save):
     return rows
 
 
+def crease_fine(save):
+    """A/B = 0.6, 64×8, the rigid wall and μ_c/μ = 10⁴ with steps of 0.0025 to g = 1.21: the
+    crease g to a quarter of the events part's step."""
+    rows = []
+    for mu in (None, 1e4):
+        rows.append(_run("rigid" if mu is None else "elastic", 0.6, (64, 8), 1.21, mu,
+                         dg=0.0025))
+        save(rows)
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=("axisymmetric", "events"))
+    ap.add_argument("--only", choices=("axisymmetric", "events", "crease_fine"))
     ap.add_argument("--out", default="benchmarks/results/elastic_confinement.json")
     args = ap.parse_args()
     data = json.load(open(args.out)) if os.path.exists(args.out) and args.only else {}
@@ -115,6 +130,8 @@ def main():
         save("axisymmetric", axisymmetric())
     if args.only in (None, "events"):
         events(lambda rows: save("events", rows))
+    if args.only in (None, "crease_fine"):
+        crease_fine(lambda rows: save("crease_fine", rows))
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Compliant confinement: the tube bonded inside an elastic annulus B ≤ R ≤ D.
+"""Compliant confinement: the tube inside an elastic annulus, bonded to it or sliding in it.
 
 A tumour grown in agarose gel, or a duct in its stroma, pushes a compliant confinement rather
 than a rigid wall. The confinement here is a neo-Hookean annulus of shear modulus μ_c = m·μ
@@ -27,7 +27,7 @@ deformed inner surface (:meth:`ElasticContactTube.contact_record`).
 
 Mesh: the tube's rings are those of :func:`jaxgrow.mesh.annulus_mesh` (graded toward A,
 an interface ring per layer); the confinement's rings are spaced geometrically,
-R_k = D^{k/n_c}, so its cells keep the aspect ratio of the tube's outermost ones as they
+R_k = Rc (D/Rc)^{k/n_c}, so its cells keep the aspect ratio of the tube's outermost ones as they
 widen with R. The default n_c makes them square: n_c = ⌈ln D / (2π/n_θ)⌉.
 """
 
