@@ -158,3 +158,17 @@ def test_infer_refuses_bad_layer_and_imperfection_options(tmp_path, capsys, argv
     err = capsys.readouterr().err.strip()
     assert rc == 2 and msg in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+def test_infer_refuses_a_run_in_an_elastic_confinement(tmp_path, capsys):
+    """The fit's model is a tube in a rigid wall: a summary of a run in an elastic (or
+    bonded) confinement is refused rather than fitted with the wrong model."""
+    summary = tmp_path / "summary.json"
+    summary.write_text(json.dumps({"status": "converged", "inner_radius": [0.6, 0.61],
+                                   "parameters": {"ab": 0.6, "gap": 0.0, "confinement": {
+                                       "kind": "elastic", "mu_relative": 1.0, "outer": 4.0}}}))
+    out = tmp_path / "out"
+    assert main(["infer", "--observed", str(summary), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "elastic confinement" in err and len(err.splitlines()) == 1
+    assert not out.exists()

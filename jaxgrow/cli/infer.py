@@ -95,9 +95,13 @@ def _read_summary(path):
         ab_file, gap_file = float(s["parameters"]["ab"]), float(s["parameters"]["gap"])
         status = s.get("status")
         tube = {"layers": s["parameters"].get("layers"), "imperfection": s.get("imperfection")}
+        confinement = (s["parameters"].get("confinement") or {}).get("kind", "rigid")
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise UsageError(f"--observed: not a jaxgrow summary.json ({type(exc).__name__}: "
                          f"{exc})") from None
+    if confinement != "rigid":
+        raise UsageError(f"--observed: {path!r} is a run in an {confinement} confinement; infer "
+                         "fits tubes in a rigid wall")
     if status != "converged":
         raise UsageError(f"--observed: the run of {path!r} did not finish (status {status!r}: "
                          f"{s.get('message')}); its last state is not an equilibrium to fit")
