@@ -160,7 +160,8 @@ def _rebuildable(mesh) -> bool:
     annulus_mesh without imperfection)."""
     if mesh.is_banded or mesh.interface_rings:
         return False
-    rebuilt = np.asarray(_reference_nodes_of(mesh, mesh.ab))
+    with jax.ensure_compile_time_eval():  # concrete inputs: evaluated even under jit
+        rebuilt = np.asarray(_reference_nodes_of(mesh, mesh.ab))
     return bool(np.allclose(rebuilt, mesh.nodes, rtol=0.0, atol=1e-12))
 
 
