@@ -262,8 +262,10 @@ class ElasticContactTube(_Bonded, ContactTube):
         params = self.params if params is None else params
         X = jnp.asarray(params.X)
         shrink = 2.0 * self.contact_dhat - (self.confinement_radius - 1.0)
+        if shrink <= 0:
+            return jnp.zeros(X.size)
         tube = jnp.arange(self.mesh.n_nodes) < (self.tube_ring + 1) * self.mesh.n_theta
-        return jnp.where(tube[:, None] & (shrink > 0), -max(shrink, 0.0) * X, 0.0).ravel()
+        return jnp.where(tube[:, None], -shrink * X, 0.0).ravel()
 
     @property
     def initial_gap(self) -> float:
@@ -272,7 +274,6 @@ class ElasticContactTube(_Bonded, ContactTube):
 
     def _material_layers(self, mesh, confinement, layers):
         return confinement.material_layers(mesh.ab, layers, self.confinement_radius)
-
 
     def confinement_gaps(self, y, params=None) -> np.ndarray:
         """(n_θ,) distance (units of B) of each node of the tube's outer surface from the

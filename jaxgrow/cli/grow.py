@@ -175,8 +175,8 @@ ELASTIC_DEFINITIONS = {
 
 def _validate_mesh(args):
     args.n_dofs = check_mesh(args.n_theta, args.n_r, even=args.pattern == "alternating")
-    if args.bonded is not None:  # a sliding confinement's inner surface is a ring of its own
-        rings = args.n_r + 1 + args.bonded.radial_cells(args.n_theta) + (args.confinement == "elastic")
+    if args.compliant is not None:  # a sliding confinement's inner surface is a ring of its own
+        rings = args.n_r + 1 + args.compliant.radial_cells(args.n_theta) + (args.confinement == "elastic")
         args.n_dofs = 2 * args.n_theta * rings
     if not 1.0 <= args.grading <= 4.0:
         raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
@@ -202,7 +202,7 @@ def _snapshot_values(args) -> list:
     return values
 
 
-def _bonded_confinement(args):
+def _compliant_confinement(args):
     """The :class:`jaxgrow.confinement.Confinement` of ``--confinement bonded|elastic``, or
     None for the rigid wall."""
     mu_c, outer = confinement_from_args(args)
@@ -218,16 +218,16 @@ def _bonded_confinement(args):
     return Confinement(mu_c, outer)
 
 
-#: the largest --g-max of a bonded run whose lumen stays open
+#: the largest --g-max of a run in a compliant confinement whose lumen stays open
 BONDED_G_MAX = 4.0
 
 
-def _bonded_g_close(args):
-    """g at which the lumen of the bonded tube closes (closed form, a ≤ 10⁻³ A; bisection),
+def _compliant_g_close(args):
+    """g at which the lumen of the tube in its compliant confinement closes (closed form, a ≤ 10⁻³ A; bisection),
     or None where it stays open up to BONDED_G_MAX."""
     def closed(g):
-        return theory.layered_state(g, args.ab, args.layers, args.gap, args.bonded.mu,
-                                    args.bonded.outer).a <= 1e-3 * args.ab
+        return theory.layered_state(g, args.ab, args.layers, args.gap, args.compliant.mu,
+                                    args.compliant.outer).a <= 1e-3 * args.ab
 
     lo, hi = 1.0, BONDED_G_MAX
     if not closed(hi):
@@ -242,11 +242,11 @@ def _validate(args):
     """Check the arguments; sets ``args.steps`` (when not given) and ``args.snapshot_g``."""
     check_geometry(args.ab, args.gap)
     args.layers = layers_from_args(args)
-    args.bonded = _bonded_confinement(args)
+    args.compliant = _compliant_confinement(args)
     args.critical_g = theory.layered_critical_g(args.ab, args.layers, args.gap)
     g_close = args.critical_g["g_close"]
-    if args.bonded is not None:  # the rigid wall's contact and crease g do not apply
-        args.critical_g = {"g_close": _bonded_g_close(args)}
+    if args.compliant is not None:  # the rigid wall's contact and crease g do not apply
+        args.critical_g = {"g_close": _compliant_g_close(args)}
         g_close = args.critical_g["g_close"] or BONDED_G_MAX
     if not 1.0 < args.g_max < g_close:
         raise UsageError(f"--g-max must lie in (1, g_close={g_close:.5f}) for --ab {args.ab} "
@@ -322,17 +322,17 @@ def _solve(args, mesh, progress):
     """(tube, path) of the run the arguments ask for."""
     kw = dict(gap=args.gap, kappa=args.kappa, linear_solver=args.linear_solver,
               layers=args.layers, volumetric=args.volumetric)
-    if args.bonded is not None and args.confinement == "elastic":
+    if args.compliant is not None and args.confinement == "elastic":
         from ..confinement import ElasticContactTube
 
         del kw["gap"]  # the mesh carries it
-        tube = ElasticContactTube(mesh, args.bonded, rate=args.rate, inertia=args.inertia, **kw)
-    elif args.bonded is not None:
+        tube = ElasticContactTube(mesh, args.compliant, rate=args.rate, inertia=args.inertia, **kw)
+    elif args.compliant is not None:
         from ..confinement import BondedContactTube, BondedTube
 
         del kw["gap"]
-        tube = (BondedContactTube(mesh, args.bonded, rate=args.rate, inertia=args.inertia, **kw)
-                if args.self_contact else BondedTube(mesh, args.bonded, **kw))
+        tube = (BondedContactTube(mesh, args.compliant, rate=args.rate, inertia=args.inertia, **kw)
+                if args.self_contact else BondedTube(mesh, args.compliant, **kw))
     elif args.self_contact:
         from ..contact_tube import ContactTube
 
@@ -386,14 +386,14 @@ def _summary(args, tube, path, snapshot_files) -> dict:
                      "n_dofs": mesh.n_dofs},
             "layers": None if args.layers is None else args.layers.describe(),
             "resolution": args.resolution,
-            "confinement": ({"kind": "rigid"} if args.bonded is None
-                            else args.bonded.describe(args.n_theta, args.confinement)),
+            "confinement": ({"kind": "rigid"} if args.compliant is None
+                            else args.compliant.describe(args.n_theta, args.confinement)),
             "kappa_over_mu": args.kappa, "volumetric": args.volumetric, "mu": 1.0, "wall_radius": float(p.wall_radius),
             "barrier_dhat": float(p.dhat), "barrier_stiffness": float(p.wall_stiffness),
             "newton_rtol": tube.options.rtol, "linear_solver": tube.linear_solver,
             "linear_solver_reason": tube.linear_solver_reason,
         },
-        definitions=(DEFINITIONS if args.bonded is None else {
+        definitions=(DEFINITIONS if args.compliant is None else {
             **DEFINITIONS, **(ELASTIC_DEFINITIONS if args.confinement == "elastic"
                               else BONDED_DEFINITIONS)}),
         provenance=provenance(),
@@ -403,15 +403,15 @@ def _summary(args, tube, path, snapshot_files) -> dict:
 
 def run(args) -> int:
     _validate(args)
-    if args.bonded is not None and args.confinement == "elastic":
+    if args.compliant is not None and args.confinement == "elastic":
         from ..confinement import sliding_mesh
 
-        mesh = sliding_mesh(args.ab, args.bonded, args.n_theta, args.n_r, args.grading,
+        mesh = sliding_mesh(args.ab, args.compliant, args.n_theta, args.n_r, args.grading,
                             args.pattern, args.layers, args.gap)
-    elif args.bonded is not None:
+    elif args.compliant is not None:
         from ..confinement import confined_mesh
 
-        mesh = confined_mesh(args.ab, args.bonded, args.n_theta, args.n_r, args.grading,
+        mesh = confined_mesh(args.ab, args.compliant, args.n_theta, args.n_r, args.grading,
                              args.pattern, args.layers)
     else:
         mesh = annulus_mesh(args.ab, args.n_theta, args.n_r, pattern=args.pattern,
