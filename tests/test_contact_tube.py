@@ -220,6 +220,10 @@ def test_path_events_count_detachment_only_after_contact():
     assert phase == "crease-then-detach"
     rec["max_wall_gap"] = [0.3, 0.1, 0.05, 0.02, 0.01, 0.005]     # never reaches the wall
     assert path_events(g, rec, ab=0.6)[0]["detach"] is None
+    # a path that failed before its first state (no records): no events, phase "none"
+    ev, phase = path_events([], {}, ab=0.6)
+    assert set(ev) == {"crease", "crease_contact", "detach", "lumen_closed"}
+    assert all(v is None for v in ev.values()) and phase == "none"
 
 
 def test_predictor_walks_past_the_first_candidate_lists_skin():

@@ -89,6 +89,9 @@ def path_events(g, records, ab: float, detach_threshold: float = DETACH_THRESHOL
     """
     g = np.asarray(g, float)
     h = (1.0 - ab) * g_contact
+    if g.size == 0:  # a path that failed before its first state: nothing was seen
+        ev = dict.fromkeys(("crease", "crease_contact", "detach", "lumen_closed"))
+        return ev, phase_of(None, None)
 
     def first(flags):
         flags = np.asarray(flags)
