@@ -68,6 +68,8 @@ nav:
       - api/contours.md
       - api/sweep.md
       - api/ensemble.md
+      - api/parameter_phase.md
+      - api/folds.md
       - api/energy_phase.md
       - api/detach_search.md
       - api/stability.md

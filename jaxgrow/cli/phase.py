@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from .common import UsageError, check_geometry, number
+from .phase_parameters import add_parameter_options, is_parameter_diagram, run_parameter_command
 from .sweeps import add_sweep_options, run_sweep_command, sweep_values
 
 
 def add_parser(subparsers):
     ph = subparsers.add_parser("phase", help="phase diagram over A/B (Fig. 10): crease, crease "
-                               "then detach, detach; writes results.json/.csv, phase.png, one "
-                               "summary per case")
+                               "then detach, detach; or, at one A/B, over the inner layer "
+                               "(--inner-layer, --mu-ratio: wrinkle, crease, detach, fold "
+                               "counts) or the confinement's stiffness (--mu-confinement); "
+                               "writes results.json/.csv, phase.png, one summary per case")
     ph.add_argument("--ab", required=True, help="A/B values: start:stop:count or a,b,c, each in (0, 1)")
     ph.add_argument("--gap", type=number(), default=0.0, help="gap δ/h ≥ 0 for every case (default 0)")
     add_sweep_options(ph)
@@ -20,6 +23,7 @@ def add_parser(subparsers):
                     "finite-element search for a detached state at Hong's threshold, 2–5 min "
                     "per A/B): writes energy.json/.csv, and with the forward phases' "
                     "boundaries as intervals; needs --gap 0")
+    add_parameter_options(ph)
     ph.set_defaults(func=run)
     return ph
 
@@ -31,4 +35,9 @@ def run(args) -> int:
     if args.energy and args.gap > 0:
         raise UsageError("--energy needs --gap 0: the ring model behind it has no gap to the wall")
     abs_ = sweep_values(args.ab, "--ab", 0.0, 1.0, lo_open=True, hi_open=True)
+    if is_parameter_diagram(args):
+        return run_parameter_command(args, abs_)
+    if args.past_event != 0.05 or args.levels != 1:
+        raise UsageError("--past-event and --levels belong to a diagram over the inner layer "
+                         "or the confinement (--inner-layer, --mu-ratio, --mu-confinement)")
     return run_sweep_command(args, [Case(round(a, 10), args.gap) for a in abs_], "phase")

@@ -98,6 +98,21 @@ CASES = [
     ("option without effect", "phase --ab 0.6 --batch-size 0 --out {new}"),
     ("option without effect", "phase --ab 0.6 --imperfection 0 --mode 4 --out {new}"),
     ("option without effect", "phase --ab 0.6 --verbose --quiet --out {new}"),
+    ("option without effect", "phase --ab 0.7 --inner-layer 0.1,0.2 --out {new}"),
+    ("option without effect", "phase --ab 0.7 --mu-confinement 1,10 --out {new}"),
+    ("option without effect", "phase --ab 0.7 --inner-layer 0.1 --mu-ratio 3,30 --seeds 3 "
+                              "--out {new}"),
+    ("option without effect", "phase --ab 0.7 --inner-layer 0.1 --mu-ratio 3 --out {new}"),
+    ("option without effect", "phase --ab 0.6 --levels 2 --out {new}"),
+    ("option without effect", "phase --ab 0.7 --inner-layer 0.1,0.2 --mu-ratio 3 "
+                              "--confinement elastic --mu-confinement 1,10 --out {new}"),
+    ("input not trusted", "phase --ab 0.6,0.7 --inner-layer 0.1 --mu-ratio 3,30 --out {new}"),
+    ("upper bound", "phase --ab 0.7 --inner-layer 0.1,1.2 --mu-ratio 3 --out {new}"),
+    ("upper bound", "phase --ab 0.7 --inner-layer 0.1 --mu-ratio 0,3 --out {new}"),
+    ("upper bound", "phase --ab 0.6 --confinement elastic --mu-confinement 1,10 "
+                    "--confinement-outer 1 --out {new}"),
+    ("not available", "phase --ab 0.6 --confinement bonded --mu-confinement 1,10 --gap 0.1 "
+                      "--out {new}"),
     ("option without effect", "infer --observed {contour} --ab 0.6 --max-steps 0 --out {new}"),
     ("option without effect", "infer --observed {contour} --ab 0.6 --params layered "
                               "--out {new}"),
@@ -218,14 +233,14 @@ def _tree(root):
 @contextlib.contextmanager
 def _no_work():
     """Replace the entry points of real work by ones raising :class:`WorkStarted`."""
-    from .. import figures, paper, sweep, wrinkling
+    from .. import figures, paper, parameter_phase, sweep, wrinkling
     from ..tube import physics
 
     def stop(*args, **kwargs):
         raise WorkStarted
 
     targets = [(physics.TubePhysics, "__init__"), (wrinkling, "critical_g_mode"),
-               (sweep, "run_sweep"), (figures, "base_figures"), (figures, "evolution_figures"),
+               (sweep, "run_sweep"), (parameter_phase, "run_parameter_diagram"), (figures, "base_figures"), (figures, "evolution_figures"),
                (paper, "make_paper")]
     saved = [(obj, name, getattr(obj, name)) for obj, name in targets]
     try:

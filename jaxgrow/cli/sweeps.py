@@ -26,9 +26,12 @@ RESULT_FILES = ("results.json", "results.csv", "sweep.json", "ensemble.json")
 
 def add_sweep_options(p):
     """The options every sweep takes (mesh, material, imperfection, steps, batches, output)."""
-    p.add_argument("--n-theta", type=number(int), default=64,
-                   help="cells around (default 64: sweeps use a coarser mesh than `grow`)")
-    p.add_argument("--n-r", type=number(int), default=8, help="cells through the wall (default 8)")
+    p.add_argument("--n-theta", type=number(int), default=None,
+                   help="cells around (default 64: sweeps use a coarser mesh than `grow`; a "
+                   "diagram over the material parameters chooses each case's mesh from its "
+                   "1D modes)")
+    p.add_argument("--n-r", type=number(int), default=None,
+                   help="cells through the wall (default 8, or chosen as --n-theta)")
     p.add_argument("--grading", type=number(), default=1.5, help="radial grading, in [1, 4] (default 1.5)")
     p.add_argument("--kappa", type=number(), default=3e4, help="κ/μ (default 3e4)")
     add_volumetric(p)
@@ -70,6 +73,8 @@ def _settings(args):
     """The SweepSettings of the options, every option checked."""
     from ..sweep import SweepSettings
 
+    args.n_theta = 64 if args.n_theta is None else args.n_theta
+    args.n_r = 8 if args.n_r is None else args.n_r
     n_dofs = check_mesh(args.n_theta, args.n_r)
     args.amplitude_values = _amplitudes(args)
     if args.imperfection is None:
