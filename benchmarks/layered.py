@@ -20,6 +20,9 @@ Writes ``benchmarks/results/layered.json``:
   0.005 h, self-contact) to g = 1.2: the fold count of every state against the 1D mode, and
   every state through the independent checker (``--only fold``, not in the default list;
   written to ``layered_fold.json``).
+- ``fold_closure``: the same tube on 160×8 with the volumetric term per quad, steps of 0.01,
+  on toward lumen closure until three states after the folds' flanks first touch (self-contact
+  of the inner surface) or g = 1.38 (``--only fold_closure``; ``layered_fold_closure.json``).
 - ``wrinkling``: per mesh ("256x16": ``--n-theta 256 --n-r 16``), FE (the scan starts at
   80 % of the 1D onset's g − 1) against 1D wrinkling onsets for A/B ∈ {0.6, 0.7},
   T ∈ {0.1, 0.3}, M ∈ {3, 30}, both growth cases; the FE mode against the 1D flat minimum
@@ -201,30 +204,45 @@ def fold_count(mesh, u):
     return int(top[0]), [[int(k), float(spec[k] / spec[top[0]])] for k in top]
 
 
-def fold(g_max=1.2, dg=0.005, n_theta=256, n_r=16):
+def fold(g_max=1.2, dg=0.005, n_theta=256, n_r=16, volumetric="element", stop_after_contact=None):
     """A/B 0.7, T = 0.1, M = 30, both growing, imperfection 0.005 h (seed 0), self-contact: the
     fold count along the path against the 1D mode and its flat minimum; every accepted state
-    through the independent checker."""
+    through the independent checker. With ``stop_after_contact`` k, the run ends k states after
+    the first one with self-contact of the inner surface (the folds' flanks touching)."""
     from jaxgrow.check import check_mesh_state
     from jaxgrow.contact_tube import ContactTube
+    from jaxgrow.folds import fold_shape
 
     layers = Layers.inner_layer(0.7, 0.1, 30.0)
     g_ode, n_ode, table = wrinkling.wrinkling_onset(0.7, n_max=40, layers=layers)
     flat = sorted(n for n, g in table.items() if g is not None and g <= g_ode * (1 + 1e-3))
     mesh = annulus_mesh(0.7, n_theta, n_r, interfaces=layers.radii).with_imperfection(0.005, seed=0)
+
+    def stop(path):
+        touching = np.nonzero(np.asarray(path.extra["active_inner_contacts"]) > 0)[0]
+        if stop_after_contact is not None and touching.size \
+                and len(path.g) - 1 - touching[0] >= stop_after_contact:
+            return f"{stop_after_contact} states after the folds' flanks first touched"
+        return None
+
     t0 = time.perf_counter()
-    tube = ContactTube(mesh, layers=layers)
-    path = tube.grow(g_max, dg=dg, progress=lambda s: print(s, flush=True))
+    tube = ContactTube(mesh, layers=layers, volumetric=volumetric)
+    path = tube.grow(g_max, dg=dg, progress=lambda s: print(s, flush=True), stop=stop)
     events, phase = tube.events(path)
     states = []
     for k, (g, u) in enumerate(zip(path.g, path.u)):
         chk = check_mesh_state(mesh, u, float(tube.params.wall_radius))
         n, top = fold_count(mesh, u)
-        states.append({"g": g, "folds": n, "modes": top, "valid": bool(chk.valid),
+        shape = fold_shape(mesh.nodes, mesh.inner_nodes, u, 0.7)
+        states.append({"g": g, "folds": n, "modes": top, "ridges": shape.folds,
+                       "deep_ridges": shape.deep_folds, "depth_over_h": shape.depth,
+                       "valid": bool(chk.valid),
                        "newton_iterations": path.newton_iterations[k],
-                       "self_contacts_inner": int(path.extra["active_inner_contacts"][k])})
+                       "self_contacts_inner": int(path.extra["active_inner_contacts"][k]),
+                       "min_groove_angle_deg": path.extra["min_groove_angle_deg"][k]})
     return {"ab": 0.7, "thickness": 0.1, "mu_ratio": 30.0, "grow": "both", "imperfection": 0.005,
-            "seed": 0, "n_theta": n_theta, "n_r": n_r, "g_w_ode": g_ode, "mode_ode": n_ode,
+            "seed": 0, "n_theta": n_theta, "n_r": n_r, "volumetric": volumetric, "dg": dg,
+            "g_w_ode": g_ode, "mode_ode": n_ode,
             "ode_flat_minimum": flat, "status": str(path.status), "message": path.message,
             "events": events, "phase": phase, "all_valid": all(s["valid"] for s in states),
             "states": states, "wall_time_s": time.perf_counter() - t0}
@@ -265,6 +283,8 @@ def main():
                     "wrinkling")
     ap.add_argument("--fold-out", default="benchmarks/results/layered_fold.json",
                     help="where --only fold writes (its own file: a long run)")
+    ap.add_argument("--closure-out", default="benchmarks/results/layered_fold_closure.json",
+                    help="where --only fold_closure writes (its own file: a long run)")
     ap.add_argument("--out", default="benchmarks/results/layered.json")
     ap.add_argument("--n-theta", type=int, default=128)
     ap.add_argument("--n-r", type=int, default=16)
@@ -293,6 +313,11 @@ def main():
     if "fold" in parts:
         write_json(args.fold_out, {"provenance": provenance(),
                                    "command": "benchmarks/layered.py --only fold", **fold()})
+    if "fold_closure" in parts:
+        write_json(args.closure_out, {
+            "provenance": provenance(), "command": "benchmarks/layered.py --only fold_closure",
+            **fold(g_max=1.38, dg=0.01, n_theta=160, n_r=8, volumetric="quad",
+                   stop_after_contact=3)})
     if "wrinkling" in parts:
         key = f"{args.n_theta}x{args.n_r}"
         grids = data.setdefault("wrinkling", {})

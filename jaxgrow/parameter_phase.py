@@ -37,6 +37,7 @@ two in both directions, and the result says whether the two levels agree on the 
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import time
 from typing import Callable, Sequence
@@ -285,10 +286,21 @@ RUN_KEYS = ("n_theta", "n_r", "g_max", "status", "message", "g_last", "path_even
 SHAPE_KEYS = ("mode", "amplitude", "depth", "folds", "deep_folds")
 
 
+def _developed_wrinkle(states, ev):
+    """The state of the grown wrinkle: the last before the next event after the wrinkle (a
+    crease or detachment changes the surface's shape), else the run's last; None where the tube
+    did not wrinkle."""
+    if ev["wrinkle"] is None:
+        return None
+    later = [g for k in ("crease", "detach") if (g := ev[k]) is not None and g > ev["wrinkle"]]
+    return [st for st in states if not later or st["g"] < min(later)][-1]
+
+
 def summarize_level(run: dict, settings: ParameterSettings) -> dict:
     """A level's run (:data:`RUN_KEYS`) with its events (the path's, ``wrinkle`` and
-    ``period_doubling``), phase, the folds and dominant mode at the wrinkle and at the end of
-    the run, and the inner surface's self-contacts at the end."""
+    ``period_doubling``), phase, the folds and dominant mode of the grown wrinkle
+    (:func:`_developed_wrinkle`), at the wrinkle event and at the end of the run, and the inner
+    surface's self-contacts at the end."""
     run = {k: run[k] for k in RUN_KEYS}
     g = [st["g"] for st in run["states"]]
     shapes = [folds.FoldShape(**{k: st[k] for k in SHAPE_KEYS}) for st in run["states"]]
@@ -296,22 +308,14 @@ def summarize_level(run: dict, settings: ParameterSettings) -> dict:
     events["wrinkle"], k_w = folds.wrinkle_event(g, shapes, events["crease"],
                                                  settings.wrinkle_amplitude)
     events["period_doubling"] = None if k_w is None else folds.period_doubling(g, shapes, k_w)
+    grown = _developed_wrinkle(run["states"], events)
     return {**run, "events": events, "phase": phase_of_events(events),
+            "folds": None if grown is None else grown["folds"],
+            "fold_mode": None if grown is None else grown["mode"],
             "folds_at_wrinkle": None if k_w is None else shapes[k_w].folds,
             "mode_at_wrinkle": None if k_w is None else shapes[k_w].mode,
             "folds_final": shapes[-1].folds, "mode_final": shapes[-1].mode,
             "self_contact_at_end": run["states"][-1]["self_contacts_inner"]}
-
-
-def _developed_wrinkle(run):
-    """The state of the grown wrinkle: the last before the next event after the wrinkle (a
-    crease or detachment changes the surface's shape), else the run's last; None where the tube
-    did not wrinkle."""
-    ev = run["events"]
-    if ev["wrinkle"] is None:
-        return None
-    later = [g for k in ("crease", "detach") if (g := ev[k]) is not None and g > ev["wrinkle"]]
-    return [st for st in run["states"] if not later or st["g"] < min(later)][-1]
 
 
 def summarize_case(settings: ParameterSettings, case: ParameterCase, linear: dict,
@@ -339,12 +343,11 @@ def summarize_case(settings: ParameterSettings, case: ParameterCase, linear: dic
     seen = sorted(g for k, g in top["events"].items() if k in ("wrinkle", "crease", "detach")
                   and g is not None)
     margin = None if len(seen) < 2 else seen[1] - seen[0]
-    flat, grown = linear["flat_minimum"], _developed_wrinkle(top)
-    n_folds = None if grown is None else grown["folds"]
+    flat, n_folds = linear["flat_minimum"], top["folds"]
     return {"key": case.key, "case": dataclasses.asdict(case), "settings": settings.as_dict(),
             "linear": linear, "cells_per_wavelength": cpw, "unresolved_reason": unresolved,
             "phase": None if unresolved else top["phase"], "events": top["events"],
-            "folds": n_folds, "fold_mode": None if grown is None else grown["mode"],
+            "folds": n_folds, "fold_mode": top["fold_mode"],
             "folds_at_wrinkle": top["folds_at_wrinkle"],
             "folds_final": top["folds_final"],
             "folds_in_flat_minimum": None if n_folds is None or not flat
@@ -416,7 +419,11 @@ def run_parameter_diagram(settings: ParameterSettings, cases: Sequence[Parameter
         path = os.path.join(out_dir, "cases", case.key + ".json")
         r = load_finished(path, settings)
         if r is not None:  # the answer is derived afresh from the stored runs
-            r = summarize_case(settings, case, r["linear"], r["levels"])
+            fresh = summarize_case(settings, case, r["linear"], r["levels"])
+            if json.dumps(fresh, sort_keys=True, default=str) != \
+                    json.dumps(r, sort_keys=True, default=str):
+                write_json(path, fresh)
+            r = fresh
         else:
             if progress:
                 n_t, n_r = case_mesh(settings, case, settings.levels - 1)

@@ -341,3 +341,34 @@ def test_readme_has_two_setup_commands_matching_ci():
     args = test.removeprefix(".venv/bin/python -m pytest").strip()
     assert re.search(rf"^run_tier default \d+ {re.escape(args)}$", ci, flags=re.M)
     assert text.count("```sh\npython3 -m venv") == 2
+
+
+def test_the_layers_guide_diagrams_are_the_committed_results():
+    """Each row of the layers guide's parameter-diagram tables is the committed results'
+    (benchmarks/results/phase_layers_ab0.7, phase_layers_levels_ab0.7, phase_gel_ab0.6)."""
+    text = (DOCS / "guide" / "layers.md").read_text()
+    res = ROOT / "benchmarks" / "results"
+    f = lambda v, d=2: "–" if v is None else f"{v:.{d}f}"  # noqa: E731
+    fm = lambda r: "–" if r["folds"] is None else f"{r['folds']}, {r['fold_mode']}"  # noqa: E731
+    rows = []
+    for r in json.loads((res / "phase_layers_ab0.7" / "results.json").read_text())["cases"]:
+        flat = (r["flat_minimum"] or "–").replace("-", "–")
+        rows.append(f"| {r['thickness']:g} | {r['mu_ratio']:g} | {r['phase'] or 'no answer'} | "
+                    f"{f(r['g_wrinkle'])} | {f(r['g_crease'])} | {f(r['g_detach'])} | "
+                    f"{f(r['g_w_1d'], 4)} ({r['mode_1d']}) | {flat} | {fm(r)} |")
+    for r in json.loads((res / "phase_gel_ab0.6" / "results.json").read_text())["cases"]:
+        rows.append(f"| {r['mu_confinement']:g} | {r['phase'] or 'no answer'} | "
+                    f"{f(r['g_wrinkle'])} | {f(r['g_crease'])} | {f(r['g_detach'])} | {fm(r)} | "
+                    f"{f(r['g_end'])} |")
+    for path in sorted((res / "phase_layers_levels_ab0.7" / "cases").glob("*.json")):
+        r = json.loads(path.read_text())
+        lin, fl = r["linear"], r["linear"]["flat_minimum"]
+        flat = f"{fl[0]}" if len(fl) == 1 else f"{fl[0]}–{fl[-1]}"
+        cells = [f"{lv['phase']}, {f(lv['events']['wrinkle'])}, {lv['folds']}"
+                 for lv in r["levels"]]
+        rows.append(f"| {r['case']['thickness']:g} | {r['case']['mu_ratio']:g} | "
+                    f"{lin['g_w_1d']:.4f} ({lin['mode_1d']}; {flat}) | {cells[0]} | {cells[1]} | "
+                    f"{'yes' if r['converged'] else 'no'} |")
+    assert len(rows) == 12 + 5 + 4
+    missing = [row for row in rows if row not in text]
+    assert not missing, missing
