@@ -13,6 +13,10 @@ Parts (``--only NAME`` runs one):
   run's events, phase, Newton iterations and wall time.
 - ``crease_fine``: A/B = 0.6 on 64×8 again, the rigid wall and μ_c/μ = 10⁴, in steps of
   0.0025 to g = 1.21: the crease g to a quarter of the step above.
+- ``detach_fine``: A/B = 0.9 again, the rigid wall and μ_c/μ = 10⁴, on 128×4 and 256×4 (steps
+  of 0.01 to g = 2.0): whether the sliding tube's later detach on 64×4 is the faceting of the
+  confinement's inner surface (an n_θ-gon whose chords lie 1 − cos(π/n_θ) inside its vertices,
+  1.2e-3 B at 64 cells, about this tube's detach threshold of 1e-3 B), which falls as 1/n_θ².
 
 Results: ``benchmarks/results/elastic_confinement.json`` (machine, versions, command).
 Run from the repository root: ``.venv/bin/python benchmarks/elastic_confinement.py``.
@@ -116,9 +120,19 @@ def crease_fine(save):
     return rows
 
 
+def detach_fine(save):
+    """A/B = 0.9, the rigid wall and μ_c/μ = 10⁴ on 128×4 and 256×4 to g = 2.0."""
+    rows = []
+    for n in ((128, 4), (256, 4)):
+        for mu in (None, 1e4):
+            rows.append(_run("rigid" if mu is None else "elastic", 0.9, n, 2.0, mu))
+            save(rows)
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=("axisymmetric", "events", "crease_fine"))
+    ap.add_argument("--only", choices=("axisymmetric", "events", "crease_fine", "detach_fine"))
     ap.add_argument("--out", default="benchmarks/results/elastic_confinement.json")
     args = ap.parse_args()
     data = json.load(open(args.out)) if os.path.exists(args.out) and args.only else {}
@@ -132,6 +146,8 @@ def main():
         events(lambda rows: save("events", rows))
     if args.only in (None, "crease_fine"):
         crease_fine(lambda rows: save("crease_fine", rows))
+    if args.only == "detach_fine":
+        detach_fine(lambda rows: save("detach_fine", rows))
 
 
 if __name__ == "__main__":
