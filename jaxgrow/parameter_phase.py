@@ -47,6 +47,8 @@ import numpy as np
 from . import folds, resolution, theory, wrinkling
 from .io import provenance, write_csv, write_json
 from .layers import Layers
+from .model import DEFAULT_KAPPA
+from .tube.params import VOLUMETRIC
 from .sweep_files import load_finished, settings_conflicts
 
 __all__ = ["ParameterCase", "ParameterSettings", "case_mesh", "run_parameter_case",
@@ -116,7 +118,7 @@ class ParameterSettings:
     n_r: int | None = None
     cells: float = resolution.DEFAULT_CELLS_PER_WAVELENGTH
     grading: float = 1.5
-    kappa: float = 3e4
+    kappa: float = DEFAULT_KAPPA
     volumetric: str = "element"
     imperfection: float = 0.01
     mode: int | None = None
@@ -134,6 +136,7 @@ class ParameterSettings:
             (self.outer > 1.0, "the confinement's outer radius D/B must be > 1"),
             (not (self.confinement == "bonded" and self.gap > 0), "a bonded confinement has no gap"),
             (self.levels in (1, 2), "levels must be 1 or 2"),
+            (self.volumetric in VOLUMETRIC, f"volumetric must be one of {VOLUMETRIC}"),
             (0.0 < self.dg <= 0.1, "dg must lie in (0, 0.1]"),
             (self.past_event > 0, "past_event must be > 0"),
             (0.0 < self.wrinkle_amplitude < 1.0, "wrinkle_amplitude must lie in (0, 1)"),
