@@ -221,14 +221,8 @@ def _g_max(settings, case, layers, conf) -> float:
     if conf is None:
         close = theory.layered_critical_g(settings.ab, layers, settings.gap)["g_close"]
     else:
-        def closed(g):
-            return theory.layered_state(g, settings.ab, layers, settings.gap, conf.mu,
-                                        conf.outer).a <= 1e-3 * settings.ab
-        lo, close = 1.0, 4.0
-        if closed(close):
-            for _ in range(60):
-                mid = 0.5 * (lo + close)
-                lo, close = (lo, mid) if closed(mid) else (mid, close)
+        close = theory.compliant_g_close(settings.ab, layers, settings.gap, conf.mu,
+                                         conf.outer, 4.0) or 4.0
     return 1.0 + settings.g_max_fraction * (close - 1.0)
 
 

@@ -45,6 +45,7 @@ __all__ = [
     "layered_state",
     "layered_inner_radius",
     "layered_critical_g",
+    "compliant_g_close",
 ]
 
 #: λr/λθ at the free surface at which a crease nucleates in plane strain (Hong et al. 2009).
@@ -347,3 +348,21 @@ def layered_critical_g(ab, layers=None, gap=0.0, ratio=CREASE_STRETCH_RATIO) -> 
     g_hi = close * (1 - 1e-9)
     crease = _bisect_g(creased, contact, g_hi) if creased(g_hi) else None
     return {"g_contact": contact, "g_crease": crease, "g_close": close}
+
+
+def compliant_g_close(ab, layers=None, gap=0.0, mu_confinement=1.0, confinement_outer=4.0,
+                      g_max=4.0, n_scan=200):
+    """g at which the lumen of a tube in an elastic confinement first closes
+    (:func:`layered_state` with its inner radius a ≤ 10⁻³ A), or None where it stays open up to
+    ``g_max``. a(g) need not fall monotonically (a soft confinement expands as the tube
+    grows), so the first closed g of a scan of ``n_scan`` points is bisected against the
+    point before it."""
+    def closed(g):
+        return layered_state(g, ab, layers, gap, mu_confinement, confinement_outer).a \
+            <= 1e-3 * ab
+
+    gs = np.linspace(1.0, g_max, n_scan + 1)
+    for lo, hi in zip(gs[:-1], gs[1:]):
+        if closed(hi):
+            return _bisect_g(closed, lo, hi, n=60)
+    return None

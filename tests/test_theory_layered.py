@@ -123,3 +123,19 @@ def test_inner_layer_rejects(kw, match):
 def test_confinement_outer_radius_must_exceed_the_wall():
     with pytest.raises(ValueError, match="outer radius D"):
         theory.layered_state(1.1, AB, None, mu_confinement=1.0, confinement_outer=1.0)
+
+
+def test_compliant_lumen_closure_by_bisection_of_the_closed_form():
+    """compliant_g_close is where the closed form's inner radius reaches 10⁻³ A (open just
+    below it), tends to the rigid wall's closure g = 1/√(1 − (A/B)²) as the confinement
+    stiffens, and is None where the lumen stays open up to g_max (a gel of μ_c/μ = 10⁴ holds
+    it above 10⁻² B)."""
+    from jaxgrow import theory
+
+    ab = 0.6
+    g = theory.compliant_g_close(ab, None, 0.0, 1e8, 4.0, g_max=1.3)
+    a = lambda gg: theory.layered_state(gg, ab, None, 0.0, 1e8, 4.0).a  # noqa: E731
+    assert a(g) <= 1e-3 * ab < a(g * (1 - 1e-9))
+    stiff = theory.compliant_g_close(ab, None, 0.0, 1e10, 4.0, g_max=1.3)
+    assert abs(stiff / theory.g_close(ab) - 1) < 1e-4 < abs(g / theory.g_close(ab) - 1)
+    assert theory.compliant_g_close(ab, None, 0.0, 1e4, 4.0, g_max=1.3) is None

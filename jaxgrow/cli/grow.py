@@ -223,19 +223,10 @@ BONDED_G_MAX = 4.0
 
 
 def _compliant_g_close(args):
-    """g at which the lumen of the tube in its compliant confinement closes (closed form, a ≤ 10⁻³ A; bisection),
+    """g at which the lumen of the tube in its compliant confinement closes (closed form),
     or None where it stays open up to BONDED_G_MAX."""
-    def closed(g):
-        return theory.layered_state(g, args.ab, args.layers, args.gap, args.compliant.mu,
-                                    args.compliant.outer).a <= 1e-3 * args.ab
-
-    lo, hi = 1.0, BONDED_G_MAX
-    if not closed(hi):
-        return None
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if closed(mid) else (mid, hi)
-    return hi
+    return theory.compliant_g_close(args.ab, args.layers, args.gap, args.compliant.mu,
+                                    args.compliant.outer, BONDED_G_MAX)
 
 
 def _validate(args):
