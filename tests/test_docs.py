@@ -345,7 +345,8 @@ def test_readme_has_two_setup_commands_matching_ci():
 
 def test_the_layers_guide_diagrams_are_the_committed_results():
     """Each row of the layers guide's parameter-diagram tables is the committed results'
-    (benchmarks/results/phase_layers_ab0.7, phase_layers_levels_ab0.7, phase_gel_ab0.6)."""
+    (benchmarks/results/phase_layers_ab0.7, phase_layers_levels_ab0.7, phase_gel_ab0.6,
+    phase_gel_levels_ab0.6)."""
     text = (DOCS / "guide" / "layers.md").read_text()
     res = ROOT / "benchmarks" / "results"
     f = lambda v, d=2: "–" if v is None else f"{v:.{d}f}"  # noqa: E731
@@ -369,6 +370,12 @@ def test_the_layers_guide_diagrams_are_the_committed_results():
         rows.append(f"| {r['case']['thickness']:g} | {r['case']['mu_ratio']:g} | "
                     f"{lin['g_w_1d']:.4f} ({lin['mode_1d']}; {flat}) | {cells[0]} | {cells[1]} | "
                     f"{'yes' if r['converged'] else 'no'} |")
-    assert len(rows) == 12 + 5 + 4
+    for path in sorted((res / "phase_gel_levels_ab0.6" / "cases").glob("*.json")):
+        r = json.loads(path.read_text())
+        cells = [f"{lv['phase']}, {f(lv['events']['wrinkle'])}, {f(lv['events']['crease'])}"
+                 for lv in r["levels"]]
+        rows.append(f"| {r['case']['mu_confinement']:g} | {cells[0]} | {cells[1]} | "
+                    f"{'yes' if r['converged'] else 'no'} |")
+    assert len(rows) == 12 + 5 + 4 + 4
     missing = [row for row in rows if row not in text]
     assert not missing, missing
