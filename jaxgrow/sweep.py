@@ -49,6 +49,7 @@ from .drivers.strategy import StepMemory
 from .io import provenance, write_json
 from .mesh import annulus_mesh
 from .model import DEFAULT_KAPPA
+from .tube.events import DETACH_THRESHOLD
 from .tube.params import VOLUMETRIC
 from .smooth_stage import smooth_stage
 from .sweep_files import (RESULT_COLUMNS, load_finished, phase_boundaries, result_row,
@@ -116,7 +117,7 @@ class SweepSettings:
     dg: float = 0.01
     g_max_fraction: float = 0.98
     smooth_angle_deg: float = 120.0
-    detach_threshold: float = 0.01
+    detach_threshold: float = DETACH_THRESHOLD
     crease_angle_deg: float = 90.0
     closure_fraction: float = 0.01
     max_contact_steps: int = 0
