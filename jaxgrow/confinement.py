@@ -190,6 +190,11 @@ class _Bonded:
         outside = mesh.material_layer() == full.n_layers - 1
         self._bulk = np.where(outside, min(confinement.mu, KAPPA_CAP), stiffness)
         super().__init__(mesh, gap=gap, layers=full, **kwargs)
+        # the residual's round-off floor rises with the stiffest bulk modulus (the
+        # confinement's, up to KAPPA_CAP times the tube's); the floor test still asks that
+        # the full Newton step be at round-off (jaxgrow.solvers.newton)
+        self.options = self.options._replace(
+            floor_rtol=self.options.floor_rtol * max(1.0, float(np.max(self._bulk))))
 
     def _material_layers(self, mesh, confinement, layers):
         return confinement.material_layers(mesh.ab, layers)

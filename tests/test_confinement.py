@@ -293,6 +293,27 @@ def test_the_tube_slides_in_its_confinement_at_no_cost(x64):
     assert abs(e1 - e0) < 1e-10 * abs(e0)
 
 
+@pytest.mark.slow
+def test_stiff_sliding_confinement_first_solve_converges_on_a_fine_mesh(x64):
+    """μ_c/μ = 10⁴, A/B = 0.9 on 256×4: the gel's bulk modulus (10³ times the tube's) lifts
+    the residual's round-off floor above the tube's, and the solve at g = 1 must still end
+    there. Its state: the tube stress-free inside the gel, so the inner surface's mean
+    radius lies within the start's shrink of 2d̂_s below A (d̂_s ≈ 2.2e-4 B here)."""
+    import jax.numpy as jnp
+
+    from jaxgrow.confinement import ElasticContactTube
+    from jaxgrow.solvers.newton import NewtonStatus
+
+    c = Confinement(1e4, 4.0)
+    tube = ElasticContactTube(sliding_mesh(0.9, c, 256, 4), c)
+    state, _, _ = tube.solve_contact(tube.initial_displacement(), g=1.0)
+    assert int(state.status) == NewtonStatus.CONVERGED, int(state.status)
+    x = np.asarray(tube.params.X) + np.asarray(state.y).reshape(-1, 2)
+    a = float(np.mean(np.linalg.norm(x[tube.mesh.inner_nodes], axis=1)))
+    assert 0.9 - 2 * tube.contact_dhat <= a <= 0.9 + 1e-9
+    assert float(jnp.max(jnp.asarray(tube.confinement_gaps(state.y)))) < tube.contact_dhat
+
+
 def _sliding(mu, D, layers=None, n=(64, 8), g=1.15, gap=0.0):
     from jaxgrow.confinement import ElasticContactTube
 
