@@ -17,6 +17,9 @@ Parts (``--only NAME`` runs one):
   of 0.01 to g = 2.0): whether the sliding tube's later detach on 64×4 is the faceting of the
   confinement's inner surface (an n_θ-gon whose chords lie 1 − cos(π/n_θ) inside its vertices,
   1.2e-3 B at 64 cells, about this tube's detach threshold of 1e-3 B), which falls as 1/n_θ².
+- ``detach_seeds``: A/B = 0.9 on 64×4 to g = 2.0, the rigid wall and μ_c/μ = 10⁴, with
+  imperfection seeds 0–4 and seed 0 at an amplitude one part in 10¹² larger: the spread of a
+  forward run's detach g over imperfections and round-off, beside the confinements' offset.
 
 Results: ``benchmarks/results/elastic_confinement.json`` (machine, versions, command).
 Run from the repository root: ``.venv/bin/python benchmarks/elastic_confinement.py``.
@@ -72,13 +75,24 @@ def axisymmetric():
     return rows
 
 
-def _run(kind, ab, n, g_max, mu=None, dg=0.01):
-    mesh = jg.annulus_mesh(ab, *n).with_imperfection(0.01, seed=0)
+def _inertia_changes(path):
+    """[g, count before, count after] where the exact Hessian's number of negative
+    eigenvalues changes between consecutive states (None where the solver does not reveal
+    it)."""
+    counts = path.extra.get("hessian_negative")
+    if not counts:
+        return None
+    return [[path.g[i], counts[i - 1], counts[i]] for i in range(1, len(counts))
+            if counts[i] != counts[i - 1]]
+
+
+def _run(kind, ab, n, g_max, mu=None, dg=0.01, seed=0, amplitude=0.01):
+    mesh = jg.annulus_mesh(ab, *n).with_imperfection(amplitude, seed=seed)
     if kind == "rigid":
         tube = ContactTube(mesh)
     else:
         c = Confinement(mu, D)
-        mesh = sliding_mesh(ab, c, *n).with_imperfection(0.01, seed=0)
+        mesh = sliding_mesh(ab, c, *n).with_imperfection(amplitude, seed=seed)
         tube = ElasticContactTube(mesh, c)
     t0 = time.perf_counter()
     path = tube.grow(g_max, dg=dg)
@@ -86,12 +100,14 @@ def _run(kind, ab, n, g_max, mu=None, dg=0.01):
     row = {"kind": kind, "ab": ab, "mesh": list(n), "mu_confinement": mu, "outer": D,
            "g_max": g_max, "status": str(path.status), "message": path.message,
            "g_last": path.g[-1], "events": events, "phase": phase,
-           "dg": dg, "states": len(path.g), "newton_iterations": path.newton_iterations,
+           "dg": dg, "seed": seed, "amplitude": amplitude, "states": len(path.g), "newton_iterations": path.newton_iterations,
            "inner_radius": path.inner_radius, "g": path.g,
            "min_groove_angle_deg": path.extra.get("min_groove_angle_deg"),
            "max_wall_gap": path.extra.get("max_wall_gap"),
+           "hessian_negative_changes": _inertia_changes(path),
            "wall_time_s": time.perf_counter() - t0}
-    print(json.dumps({k: row[k] for k in ("kind", "ab", "mu_confinement", "status", "g_last",
+    print(json.dumps({k: row[k] for k in ("kind", "ab", "mu_confinement", "seed", "amplitude",
+                                          "status", "g_last",
                                           "events", "phase", "wall_time_s")}), flush=True)
     return row
 
@@ -130,9 +146,24 @@ def detach_fine(save):
     return rows
 
 
+def detach_seeds(save):
+    """A/B = 0.9 on 64×4 to g = 2.0, the rigid wall and μ_c/μ = 10⁴, imperfection seeds 0–4 and
+    seed 0 with the amplitude changed by one part in 10¹²: how far a forward run's detach g
+    is set by the imperfection and by round-off, against the two confinements' difference."""
+    rows = []
+    plan = [(s, 0.01) for s in range(5)] + [(0, 0.01 * (1 + 1e-12))]
+    for mu in (None, 1e4):
+        for seed, amplitude in plan:
+            rows.append(_run("rigid" if mu is None else "elastic", 0.9, (64, 4), 2.0, mu,
+                             seed=seed, amplitude=amplitude))
+            save(rows)
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", choices=("axisymmetric", "events", "crease_fine", "detach_fine"))
+    ap.add_argument("--only", choices=("axisymmetric", "events", "crease_fine", "detach_fine",
+                                       "detach_seeds"))
     ap.add_argument("--out", default="benchmarks/results/elastic_confinement.json")
     args = ap.parse_args()
     data = json.load(open(args.out)) if os.path.exists(args.out) and args.only else {}
@@ -148,6 +179,8 @@ def main():
         crease_fine(lambda rows: save("crease_fine", rows))
     if args.only == "detach_fine":
         detach_fine(lambda rows: save("detach_fine", rows))
+    if args.only == "detach_seeds":
+        detach_seeds(lambda rows: save("detach_seeds", rows))
 
 
 if __name__ == "__main__":
