@@ -343,6 +343,28 @@ def test_readme_has_two_setup_commands_matching_ci():
     assert text.count("```sh\npython3 -m venv") == 2
 
 
+def test_the_layers_guide_detach_seeds_are_the_committed_results():
+    """Each row of the layers guide's table of the thin tube's detach over imperfection seeds
+    is the committed runs' (benchmarks/results/elastic_confinement.json, detach_seeds), the
+    rigid wall's and the stiff gel's run of one imperfection side by side."""
+    text = (DOCS / "guide" / "layers.md").read_text()
+    runs = json.loads((ROOT / "benchmarks" / "results" / "elastic_confinement.json")
+                      .read_text())["detach_seeds"]
+    f = lambda v: "none" if v is None else f"{v:.2f}"  # noqa: E731
+    cell = lambda r: f"{f(r['events']['detach'])}, {f(r['events']['crease'])}, {r['phase']}"  # noqa: E731
+    rigid = [r for r in runs if r["kind"] == "rigid"]
+    gel = [r for r in runs if r["kind"] == "elastic"]
+    assert len(rigid) == len(gel) == 6
+    rows = []
+    for a, b in zip(rigid, gel):
+        assert (a["seed"], a["amplitude"]) == (b["seed"], b["amplitude"])
+        label = f"{a['seed']}" if a["amplitude"] == 0.01 else \
+            f"{a['seed']}, amplitude × (1 + 10⁻¹²)"
+        rows.append(f"| {label} | {cell(a)} | {cell(b)} |")
+    missing = [row for row in rows if row not in text]
+    assert not missing, missing
+
+
 def test_the_layers_guide_diagrams_are_the_committed_results():
     """Each row of the layers guide's parameter-diagram tables is the committed results'
     (benchmarks/results/phase_layers_ab0.7, phase_layers_levels_ab0.7, phase_gel_ab0.6,
