@@ -7,8 +7,9 @@ so that a change of the code's layout that should leave the arithmetic alone is 
 
 Both were recorded with the KLU backend, which they name: past the crease the path follows
 round-off, and another backend's (PARDISO's) factorization parts from it there (the test
-``test_backends_agree_through_the_crease`` says how far). Every displacement must agree to
-1e-12 (units of B). Rewrite the pins (only after a change that
+``test_backends_agree_through_the_crease`` says how far), as does another build of the same
+packages: the crease pin compares its states to 1e-12 (units of B) up to the crease and,
+past it, where and why the run stops; the smooth pin compares every state. Rewrite the pins (only after a change that
 is meant to alter the arithmetic, and say why in the commit) with
 
     python tests/test_behaviour_pins.py --write
@@ -60,8 +61,19 @@ def test_smooth_path_is_unchanged():
 
 
 def test_path_through_a_crease_is_unchanged():
+    """Up to the crease (g ≤ 1.17) every state agrees with the pin to 1e-12. Past it the
+    path follows round-off, which another build of the same packages changes too (measured:
+    states within 3e-15 of the pin to g = 1.17, then 1.5e-7 at 1.18 and 5e-3 B at 1.19), so
+    there the pin holds what does not move with the last bits: the run still stops when the
+    flanks touch, within one step of the pin's stop, after a crease."""
     path, (events, phase) = crease_path()
-    _check("crease_ab0.6_32x4", path)
+    pin = np.load(DATA / "behaviour_crease_ab0.6_32x4.npz")
+    assert path.status == str(pin["status"]) and path.message == str(pin["message"])
+    smooth = [i for i, g in enumerate(pin["g"]) if g < 1.175]
+    assert len(smooth) == 18
+    np.testing.assert_array_equal(np.asarray(path.g)[smooth], pin["g"][smooth])
+    np.testing.assert_allclose(np.stack(path.u)[smooth], pin["u"][smooth], rtol=0, atol=1e-12)
+    assert abs(path.g[-1] - pin["g"][-1]) <= 0.0100001
     # the pin does go through the crease: the fold comes before the flanks touch
     assert events["crease"] is not None and events["crease"] < events["crease_contact"]
     assert phase == "crease"
