@@ -7,10 +7,10 @@ so that a change of the code's layout that should leave the arithmetic alone is 
 
 Both were recorded with the KLU backend, which they name: past the crease the path follows
 round-off, and another backend's (PARDISO's) factorization parts from it there (the test
-``test_backends_agree_through_the_crease`` says how far), as does another build of the same
+``test_backends_agree_through_the_crease`` says how far), as does a fresh install of the
 packages: the crease pin compares its states to 1e-12 (units of B) up to the crease and,
-past it, where and why the run stops; the smooth pin compares every state. Rewrite the pins (only after a change that
-is meant to alter the arithmetic, and say why in the commit) with
+past it, where and why the run stops; the smooth pin compares every state. Rewrite the pins
+(only after a change that is meant to alter the arithmetic, and say why in the commit) with
 
     python tests/test_behaviour_pins.py --write
 """
@@ -62,7 +62,7 @@ def test_smooth_path_is_unchanged():
 
 def test_path_through_a_crease_is_unchanged():
     """Up to the crease (g ≤ 1.17) every state agrees with the pin to 1e-12. Past it the
-    path follows round-off, which another build of the same packages changes too (measured:
+    path follows round-off, which a fresh install of the packages changes too (measured:
     states within 3e-15 of the pin to g = 1.17, then 1.5e-7 at 1.18 and 5e-3 B at 1.19), so
     there the pin holds what does not move with the last bits: the run still stops when the
     flanks touch, within one step of the pin's stop, after a crease."""
