@@ -304,7 +304,7 @@ class ContactTube(ConfinedTube):
                            closure_fraction, crease_angle_deg,
                            g_contact=float(theory.g_contact(self.mesh.ab, self.gap)))
 
-    def continuation_problem(self):
+    def continuation_problem(self, on_branch: bool = False):
         """As :meth:`ConfinedTube.continuation_problem` with self-contact; args = (params,
         contact). Steps are capped by the wall, inversion, point–edge CCD and skin bounds;
         the corrector asks for a candidate rebuild like Newton does."""
@@ -313,7 +313,7 @@ class ContactTube(ConfinedTube):
         def growth_args(g, a):
             return a[0], self.growth(g), a[1]
 
-        return super().continuation_problem()._replace(
+        return super().continuation_problem(on_branch)._replace(
             residual=lambda y, g, a: jax.grad(self.contact_energy)(y, *growth_args(g, a)),
             jacobian=lambda y, g, a: self.contact_hessian(y, *growth_args(g, a)),
             linear_solve=self._linear_solve,

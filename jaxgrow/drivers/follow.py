@@ -147,7 +147,7 @@ def follow(tube, steps, g_max: float, ds: float = 0.01, ds_min: float = 1e-6,
             else options._replace(y_weight=w))
     t0 = time.perf_counter()
     path = GrowthPath()
-    problem = tube.continuation_problem()
+    problem = tube.continuation_problem(on_branch=branch is not None)
     step_fn = jax.jit(lambda pt, h, a, st: continuation_step(problem, pt, h, a, opts, st))
     began = _start(tube, steps, problem, step_fn, params, opts, g_start, y_start, direction,
                    branch, start)

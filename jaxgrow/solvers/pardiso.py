@@ -23,7 +23,11 @@ pattern's analysis and are replaced by the next factorization of that pattern. A
 kept for many solves (:meth:`Pardiso.factor`, the eigen-solver's) is KLU's, with PARDISO's
 inertia: ``pardiso-mkl-jax``'s solves against kept factors (phase 33) corrupted the heap on a
 bifurcating branch of the tube (``notebooks/bifurcation.ipynb`` aborted under
-``MALLOC_CHECK_=3`` inside the eigen-solver, and ran through with KLU's kept factors). Derivatives
+``MALLOC_CHECK_=3`` inside the eigen-solver, and ran through with KLU's kept factors). On some
+machines (an AMD EPYC among them) its factor-and-solve calls corrupt the heap too while a path
+is continued off a bifurcation (``malloc_consolidate(): invalid chunk size``), so continuation
+along a switched branch solves with KLU (:meth:`jaxgrow.model.ConfinedTube.continuation_problem`,
+``on_branch``). Derivatives
 (:meth:`~jaxgrow.solvers.linear.LinearSolver.solve`) are implicit, and the adjoint solve
 factors the matrix again (the analysis reused) rather than solving with factors kept from the
 forward pass: between the two passes other matrices with the same pattern (the rest of a
