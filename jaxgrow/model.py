@@ -46,14 +46,6 @@ __all__ = ["TubeParams", "Growth", "ConfinedTube", "GrowthPath", "PathStatus", "
            "DEFAULT_KAPPA", "DIAGONAL_SHIFT"]
 
 
-def _branch_solve(tube):
-    """The linear solve of a path continued off a bifurcation, where the Jacobian is nearly
-    singular along the critical mode's partner: KLU's where the tube's backend is PARDISO
-    (whose solves corrupted the heap there on some machines, :mod:`jaxgrow.solvers.pardiso`),
-    else the backend's own."""
-    return get_linear_solver("klu").solve if tube.solver.name == "pardiso" else tube._sparse_solve
-
-
 class ConfinedTube(TubePhysics):
     """The confined growing tube on one mesh topology.
 
@@ -226,12 +218,12 @@ class ConfinedTube(TubePhysics):
     def continuation_problem(self, on_branch: bool = False) -> ContinuationProblem:
         """R(y, g) = ∇E(y; g) for uniform isotropic g, as a generic continuation problem;
         args = (params,). The Jacobian is the exact Hessian (no PSD projection: unstable
-        branches are followed too). ``on_branch``: linear solves by :func:`_branch_solve`."""
+        branches are followed too). ``on_branch``: the solver's ``near_bifurcation`` backend."""
         return ContinuationProblem(
             residual=lambda y, g, a: jax.grad(self.energy)(y, a[0], self.growth(g)),
             jacobian=lambda y, g, a: self.hessian(y, a[0], self.growth(g)),
             residual_lam=lambda y, g, a: self.growth_rate_of_gradient(y, a[0], g),
-            linear_solve=_branch_solve(self) if on_branch else self._sparse_solve,
+            linear_solve=self.solver.near_bifurcation().solve if on_branch else self._sparse_solve,
             residual_scale=lambda a: a[0].force_scale,
             max_step=lambda y, p, a: self.max_step(y, p, a[0]),
             project=lambda y, p, a: tf.project_rigid(y, p, a[0], self.free_body),

@@ -192,6 +192,11 @@ class LinearSolver:
         x = self.solve_factored(factors, jnp.asarray(rhs, jnp.float64))
         return self.release(factors, (x, factors.n_negative, factors.result))
 
+    def near_bifurcation(self) -> "LinearSolver":
+        """The backend for the systems of a path continued off a bifurcation (nearly singular
+        along the critical mode's partner): this one, unless a backend knows it fails there."""
+        return self
+
     def __call__(self, matrix: SparseMatrix, rhs):
         return self.solve(matrix, rhs)
 

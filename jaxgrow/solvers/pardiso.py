@@ -26,8 +26,7 @@ bifurcating branch of the tube (``notebooks/bifurcation.ipynb`` aborted under
 ``MALLOC_CHECK_=3`` inside the eigen-solver, and ran through with KLU's kept factors). On some
 machines (an AMD EPYC among them) its factor-and-solve calls corrupt the heap too while a path
 is continued off a bifurcation (``malloc_consolidate(): invalid chunk size``), so continuation
-along a switched branch solves with KLU (:meth:`jaxgrow.model.ConfinedTube.continuation_problem`,
-``on_branch``). Derivatives
+along a switched branch solves with KLU (:meth:`Pardiso.near_bifurcation`). Derivatives
 (:meth:`~jaxgrow.solvers.linear.LinearSolver.solve`) are implicit, and the adjoint solve
 factors the matrix again (the analysis reused) rather than solving with factors kept from the
 forward pass: between the two passes other matrices with the same pattern (the rest of a
@@ -244,6 +243,10 @@ class Pardiso(LinearSolver):
 
     def release(self, factors: Factorization, result):
         return _KLU.release(factors.handle, result)
+
+    def near_bifurcation(self) -> LinearSolver:
+        """KLU: PARDISO's solves corrupted the heap off a bifurcation (module doc)."""
+        return _KLU
 
 
 _KLU = KLU()
