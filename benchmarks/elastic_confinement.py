@@ -76,14 +76,13 @@ def axisymmetric():
 
 
 def _inertia_changes(path):
-    """[g, count before, count after] where the exact Hessian's number of negative
-    eigenvalues changes between consecutive states (None where the solver does not reveal
-    it)."""
-    counts = path.extra.get("hessian_negative")
-    if not counts:
+    """[g, count before, count after] for each change of the exact Hessian's number of
+    negative eigenvalues between consecutive states (``path.inertia_changes``); None where
+    the solver does not reveal it."""
+    if not path.extra.get("hessian_negative"):
         return None
-    return [[path.g[i], counts[i - 1], counts[i]] for i in range(1, len(counts))
-            if counts[i] != counts[i - 1]]
+    return [[c["g_after"], c["negative_before"], c["negative_after"]]
+            for c in path.inertia_changes]
 
 
 def _run(kind, ab, n, g_max, mu=None, dg=0.01, seed=0, amplitude=0.01):
@@ -100,7 +99,8 @@ def _run(kind, ab, n, g_max, mu=None, dg=0.01, seed=0, amplitude=0.01):
     row = {"kind": kind, "ab": ab, "mesh": list(n), "mu_confinement": mu, "outer": D,
            "g_max": g_max, "status": str(path.status), "message": path.message,
            "g_last": path.g[-1], "events": events, "phase": phase,
-           "dg": dg, "seed": seed, "amplitude": amplitude, "states": len(path.g), "newton_iterations": path.newton_iterations,
+           "dg": dg, "seed": seed, "amplitude": amplitude, "states": len(path.g),
+           "newton_iterations": path.newton_iterations,
            "inner_radius": path.inner_radius, "g": path.g,
            "min_groove_angle_deg": path.extra.get("min_groove_angle_deg"),
            "max_wall_gap": path.extra.get("max_wall_gap"),
@@ -147,9 +147,9 @@ def detach_fine(save):
 
 
 def detach_seeds(save):
-    """A/B = 0.9 on 64×4 to g = 2.0, the rigid wall and μ_c/μ = 10⁴, imperfection seeds 0–4 and
-    seed 0 with the amplitude changed by one part in 10¹²: how far a forward run's detach g
-    is set by the imperfection and by round-off, against the two confinements' difference."""
+    """A/B = 0.9 on 64×4 to g = 2.0, the rigid wall and μ_c/μ = 10⁴, imperfection seeds 0–4
+    and seed 0 with the amplitude changed by one part in 10¹²: how far a forward run's detach
+    g is set by the imperfection and by round-off, against the two confinements' difference."""
     rows = []
     plan = [(s, 0.01) for s in range(5)] + [(0, 0.01 * (1 + 1e-12))]
     for mu in (None, 1e4):
