@@ -272,6 +272,19 @@ class ElasticContactTube(_Bonded, ContactTube):
         tube = jnp.arange(self.mesh.n_nodes) < (self.tube_ring + 1) * self.mesh.n_theta
         return jnp.where(tube[:, None], -shrink * X, 0.0).ravel()
 
+    def state_of_tube(self, y_tube) -> np.ndarray:
+        """(2N,) a state of the assembly from y_tube (2N_t,), a state of the tube alone on its
+        own mesh (:func:`jaxgrow.mesh.annulus_mesh` of the same rings, whose N_t nodes are
+        this mesh's first ones, e.g. a rigid-wall state): the confinement at rest."""
+        y_tube = np.asarray(y_tube, float).ravel()
+        n_tube = (self.tube_ring + 1) * self.mesh.n_theta
+        if y_tube.size != 2 * n_tube:
+            raise ValueError(f"a state of the tube alone has {2 * n_tube} entries (its "
+                             f"{n_tube} nodes); got {y_tube.size}")
+        y = np.zeros(self.mesh.n_dofs)
+        y[:y_tube.size] = y_tube
+        return y
+
     @property
     def initial_gap(self) -> float:
         """δ/h = (Rc − B)/(B − A) of the reference configuration."""

@@ -154,7 +154,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
                  dimple_width: float | None = None, dg: float = 0.01,
                  dg_back: float = 0.005, fold_tol: float = 1e-4, separation: float = 1e-3,
                  past_event: int = 2, homotopy_steps: int = 4, g_min: float | None = None,
-                 max_steps: int = 400, base_mesh=None, start=None,
+                 max_steps: int = 400, base_mesh=None, start=None, tube=None,
                  progress: Callable[[str], None] | None = None, **tube_kwargs) -> OnsetResult:
     """Fold and Maxwell g of the ``kind`` ("crease" or "detach") branch of a tube A/B = ab
     with initial gap δ/h = gap on an n_theta × n_r mesh; see the module docstring.
@@ -184,7 +184,12 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
     ``result.start_state``) to begin from instead of steps 1–2: it is carried to this mesh by
     :func:`jaxgrow.transfer.transfer_state`, checked, and re-solved at its g on the perfect mesh
     (mesh sequencing); there is then no forward run and ``g_observed`` is None, and g_max is
-    not used. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`.
+    not used. ``tube_kwargs`` go to :class:`~jaxgrow.contact_tube.ContactTube`. tube: a
+    model built on the perfect mesh to use instead of that ContactTube, e.g. a
+    :class:`jaxgrow.confinement.ElasticContactTube` (its mesh is then the perfect mesh, and
+    ``tube_kwargs``, ``base_mesh`` and ``gap`` must be left out); a detached state's lift is
+    the largest gap of its outer surface to what confines it (``max_wall_gap`` of
+    ``tube.contact_record``).
     """
     from . import theory
     from .contact_tube import ContactTube
@@ -199,6 +204,11 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
             "seed": int(seed), "dimple_width": None if dimple_width is None else float(dimple_width)}
     g_contact = float(theory.g_contact(ab, gap))
     g_min = max(1.0, g_contact) if g_min is None else float(g_min)
+    if tube is not None:
+        if tube_kwargs or base_mesh is not None or gap:
+            raise ValueError("with tube= the model and its mesh are given: leave out "
+                             "base_mesh, gap and the ContactTube options")
+        perfect_mesh = base_mesh = tube.mesh
     if base_mesh is None:
         perfect_mesh = annulus_mesh(ab, n_theta, n_r, grading=grading, clustering=clustering)
     else:
@@ -212,7 +222,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
             mesh["ring_counts"] = list(perfect_mesh.ring_counts)
             mesh["ring_radii"] = [float(r) for r in perfect_mesh.ring_radii]
             mesh["n_theta_inner"] = int(perfect_mesh.ring_counts[0])
-    tube = ContactTube(perfect_mesh, gap=gap, **tube_kwargs)
+    tube = ContactTube(perfect_mesh, gap=gap, **tube_kwargs) if tube is None else tube
     mesh["n_dofs"] = int(perfect_mesh.n_dofs)
 
     def params_at(amplitude):  # the same topology: one compiled tube serves every amplitude
@@ -222,14 +232,13 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
 
     rough = params_at(imperfection)
     X_ref = np.asarray(tube.params.X)  # the perfect mesh, on which the branches are compared
-    outer = np.asarray(perfect_mesh.outer_nodes)
-    wall = float(tube.params.wall_radius)
     lift_min = DETACH_THRESHOLD * (1.0 - ab) * float(theory.g_contact(ab, gap))
 
     def wall_lift(y):
-        """Largest distance (B) of an outer node from the wall on the perfect mesh."""
-        x = X_ref[outer] + np.asarray(y).reshape(-1, 2)[outer]
-        return float(wall - np.linalg.norm(x, axis=1).min())
+        """Largest distance (B) of an outer node from the wall (or the confinement) on the
+        perfect mesh."""
+        y = jnp.asarray(y, jnp.float64).ravel()
+        return float(tube.contact_record(y, tube.build_contact(y))["max_wall_gap"])
 
     def off_branch(y):
         """Why the state y, distinct from the axisymmetric one, is not on the ``kind``
@@ -405,7 +414,10 @@ def _start_from(tube, mesh, start, say):
     from .check import check_mesh_state
     from .transfer import transfer_state
 
-    y = transfer_state(start, mesh.nodes, mesh.inner_nodes, mesh.outer_nodes)
+    same = np.shape(start.nodes) == np.shape(mesh.nodes) and np.array_equal(start.nodes,
+                                                                             mesh.nodes)
+    y = np.asarray(start.y) if same else transfer_state(start, mesh.nodes, mesh.inner_nodes,
+                                                        mesh.outer_nodes)
     chk = check_mesh_state(mesh, y, float(tube.params.wall_radius))
     say(f"state of a {start.nodes.shape[0]}-node mesh at g={start.g:.6f} carried over "
         f"({'valid' if chk.valid else 'INVALID'}: min area ratio {chk.min_area_ratio:.3f})")

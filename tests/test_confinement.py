@@ -368,3 +368,37 @@ def test_cli_grow_elastic_summary(tmp_path):
     assert s["inner_radius_theory"][-1] == pytest.approx(exact, rel=1e-12)
     assert abs(s["inner_radius"][-1] / exact - 1) < 3e-3
     assert s["events"]["detach"] is None and "confinement's deformed" in s["definitions"]["events"]
+
+
+def test_a_state_of_the_tube_alone_carried_into_its_confinement(x64):
+    """state_of_tube: a rigid-wall state (the tube's own mesh, whose nodes are the sliding
+    mesh's first ones) with the confinement at rest. A tube shrunk by s about the centre then
+    lies (s + SEPARATION)·cos(π/n_θ) from every edge of the confinement's polygon (a node that
+    far inside a vertex), and a state of the wrong size is refused."""
+    from jaxgrow.confinement import ElasticContactTube
+    from jaxgrow.mesh import annulus_mesh
+
+    c = Confinement(1e4, 4.0)
+    tube = ElasticContactTube(sliding_mesh(0.9, c, 32, 4), c)
+    own = annulus_mesh(0.9, 32, 4)
+    np.testing.assert_array_equal(tube.mesh.nodes[:own.n_nodes], own.nodes)
+    s = 3e-4
+    y = tube.state_of_tube((-s * own.nodes).ravel())
+    assert not np.any(y[own.n_dofs:])
+    np.testing.assert_allclose(tube.confinement_gaps(y), (s + SEPARATION) * np.cos(np.pi / 32),
+                               rtol=1e-9)
+    with pytest.raises(ValueError, match="320 entries"):
+        tube.state_of_tube(np.zeros(tube.mesh.n_dofs))
+
+
+def test_an_onset_of_a_given_model_refuses_the_options_of_its_own(x64):
+    """energy_onset(tube=...) takes the model and its mesh as given: a gap, a base mesh or
+    ContactTube options beside it are refused before anything is solved."""
+    from jaxgrow.confinement import ElasticContactTube
+    from jaxgrow.onset import energy_onset
+
+    c = Confinement(1e4, 4.0)
+    tube = ElasticContactTube(sliding_mesh(0.9, c, 32, 4), c)
+    for kw in ({"gap": 0.5}, {"kappa": 1e3}, {"base_mesh": tube.mesh}):
+        with pytest.raises(ValueError, match="with tube= the model and its mesh are given"):
+            energy_onset(0.9, "detach", 2.0, tube=tube, **kw)
