@@ -17,6 +17,16 @@ Parts (``--only NAME`` runs one):
   of 0.01 to g = 2.0): whether the sliding tube's later detach on 64×4 is the faceting of the
   confinement's inner surface (an n_θ-gon whose chords lie 1 − cos(π/n_θ) inside its vertices,
   1.2e-3 B at 64 cells, about this tube's detach threshold of 1e-3 B), which falls as 1/n_θ².
+- ``detach_onset``: A/B = 0.9, the detached branch's fold and Maxwell g
+  (:func:`jaxgrow.onset.energy_onset`, volumetric "quad", κ/μ = 10³, the onsets' settings) in
+  the rigid wall, seeded from the ring model's lobe at g = 1.2, and in the sliding
+  confinement (μ_c/μ = 10⁴; on the coarse mesh also 10², and 10⁴ with the tube–confinement
+  barrier's reach d̂_s a quarter of the default), seeded from the rigid wall's first
+  branch state with the confinement at rest; on 64×4 and 128×8: the imperfection-free
+  counterpart of the forward runs' detach g. ``--only detach_shapes``: both tubes on 64×4
+  from that state solved down to g = 1 (each g from the last state), their energies, active
+  contacts and how the contact pushes the outer surface (across the confinement's radius as
+  well as along it?), and the figure ``elastic_confinement_detached_branch.png``.
 - ``detach_seeds``: A/B = 0.9 on 64×4 to g = 2.0, the rigid wall and μ_c/μ = 10⁴, with
   imperfection seeds 0–4 and seed 0 at an amplitude one part in 10¹² larger: the spread of a
   forward run's detach g over imperfections and round-off, beside the confinements' offset.
@@ -146,6 +156,133 @@ def detach_fine(save):
     return rows
 
 
+def detach_onset(save):
+    """Fold and Maxwell g of the detached branch, rigid wall against the sliding confinement,
+    A/B = 0.9 on 64×4 and 128×8 (the module doc)."""
+    from jaxgrow.onset import energy_onset
+    from jaxgrow.onset_sequence import ring_start
+    from jaxgrow.transfer import MeshState
+
+    ab, g_seed, kw, rows = 0.9, 1.2, {"volumetric": "quad", "kappa": 1e3}, []
+
+    def row(kind, n, mu, res, dhat_rel=None):
+        s = res.summary()
+        rows.append({"kind": kind, "ab": ab, "mesh": list(n), "mu_confinement": mu,
+                     "outer": D, "contact_dhat_rel": dhat_rel, "g_seed": g_seed, **kw,
+                     "status": s["status"],
+                     "message": s["message"], "g_fold": s["g_fold"],
+                     "g_maxwell": s["g_maxwell"], "continuation_points":
+                     res.continuation_points, "wall_lift_last_point": (res.branch.get(
+                         "wall_lift") or [None])[-1], "wall_time_s": s["wall_time_s"]})
+        print(json.dumps({k: rows[-1][k] for k in ("kind", "mesh", "mu_confinement",
+                                                     "status", "g_fold", "g_maxwell",
+                                                     "wall_time_s")}), flush=True)
+        save(rows)
+
+    # (μ_c/μ, contact_dhat_rel): the stiff and a soft gel, and the stiff one with a contact
+    # barrier of a quarter of the reach
+    plan = (((64, 4), ((1e4, 1e-2), (1e2, 1e-2), (1e4, 2.5e-3))), ((128, 8), ((1e4, 1e-2),)))
+    for n, cases in plan:
+        start, why = ring_start(ab, g_seed, jg.annulus_mesh(ab, *n))
+        if start is None:
+            raise RuntimeError(why)
+        rigid = energy_onset(ab, "detach", 2.0, n_theta=n[0], n_r=n[1], start=start, **kw)
+        row("rigid", n, None, rigid)
+        if rigid.start_state is None:
+            continue
+        for mu, dhat_rel in cases:
+            c = Confinement(mu, D)
+            tube = ElasticContactTube(sliding_mesh(ab, c, *n), c, contact_dhat_rel=dhat_rel,
+                                      **kw)
+            y = tube.state_of_tube(rigid.start_state.y)
+            res = energy_onset(ab, "detach", 2.0, tube=tube,
+                               start=MeshState.from_mesh(tube.mesh, y, rigid.start_state.g))
+            row("elastic", n, mu, res, dhat_rel)
+    return rows
+
+
+def _contact_traction(tube, y, g, x, nt, nr):
+    """How the contact pushes the tube's outer surface: at equilibrium the contact force on
+    each outer node is minus the elastic one, split into the part along the confinement's
+    radius (about its centre) and across it. Frictionless contact on a circle pushes along
+    the radius; ``tangential_ratio`` = Σ|f_t| / Σ|f_n| over the outer nodes."""
+    import jax
+    import numpy as np
+
+    import dataclasses
+
+    growth = tube.growth(g)
+    elastic = dataclasses.replace(tube.params, wall_stiffness=0.0 * tube.params.wall_stiffness)
+    f = np.asarray(jax.grad(lambda q: tube.energy(q, elastic, growth))(y)).reshape(-1, 2)
+    outer = slice(nr * nt, (nr + 1) * nt)
+    centre = x[(nr + 1) * nt:(nr + 2) * nt].mean(0) if hasattr(tube, "confinement") else 0.0
+    r = x[outer] - centre
+    e_r = r / np.linalg.norm(r, axis=1)[:, None]
+    f_n = np.sum(f[outer] * e_r, 1)
+    f_t = f[outer, 0] * -e_r[:, 1] + f[outer, 1] * e_r[:, 0]
+    return {"contact_normal_force": float(np.sum(np.abs(f_n))),
+            "tangential_ratio": float(np.sum(np.abs(f_t)) / max(np.sum(np.abs(f_n)), 1e-300))}
+
+
+def detach_shapes(save, figure):
+    """The rigid wall's and the sliding confinement's (μ_c/μ = 10⁴) detached states on 64×4
+    from g = 1.2 down to 1: energy, largest gap, active contacts; the figure of their shapes."""
+    import jax.numpy as jnp
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from jaxgrow.onset import total_energy
+    from jaxgrow.onset_sequence import ring_start
+    from jaxgrow.solvers.newton import NewtonStatus
+
+    ab, n, kw = 0.9, (64, 4), {"volumetric": "quad", "kappa": 1e3}
+    mesh = jg.annulus_mesh(ab, *n)
+    start, why = ring_start(ab, 1.2, mesh)
+    c = Confinement(1e4, D)
+    rigid = ContactTube(mesh, **kw)
+    gel = ElasticContactTube(sliding_mesh(ab, c, *n), c, **kw)
+    st, _, _ = rigid.solve_contact(jnp.asarray(start.y), g=1.2)
+    ys = {"rigid": st.y, "elastic": jnp.asarray(gel.state_of_tube(st.y))}
+    tubes = {"rigid": rigid, "elastic": gel}
+    gs = (1.2, 1.15, 1.1, 1.07, 1.05, 1.04, 1.02, 1.0)
+    fig, axes = plt.subplots(2, len(gs), figsize=(2.2 * len(gs), 4.6))
+    rows, nt = [], n[0]
+    t = np.linspace(0.0, 2.0 * np.pi, 361)
+    for j, g in enumerate(gs):
+        for i, kind in enumerate(("rigid", "elastic")):
+            tube = tubes[kind]
+            st, _, _ = tube.solve_contact(ys[kind], g=g)
+            ys[kind] = st.y
+            rec = tube.contact_record(st.y, tube.build_contact(st.y))
+            x = np.asarray(tube.params.X) + np.asarray(st.y).reshape(-1, 2)
+            rows.append({"kind": kind, "g": g, "status": NewtonStatus(int(st.status)).name,
+                         "newton_iterations": int(st.iteration),
+                         "energy": total_energy(tube, st.y, g), **rec,
+                         **_contact_traction(tube, st.y, g, x, nt, n[1])})
+            ax = axes[i, j]
+            for k, style in ((0, "C0-"), (n[1], "C3-")):
+                ring = x[k * nt:(k + 1) * nt]
+                ax.plot(*np.vstack([ring, ring[:1]]).T, style, lw=0.8)
+            if kind == "elastic":
+                ring = x[(n[1] + 1) * nt:(n[1] + 2) * nt]
+                ax.plot(*np.vstack([ring, ring[:1]]).T, "k-", lw=0.6)
+            else:
+                ax.plot(np.cos(t), np.sin(t), "k-", lw=0.6)
+            ax.set_aspect("equal")
+            ax.set_axis_off()
+            ax.set_title(f"g = {g:g}\nE = {rows[-1]['energy']:.4f} μB²", fontsize=8)
+        save(rows)
+    axes[0, 0].text(-1.3, 0.0, "rigid wall", rotation=90, va="center", fontsize=9)
+    axes[1, 0].text(-1.3, 0.0, "gel, μc/μ = 10⁴", rotation=90, va="center", fontsize=9)
+    fig.suptitle("A/B = 0.9, 64×4: the detached state solved down in g from the ring "
+                 "model's lobe at g = 1.2 (inner surface blue, outer red)", fontsize=9)
+    fig.savefig(figure, dpi=110, bbox_inches="tight")
+    return rows
+
+
 def detach_seeds(save):
     """A/B = 0.9 on 64×4 to g = 2.0, the rigid wall and μ_c/μ = 10⁴, imperfection seeds 0–4
     and seed 0 with the amplitude changed by one part in 10¹²: how far a forward run's detach
@@ -163,7 +300,7 @@ def detach_seeds(save):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", choices=("axisymmetric", "events", "crease_fine", "detach_fine",
-                                       "detach_seeds"))
+                                       "detach_onset", "detach_shapes", "detach_seeds"))
     ap.add_argument("--out", default="benchmarks/results/elastic_confinement.json")
     args = ap.parse_args()
     data = json.load(open(args.out)) if os.path.exists(args.out) and args.only else {}
@@ -179,6 +316,11 @@ def main():
         crease_fine(lambda rows: save("crease_fine", rows))
     if args.only == "detach_fine":
         detach_fine(lambda rows: save("detach_fine", rows))
+    if args.only == "detach_onset":
+        detach_onset(lambda rows: save("detach_onset", rows))
+    if args.only == "detach_shapes":
+        detach_shapes(lambda rows: save("detach_shapes", rows), os.path.join(
+            os.path.dirname(args.out), "elastic_confinement_detached_branch.png"))
     if args.only == "detach_seeds":
         detach_seeds(lambda rows: save("detach_seeds", rows))
 

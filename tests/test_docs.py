@@ -401,3 +401,32 @@ def test_the_layers_guide_diagrams_are_the_committed_results():
     assert len(rows) == 12 + 5 + 4 + 4
     missing = [row for row in rows if row not in text]
     assert not missing, missing
+
+
+def test_the_layers_guide_detached_branch_onsets_are_the_committed_results():
+    """Each row of the layers guide's table of the detached branch's fold and Maxwell g, in
+    the rigid wall and in the sliding confinement, is the committed results'
+    (benchmarks/results/elastic_confinement.json, detach_onset), and so are the stated
+    offsets of the stiff gel's Maxwell g and the range of the contact's tangential ratio."""
+    text = " ".join((DOCS / "guide" / "layers.md").read_text().split())
+    data = json.loads((ROOT / "benchmarks" / "results" / "elastic_confinement.json").read_text())
+    rows, rigid = [], {}
+    for r in data["detach_onset"]:
+        mesh = "×".join(str(v) for v in r["mesh"])
+        fold = "none down to g = 1" if r["g_fold"] is None else f"{r['g_fold']:.4f}"
+        if r["kind"] == "rigid":
+            label, rigid[mesh] = "rigid wall", r["g_maxwell"]
+        else:
+            label = f"sliding, μ_c/μ = {'10⁴' if r['mu_confinement'] == 1e4 else '10²'}"
+            label += ", barrier reach d̂_s / 4" if r["contact_dhat_rel"] == 2.5e-3 else ""
+            if r["mu_confinement"] == 1e4 and r["contact_dhat_rel"] == 1e-2:
+                offset = f"{100 * (r['g_maxwell'] / rigid[mesh] - 1):.1f} % ({mesh})"
+                assert offset in text, offset
+        rows.append(f"| {mesh} | {label} | {fold} | {r['g_maxwell']:.4f} |")
+    missing = [row for row in rows if row not in text]
+    assert not missing, missing
+    ratios = [r["tangential_ratio"] for r in data["detach_shapes"]
+              if r["kind"] == "elastic" and r["g"] <= 1.15]
+    assert f"{min(ratios):.2f}–{max(ratios):.2f} times" in text
+    assert max(r["tangential_ratio"] for r in data["detach_shapes"] if r["kind"] == "rigid") < 1e-6
+    assert "where the rigid wall's is below 10⁻⁶" in text
