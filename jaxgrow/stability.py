@@ -31,18 +31,24 @@ from .solvers.newton import NewtonOptions, NewtonStatus
 __all__ = ["fe_wrinkling", "stability_report"]
 
 
-def _lowest(tube, y, g, k=8):
-    res = tube.bilateral_lowest_modes(y, g, k=k)
-    vals = np.asarray(res.values)
-    j = int(np.argmin(vals))
-    return float(vals[j]), tube.mode_number(np.asarray(res.vectors)[:, j])
+def _lowest(tube, y, g, k=8, free=False):
+    """(λ, n): the lowest of the k eigenvalues of smallest |λ| and its mode number. With the
+    outer surface on the wall it is held there bilaterally; a ``free`` body (bonded in its
+    confinement, outer surface traction free) is taken as it is, and its rigid translations
+    (n = 1) are left out."""
+    res = (tube.lowest_modes if free else tube.bilateral_lowest_modes)(y, g, k=k)
+    vals, vecs = np.asarray(res.values), np.asarray(res.vectors)
+    modes = [tube.mode_number(vecs[:, j]) for j in range(vals.size)]
+    keep = [j for j in range(vals.size) if not free or modes[j] >= 2]
+    j = min(keep, key=lambda i: vals[i])
+    return float(vals[j]), modes[j]
 
 
 def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
                  pattern: str = "alternating", kappa: float = 3e4, dg: float = 0.01,
                  dg_min: float = 1e-3, bisections: int = 10, g_start: float | None = None,
                  progress: Callable[[str], None] | None = None, layers=None,
-                 volumetric: str = "element") -> dict:
+                 volumetric: str = "element", confinement=None) -> dict:
     """FE wrinkling onset: {"g_w", "mode", "bracket", "scan", ...}.
 
     Scans g upward from contact. The step is dg, but never more than half the distance to
@@ -55,16 +61,28 @@ def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
     each interface. A failed axisymmetric solve is retried at steps halved toward the last
     converged g; where every retry fails past the lowest eigenvalue's extrapolated zero, that
     zero is the onset (``onset_by`` "extrapolation", else "bisection"). ``volumetric``: the
-    tube's volumetric term, per triangle or per quad (:class:`jaxgrow.model.ConfinedTube`)."""
+    tube's volumetric term, per triangle or per quad (:class:`jaxgrow.model.ConfinedTube`).
+    ``confinement`` (:class:`jaxgrow.confinement.Confinement`): the tube bonded in it
+    (:class:`jaxgrow.confinement.BondedTube` on :func:`jaxgrow.confinement.confined_mesh`,
+    n_r cells through the tube): the Hessian is taken as it is (the outer surface R = D is
+    free) and its rigid translations are left out."""
     t0 = time.perf_counter()
     interfaces = () if layers is None else layers.radii
     stiffest = 1.0 if layers is None else max(layers.mu) / min(layers.mu)
     options = NewtonOptions(rtol=NewtonOptions().rtol * (stiffest if stiffest > 10 else 1.0))
-    tube = ConfinedTube(annulus_mesh(ab, n_theta=n_theta, n_r=n_r, pattern=pattern,
-                                     interfaces=interfaces), gap=gap, kappa=kappa, layers=layers,
-                        options=options, volumetric=volumetric)
-    g_contact, g_hi = wrinkling.g_range(ab, gap, layers)
-    if layers is None:
+    if confinement is None:
+        tube = ConfinedTube(annulus_mesh(ab, n_theta=n_theta, n_r=n_r, pattern=pattern,
+                                         interfaces=interfaces), gap=gap, kappa=kappa,
+                            layers=layers, options=options, volumetric=volumetric)
+    else:
+        from .confinement import BondedTube, confined_mesh
+
+        tube = BondedTube(confined_mesh(ab, confinement, n_theta, n_r, pattern=pattern,
+                                        layers=layers), confinement, layers, kappa=kappa,
+                          options=options, volumetric=volumetric)
+    free = confinement is not None
+    g_contact, g_hi = wrinkling.g_range(ab, gap, layers, confinement)
+    if layers is None and confinement is None:
         g_contact = float(theory.g_contact(ab, gap))
     g = g_contact + dg
     y = tube.initial_displacement()
@@ -79,10 +97,11 @@ def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
         if int(st.status) != NewtonStatus.CONVERGED:
             return _extrapolated(scan, g, n_theta, n_r, pattern, tube, t0)
         y = np.asarray(st.y)
-        lam, n = _lowest(tube, y, g)
+        lam, n = _lowest(tube, y, g, free=free)
         scan.append((g, lam, n))
         if progress is not None:
-            progress(f"g={g:.5f}  lowest bilateral eigenvalue={lam:+.3e}  mode n={n}")
+            progress(f"g={g:.5f}  lowest {'' if free else 'bilateral '}eigenvalue={lam:+.3e}  "
+                     f"mode n={n}")
         if lam < 0:
             if len(scan) == 1:
                 raise RuntimeError(f"already unstable at the first g={g:.5f}")
@@ -106,7 +125,7 @@ def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
         st = tube.solve(y_lo, g=mid)
         if int(st.status) != NewtonStatus.CONVERGED:
             break
-        lam, n = _lowest(tube, np.asarray(st.y), mid)
+        lam, n = _lowest(tube, np.asarray(st.y), mid, free=free)
         if progress is not None:
             progress(f"  bisect g={mid:.6f}  lowest={lam:+.3e}  n={n}")
         if lam < 0:
@@ -152,8 +171,12 @@ def _extrapolated(scan, g_fail, n_theta, n_r, pattern, tube, t0) -> dict:
                        "eigenvalue reached zero: the onset lies beyond what this mesh can follow")
 
 
-def _inner_ratio(g, ab, gap, layers):
+def _inner_ratio(g, ab, gap, layers, confinement=None):
     """λr/λθ at the inner surface of the closed-form state at g."""
+    if confinement is not None:
+        lam_r, lam_t = theory.bonded_state(g, ab, layers, confinement.mu,
+                                           confinement.outer).stretches(ab)
+        return float(lam_r / lam_t)
     if layers is None:
         return float(theory.stretch_ratio_inner(g, ab, gap))
     lam_r, lam_t = theory.layered_state(g, ab, layers, gap).stretches(ab)
@@ -163,14 +186,16 @@ def _inner_ratio(g, ab, gap, layers):
 def stability_report(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
                      n_max: int = 60, K: int = 40, pattern: str = "alternating",
                      kappa: float = 3e4, progress=None, layers=None,
-                     g_start: float | None = None, volumetric: str = "element") -> dict:
+                     g_start: float | None = None, volumetric: str = "element",
+                     confinement=None) -> dict:
     """FE and ODE wrinkling onsets side by side (the ``jaxgrow stability`` JSON); ``layers``:
-    a layered tube (:class:`jaxgrow.layers.Layers`); ``g_start``, ``volumetric``: see
-    :func:`fe_wrinkling`."""
-    g_ode, n_ode, table = wrinkling.wrinkling_onset(ab, gap, n_max=n_max, K=K, layers=layers)
+    a layered tube (:class:`jaxgrow.layers.Layers`); ``g_start``, ``volumetric``,
+    ``confinement`` (bonded): see :func:`fe_wrinkling`."""
+    g_ode, n_ode, table = wrinkling.wrinkling_onset(ab, gap, n_max=n_max, K=K, layers=layers,
+                                                    confinement=confinement)
     fe = fe_wrinkling(ab, gap, n_theta=n_theta, n_r=n_r, pattern=pattern, kappa=kappa,
                       progress=progress, layers=layers, g_start=g_start,
-                      volumetric=volumetric)
+                      volumetric=volumetric, confinement=confinement)
     finite = {n: g for n, g in table.items() if g is not None}
     flat = sorted(n for n, g in finite.items() if g_ode is not None and g <= g_ode * (1 + 1e-3))
     out = {
@@ -183,8 +208,10 @@ def stability_report(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int =
         "ode_g_by_mode": {str(n): g for n, g in finite.items()},
         "fe": fe,
         "stretch_ratio_inner_at_g_w_ode": (None if g_ode is None else _inner_ratio(
-            g_ode, ab, gap, layers)),
+            g_ode, ab, gap, layers, confinement)),
     }
+    if confinement is not None:
+        out["confinement"] = confinement.describe(n_theta)
     if layers is not None:
         out["layers"] = layers.describe()
     if out["relative_difference"] is not None and not math.isfinite(out["relative_difference"]):

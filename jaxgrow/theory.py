@@ -29,6 +29,7 @@ import numpy as np
 __all__ = [
     "CREASE_STRETCH_RATIO",
     "confinement_radius",
+    "bonded_state",
     "g_contact",
     "g_crease",
     "g_close",
@@ -307,6 +308,19 @@ def layered_state(g, ab, layers=None, gap=0.0, mu_confinement=None, confinement_
     if mismatch(rc) > 0:  # the traction-free tube is smaller than the wall: no contact
         return LayeredState(g, bounds, gi, mu_i, bisect(b_min, rc), False)
     return LayeredState(g, bounds, gi, mu_i, rc, True)
+
+
+def bonded_state(g, ab, layers=None, mu_confinement=1.0, confinement_outer=4.0) -> LayeredState:
+    """The tube of :func:`layered_state` bonded in its elastic confinement 1 ≤ R ≤ D (no gap),
+    as one layered body A ≤ R ≤ D whose outermost layer is the confinement (modulus
+    ``mu_confinement``, no growth), in the same closed form (L1–L3): its deformed outer
+    radius is √(D² + b² − 1), b the tube's, and σrr vanishes on it. (No wall: ``in_contact``
+    and ``pressure`` describe the traction-free outer surface.)"""
+    tube = layered_state(g, ab, layers, 0.0, mu_confinement, confinement_outer)
+    outer = float(confinement_outer)
+    return LayeredState(g, np.append(tube.bounds, outer), np.append(tube.growth, 1.0),
+                        np.append(tube.mu, float(mu_confinement)),
+                        np.sqrt(outer**2 + tube.b**2 - 1.0), False)
 
 
 def layered_inner_radius(g, ab, layers=None, gap=0.0, mu_confinement=None,

@@ -43,6 +43,13 @@ layers' integrals. U and V are continuous across each interface; V = −(βU′ 
 layer's β = r²/(g_i² R), so U′ jumps where the growth does. The incremental traction is
 continuous as the natural condition.
 
+**Bonded in an elastic confinement** (``confinement``: its ``mu`` = μ_c/μ and ``outer`` =
+D): the tube and its confinement are one layered body A ≤ R ≤ D
+(:func:`jaxgrow.theory.bonded_state`), the confinement its outermost layer (μ_c, no
+growth), with U and V continuous across R = B like any interface; its outer surface R = D
+is traction free, the natural condition: no clamp and no wall term. The body is free, so
+mode n = 1 holds its rigid translation (ω = 0 at every g) and the scan starts at n = 2.
+
 **Discretisation.** U = Σ_k c_k (1 − ξ) P_k(ξ) in the outermost layer (Legendre polynomials
 on ξ ∈ [−1, 1] mapped to the layer; the factor imposes U(B) = 0) and U = Σ_k c_k P_k(ξ) in
 the others, Gauss–Legendre quadrature; the interface conditions are imposed on the
@@ -95,10 +102,10 @@ def _basis(K, lo, hi, n_quad, clamp_outer):
 
 
 def mode_stiffness(g: float, n: int, ab: float, gap: float = 0.0, K: int = 40,
-                   n_quad: int | None = None, mu: float = 1.0, layers=None):
+                   n_quad: int | None = None, mu: float = 1.0, layers=None, confinement=None):
     """(K_n, M_n): stiffness and mass matrices of mode n at growth g (module doc),
     K_n = interior + wall term (:func:`mode_matrices`)."""
-    Ki, Kw, M = mode_matrices(g, n, ab, gap, K, n_quad, mu, layers)
+    Ki, Kw, M = mode_matrices(g, n, ab, gap, K, n_quad, mu, layers, confinement)
     return Ki + Kw, M
 
 
@@ -135,7 +142,7 @@ def _layer_blocks(state, i, n, K, n_quad, mu, clamp_outer):
 
 
 def mode_matrices(g: float, n: int, ab: float, gap: float = 0.0, K: int = 40,
-                  n_quad: int | None = None, mu: float = 1.0, layers=None):
+                  n_quad: int | None = None, mu: float = 1.0, layers=None, confinement=None):
     """(K_interior, K_wall, M): the volume integral of Q_n, the wall's curvature term and the
     mass matrix, in the coordinates of the basis that satisfies the interface conditions
     (K×K for one layer; K per layer less two per interface for a layered tube).
@@ -144,13 +151,16 @@ def mode_matrices(g: float, n: int, ab: float, gap: float = 0.0, K: int = 40,
     one vanishing at R = B), its own μ_i, growth g_i and q_i = μ_i λr² − σrr; U and V are
     continuous across each interface (V = −(βU′ + U)/n jumps with β = r²/(g_i² R) where the
     growth jumps, so U′ does), which the null space of the interface constraints imposes; the
-    traction is continuous as the natural condition."""
+    traction is continuous as the natural condition. ``confinement``: bonded in an elastic
+    confinement (module doc; no gap), the outer surface R = D free, no wall term."""
     if n < 1:
         raise ValueError(f"mode number n must be >= 1; got {n}")
     n_quad = 3 * K if n_quad is None else n_quad
-    state = theory.layered_state(g, ab, layers, gap)
+    state = _base_state(g, ab, gap, layers, confinement)
     nl = len(state.mu)
-    blocks = [_layer_blocks(state, i, n, K, n_quad, mu, i == nl - 1) for i in range(nl)]
+    clamp = confinement is None
+    blocks = [_layer_blocks(state, i, n, K, n_quad, mu, clamp and i == nl - 1)
+              for i in range(nl)]
     Kmat = np.zeros((nl * K, nl * K))
     Mmat = np.zeros_like(Kmat)
     for i, (Ki, Mi, _, _) in enumerate(blocks):
@@ -159,7 +169,7 @@ def mode_matrices(g: float, n: int, ab: float, gap: float = 0.0, K: int = 40,
     # wall term: the second-order energy of the contact pressure p_c = −σrr(Rc) on the radial
     # displacement −δu_θ²/(2Rc) that keeps a sliding node on the wall (module doc):
     # ½ ∮ p_c δu_θ²/Rc ds = (π/2) p_c V(B)²
-    p_c = mu * state.pressure
+    p_c = 0.0 if confinement is not None else mu * state.pressure
     vb = np.zeros(nl * K)
     vb[(nl - 1) * K:] = blocks[-1][3][1]
     Kwall = 0.5 * np.pi * p_c * np.outer(vb, vb)
@@ -175,6 +185,16 @@ def mode_matrices(g: float, n: int, ab: float, gap: float = 0.0, K: int = 40,
         Z = vt[len(rows):].T
         Kmat, Kwall, Mmat = (Z.T @ X @ Z for X in (Kmat, Kwall, Mmat))
     return 0.5 * (Kmat + Kmat.T), Kwall, 0.5 * (Mmat + Mmat.T)
+
+
+def _base_state(g, ab, gap, layers, confinement):
+    """The closed-form axisymmetric state the modes perturb: in the rigid wall, or bonded in
+    ``confinement`` (one body to R = D)."""
+    if confinement is None:
+        return theory.layered_state(g, ab, layers, gap)
+    if gap:
+        raise ValueError("a bonded confinement has no gap to its tube")
+    return theory.bonded_state(g, ab, layers, confinement.mu, confinement.outer)
 
 
 def rotation_energy(g: float, ab: float, gap: float = 0.0, layers=None, n_quad: int = 200,
@@ -199,18 +219,18 @@ def rotation_energy(g: float, ab: float, gap: float = 0.0, layers=None, n_quad: 
     return total, float(wall)
 
 
-def lowest_eigenvalue(g, n, ab, gap=0.0, K=40, layers=None) -> float:
+def lowest_eigenvalue(g, n, ab, gap=0.0, K=40, layers=None, confinement=None) -> float:
     """Smallest ω of K_n c = ω M_n c (negative: the base state is unstable in mode n)."""
-    Kn, Mn = mode_stiffness(g, n, ab, gap, K, layers=layers)
+    Kn, Mn = mode_stiffness(g, n, ab, gap, K, layers=layers, confinement=confinement)
     Lc = np.linalg.cholesky(Mn)
     Li = np.linalg.inv(Lc)
     return float(np.linalg.eigvalsh(Li @ Kn @ Li.T)[0])
 
 
-def critical_g_mode(n, ab, gap=0.0, K=40, tol=1e-10, layers=None):
+def critical_g_mode(n, ab, gap=0.0, K=40, tol=1e-10, layers=None, confinement=None):
     """First g in (contact, closure) at which mode n loses stability, or None."""
-    g_lo, g_hi = g_range(ab, gap, layers)
-    ev = lambda gg: lowest_eigenvalue(gg, n, ab, gap, K, layers)  # noqa: E731
+    g_lo, g_hi = g_range(ab, gap, layers, confinement)
+    ev = lambda gg: lowest_eigenvalue(gg, n, ab, gap, K, layers, confinement)  # noqa: E731
     if ev(g_lo) <= 0:
         return g_lo
     # scan for the first sign change, then bisect
@@ -230,8 +250,12 @@ def critical_g_mode(n, ab, gap=0.0, K=40, tol=1e-10, layers=None):
     return None
 
 
-def g_range(ab, gap, layers):
-    """(g just after contact, g just before closure) of the axisymmetric confined state."""
+def g_range(ab, gap, layers, confinement=None):
+    """(g just after contact, g just before closure) of the axisymmetric confined state;
+    bonded in ``confinement``: from g = 1 to the lumen's closure there (up to g = 4)."""
+    if confinement is not None:
+        close = theory.compliant_g_close(ab, layers, gap, confinement.mu, confinement.outer)
+        return 1.0 + 1e-9, (4.0 if close is None else close) * (1 - 1e-6)
     if layers is None or layers.uniform_growth:
         return (float(theory.g_contact(ab, gap)) * (1 + 1e-9),
                 float(theory.g_close(ab, gap)) * (1 - 1e-6))
@@ -239,10 +263,13 @@ def g_range(ab, gap, layers):
     return crit["g_contact"] * (1 + 1e-9), crit["g_close"] * (1 - 1e-6)
 
 
-def wrinkling_onset(ab, gap=0.0, n_max=80, K=40, layers=None):
-    """(g_w, n_w, table): the smallest critical g over n = 1..n_max and its mode; ``table``
-    maps n to g_w(n) (None where the mode stays stable up to closure)."""
-    table = {n: critical_g_mode(n, ab, gap, K, layers=layers) for n in range(1, n_max + 1)}
+def wrinkling_onset(ab, gap=0.0, n_max=80, K=40, layers=None, confinement=None):
+    """(g_w, n_w, table): the smallest critical g over n = 1..n_max (2..n_max bonded in a
+    ``confinement``: n = 1 is then the free body's translation) and its mode; ``table`` maps
+    n to g_w(n) (None where the mode stays stable up to closure)."""
+    first = 1 if confinement is None else 2
+    table = {n: critical_g_mode(n, ab, gap, K, layers=layers, confinement=confinement)
+             for n in range(first, n_max + 1)}
     finite = {n: g for n, g in table.items() if g is not None}
     if not finite:
         return None, None, table

@@ -178,3 +178,96 @@ def test_stiff_thin_layer_wrinkles_early_at_the_film_wavelength():
     n_film = 2 * np.pi * 0.7 / (2 * np.pi * t * (30.0 / 3.0) ** (1 / 3))
     assert g < 1.05 < g1
     assert abs(n - n_film) / n_film < 0.25
+
+
+def test_bonded_state_is_one_body_with_a_free_outer_surface():
+    """theory.bonded_state: the tube and its bonded confinement as one layered body to R = D.
+    Its σrr vanishes on the outer surface, and its tube part is layered_state's in the same
+    elastic confinement (outer and inner radius), one material or layered."""
+    from jaxgrow.layers import Layers
+
+    for layers in (None, Layers.inner_layer(0.6, 0.2, 10.0)):
+        for g in (1.1, 1.3):
+            body = theory.bonded_state(g, 0.6, layers, 10.0, 4.0)
+            tube = theory.layered_state(g, 0.6, layers, 0.0, 10.0, 4.0)
+            assert abs(body.sigma_rr(4.0)) < 1e-11
+            assert body.radius(1.0) == pytest.approx(tube.b, rel=1e-12)
+            assert body.a == pytest.approx(tube.a, rel=1e-12)
+            assert body.sigma_rr(1.0) == pytest.approx(-tube.pressure, rel=1e-10)
+
+
+def test_a_bonded_free_body_translates_at_no_cost():
+    """Bonded in its confinement the body is free: mode n = 1 holds its rigid translation,
+    ω = 0 at every g (to round-off against the n = 2 stiffness), which is why the scan starts
+    at n = 2; in the rigid wall the same mode is stiff."""
+    from jaxgrow.confinement import Confinement
+
+    c = Confinement(10.0, 4.0)
+    for g in (1.05, 1.2):
+        w1 = wrinkling.lowest_eigenvalue(g, 1, 0.6, confinement=c)
+        w2 = wrinkling.lowest_eigenvalue(g, 2, 0.6, confinement=c)
+        assert w2 > 0.1 and abs(w1) < 1e-7 * w2
+    assert wrinkling.lowest_eigenvalue(1.1, 1, 0.6) > 1.0
+    _, _, table = wrinkling.wrinkling_onset(0.6, n_max=4, confinement=c)
+    assert sorted(table) == [2, 3, 4]
+
+
+def test_a_stiff_bonded_confinement_is_a_clamped_wall():
+    """μ_c/μ = 10⁶: the bonded confinement holds the outer surface fixed (no sliding), so
+    mode 8's onset is that of the rigid wall's formulation with V(B) = 0 imposed by a penalty
+    on its wall term (a second calculation), and lies above the frictionless wall's; a softer
+    confinement wrinkles later."""
+    from jaxgrow.confinement import Confinement
+
+    def clamped(g):
+        Ki, Kw, M = wrinkling.mode_matrices(g, 8, 0.6)
+        Kc = Ki + 1e9 * Kw / (0.5 * np.pi * theory.layered_state(g, 0.6).pressure)
+        Li = np.linalg.inv(np.linalg.cholesky(M))
+        return np.linalg.eigvalsh(Li @ Kc @ Li.T)[0]
+
+    lo, hi = 1.1, 1.2  # clamped(lo) > 0 > clamped(hi)
+    for _ in range(50):
+        lo, hi = (lo, 0.5 * (lo + hi)) if clamped(0.5 * (lo + hi)) < 0 else (0.5 * (lo + hi), hi)
+    g_clamped = 0.5 * (lo + hi)
+    stiff = wrinkling.critical_g_mode(8, 0.6, confinement=Confinement(1e6, 4.0))
+    assert stiff == pytest.approx(g_clamped, rel=5e-6)
+    assert stiff > wrinkling.critical_g_mode(8, 0.6) * (1 + 1e-4)
+    soft = [wrinkling.critical_g_mode(8, 0.6, confinement=Confinement(m, 4.0))
+            for m in (1e4, 100.0, 10.0)]
+    assert stiff < soft[0] < soft[1] < soft[2]
+
+
+def test_cli_ode_only_bonded_json_and_refusals():
+    """``stability --confinement bonded``: the JSON is wrinkling_onset's with the
+    confinement; a gap, a missing modulus, or the sliding confinement are refused (exit 2)."""
+    from jaxgrow.confinement import Confinement
+
+    base = [sys.executable, "-m", "jaxgrow", "stability", "--ab", "0.6", "--ode-only",
+            "--n-max", "6", "--json"]
+    bonded = ["--confinement", "bonded", "--mu-confinement", "10", "--confinement-outer", "4"]
+    out = subprocess.run(base + bonded, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    g_ref, n_ref, _ = wrinkling.wrinkling_onset(0.6, n_max=6, confinement=Confinement(10.0, 4.0))
+    assert d["g_w_ode"] == pytest.approx(g_ref, rel=1e-12) and d["mode_ode"] == n_ref
+    assert d["confinement"] == {"kind": "bonded", "mu_relative": 10.0, "outer": 4.0}
+    for extra, needle in ((bonded + ["--gap", "0.1"], "no gap"),
+                          (["--confinement", "bonded"], "needs --mu-confinement"),
+                          (["--confinement", "elastic"], "invalid choice")):
+        bad = subprocess.run(base + extra, capture_output=True, text=True, timeout=120)
+        assert bad.returncode == 2 and needle in bad.stderr, bad.stderr
+
+
+@pytest.mark.slow
+def test_fe_wrinkling_bonded_in_a_soft_confinement_matches_the_ode():
+    """A/B = 0.6 bonded in μ_c/μ = 10, D = 4, on 128×16 with the quad volumetric term (the
+    confinement deforms with the mode, and per-triangle incompressibility locks it): the FE
+    onset within 1 % of the 1D calculation, its mode within two of the 1D mode."""
+    from jaxgrow.confinement import Confinement
+    from jaxgrow.stability import stability_report
+
+    r = stability_report(0.6, n_max=20, K=30, confinement=Confinement(10.0, 4.0),
+                         volumetric="quad")
+    assert abs(r["relative_difference"]) < 1e-2
+    assert abs(r["mode"] - r["mode_ode"]) <= 2
+    assert r["confinement"]["mu_relative"] == 10.0

@@ -121,6 +121,9 @@ CASES = [
     ("option without effect", "infer --observed {contour} --ab 0.6 --mode 4 --out {new}"),
     ("option without effect", "stability --ab 0.6 --ode-only --n-r 8"),
     ("option without effect", "stability --ab 0.6 --ode-only --volumetric quad"),
+    ("option without effect", "stability --ab 0.6 --ode-only --confinement bonded "
+                              "--mu-confinement 1 --confinement-outer 4 --gap 0.1"),
+    ("option without effect", "stability --ab 0.6 --ode-only --mu-confinement 1"),
     ("option without effect", "figures base --jobs 2 --out {new}"),
     ("option without effect", "onset --ab 0.6 --kind crease --band-layers 3"),
     ("option without effect", "onset --ab 0.6 --kind crease --overwrite"),
