@@ -23,7 +23,11 @@ beside the tube's inner surface on itself: frictionless, as the barrier acts alo
 pair's distance. The assembly is free (its rigid translations and rotation are projected out
 of the Newton steps); the tube's rotation inside the confinement costs nothing either, which
 the Hessian's diagonal shift keeps solvable. Detachment is measured from the confinement's
-deformed inner surface (:meth:`ElasticContactTube.contact_record`).
+deformed inner surface (:meth:`ElasticContactTube.contact_record`). Frictionless holds for
+the barrier's law, not for its discretisation: where one faceted surface slides along the
+other, the point–edge barriers also push along it (on a detached thin tube, most of
+their push across it), which holds back a tube that must slide to detach or reattach (the
+layers guide, "Elastic confinement").
 
 Mesh: the tube's rings are those of :func:`jaxgrow.mesh.annulus_mesh` (graded toward A,
 an interface ring per layer); the confinement's rings are spaced geometrically,

@@ -430,3 +430,39 @@ def test_the_layers_guide_detached_branch_onsets_are_the_committed_results():
     assert f"{min(ratios):.2f}–{max(ratios):.2f} times" in text
     assert max(r["tangential_ratio"] for r in data["detach_shapes"] if r["kind"] == "rigid") < 1e-6
     assert "where the rigid wall's is below 10⁻⁶" in text
+
+
+def _bonded_wrinkling_rows(rows):
+    """The layers guide's table rows of benchmarks/results/bonded_wrinkling.json: one per
+    case, its 1D onset and both meshes' FE onsets."""
+    cases = {}
+    for r in rows:
+        key = (r["ab"], r["layers"] is not None, r["mu_confinement"])
+        cases.setdefault(key, {})[tuple(r["mesh"])] = r
+    out = []
+    for (ab, layered, mu), by_mesh in cases.items():
+        r0 = next(iter(by_mesh.values()))
+        tube = "one material"
+        if layered:
+            lay = r0["layers"]
+            t = (lay["interfaces"][0] - ab) / (1.0 - ab)
+            tube = f"T = {t:.2g}, M = {lay['mu_relative'][0] / lay['mu_relative'][1]:g}"
+        where = "rigid wall" if mu is None else f"bonded, μ_c/μ = {mu:g}"
+        flat = r0["ode_flat_minimum"]
+        ode = f"{r0['g_w_ode']:.4f} ({r0['mode_ode']}; {min(flat)}–{max(flat)})"
+        fe = [f"{r['g_w']:.4f} ({r['mode']}), {100 * r['relative_difference']:+.2f} %"
+              for _, r in sorted(by_mesh.items())]
+        out.append(f"| {ab:g} | {tube} | {where} | {ode} | {' | '.join(fe)} |")
+    return out
+
+
+def test_the_layers_guide_bonded_wrinkling_table_is_the_committed_results():
+    """Each row of the layers guide's table of wrinkling onsets in a bonded confinement is
+    benchmarks/results/bonded_wrinkling.json's (1D onset, mode and flat minimum; FE onset,
+    mode and difference on both meshes)."""
+    text = (DOCS / "guide" / "layers.md").read_text()
+    data = json.loads((ROOT / "benchmarks" / "results" / "bonded_wrinkling.json").read_text())
+    rows = _bonded_wrinkling_rows(data["rows"])
+    assert len(rows) == 7
+    missing = [row for row in rows if row not in text]
+    assert not missing, missing
