@@ -40,6 +40,9 @@ def _lowest(tube, y, g, k=8, free=False):
     vals, vecs = np.asarray(res.values), np.asarray(res.vectors)
     modes = [tube.mode_number(vecs[:, j]) for j in range(vals.size)]
     keep = [j for j in range(vals.size) if not free or modes[j] >= 2]
+    if not keep:
+        raise RuntimeError(f"at g={float(g):.5f} the {vals.size} eigenvalues of smallest |λ| "
+                           "are all rigid translations (mode 1): ask for more")
     j = min(keep, key=lambda i: vals[i])
     return float(vals[j]), modes[j]
 
