@@ -215,7 +215,8 @@ def _contact_traction(tube, y, g, x, nt, nr):
     elastic = dataclasses.replace(tube.params, wall_stiffness=0.0 * tube.params.wall_stiffness)
     f = np.asarray(jax.grad(lambda q: tube.energy(q, elastic, growth))(y)).reshape(-1, 2)
     outer = slice(nr * nt, (nr + 1) * nt)
-    centre = x[(nr + 1) * nt:(nr + 2) * nt].mean(0) if hasattr(tube, "confinement") else 0.0
+    sliding = isinstance(tube, ElasticContactTube)
+    centre = x[(nr + 1) * nt:(nr + 2) * nt].mean(0) if sliding else 0.0
     r = x[outer] - centre
     e_r = r / np.linalg.norm(r, axis=1)[:, None]
     f_n = np.sum(f[outer] * e_r, 1)

@@ -259,6 +259,8 @@ class ElasticContactTube(_Bonded, ContactTube):
                              "and the confinement's inner one Rc > 1 as its last two interface "
                              "rings: build it with sliding_mesh")
         self.tube_ring, self.confinement_ring = int(rings[-2]), int(rings[-1])
+        #: the tube's nodes are the mesh's first n_tube_nodes (its rings 0 … tube_ring)
+        self.n_tube_nodes = (self.tube_ring + 1) * mesh.n_theta
         # in contact: the tube's inner and outer surface, the confinement's inner surface
         self.contact_rings = (self.tube_ring, self.confinement_ring)
         #: Rc (units of B): the confinement's reference inner radius
@@ -273,7 +275,7 @@ class ElasticContactTube(_Bonded, ContactTube):
         shrink = 2.0 * self.contact_dhat - (self.confinement_radius - 1.0)
         if shrink <= 0:
             return jnp.zeros(X.size)
-        tube = jnp.arange(self.mesh.n_nodes) < (self.tube_ring + 1) * self.mesh.n_theta
+        tube = jnp.arange(self.mesh.n_nodes) < self.n_tube_nodes
         return jnp.where(tube[:, None], -shrink * X, 0.0).ravel()
 
     def state_of_tube(self, y_tube) -> np.ndarray:
@@ -281,7 +283,7 @@ class ElasticContactTube(_Bonded, ContactTube):
         own mesh (:func:`jaxgrow.mesh.annulus_mesh` of the same rings, whose N_t nodes are
         this mesh's first ones, e.g. a rigid-wall state): the confinement at rest."""
         y_tube = np.asarray(y_tube, float).ravel()
-        n_tube = (self.tube_ring + 1) * self.mesh.n_theta
+        n_tube = self.n_tube_nodes
         if y_tube.size != 2 * n_tube:
             raise ValueError(f"a state of the tube alone has {2 * n_tube} entries (its "
                              f"{n_tube} nodes); got {y_tube.size}")

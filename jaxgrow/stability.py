@@ -38,13 +38,13 @@ def _lowest(tube, y, g, k=8, free=False):
     (n = 1) are left out."""
     res = (tube.lowest_modes if free else tube.bilateral_lowest_modes)(y, g, k=k)
     vals, vecs = np.asarray(res.values), np.asarray(res.vectors)
-    modes = [tube.mode_number(vecs[:, j]) for j in range(vals.size)]
-    keep = [j for j in range(vals.size) if not free or modes[j] >= 2]
-    if not keep:
-        raise RuntimeError(f"at g={float(g):.5f} the {vals.size} eigenvalues of smallest |λ| "
-                           "are all rigid translations (mode 1): ask for more")
-    j = min(keep, key=lambda i: vals[i])
-    return float(vals[j]), modes[j]
+    order = np.argsort(vals) if free else [int(np.argmin(vals))]
+    for j in order:
+        n = tube.mode_number(vecs[:, j])
+        if n >= 2 or not free:
+            return float(vals[j]), n
+    raise RuntimeError(f"at g={float(g):.5f} the {vals.size} eigenvalues of smallest |λ| are "
+                       "all rigid translations (mode 1): ask for more")
 
 
 def fe_wrinkling(ab: float, gap: float = 0.0, n_theta: int = 128, n_r: int = 16,
