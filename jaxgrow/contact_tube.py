@@ -166,8 +166,7 @@ class ContactTube(ConfinedTube):
         return tc.assemble_contact(self.nnz_cap, blocks, params, contact)
 
     def _linear_solve(self, H, rhs):
-        full = jnp.concatenate([rhs, jnp.zeros((self.n_dummy,) + rhs.shape[1:], rhs.dtype)])
-        return self._sparse_solve(H, full)[: rhs.shape[0]]
+        return _solve_real(self._sparse_solve, self.n_dummy, H, rhs)
 
     def contact_max_step(self, y, p, params, contact, polar: bool = False):
         """Step bound along p: wall and inversion (along :meth:`retract` if ``polar``), CCD, skin."""
@@ -309,6 +308,7 @@ class ContactTube(ConfinedTube):
         contact). Steps are capped by the wall, inversion, point–edge CCD and skin bounds;
         the corrector asks for a candidate rebuild like Newton does."""
         bn, frac = self.boundary.bn, self.contact_options.refresh_fraction
+        on_branch_solve = self.solver.near_bifurcation().solve if on_branch else self._sparse_solve
 
         def growth_args(g, a):
             return a[0], self.growth(g), a[1]
@@ -316,10 +316,16 @@ class ContactTube(ConfinedTube):
         return super().continuation_problem(on_branch)._replace(
             residual=lambda y, g, a: jax.grad(self.contact_energy)(y, *growth_args(g, a)),
             jacobian=lambda y, g, a: self.contact_hessian(y, *growth_args(g, a)),
-            linear_solve=self._linear_solve,
+            linear_solve=(lambda H, b: _solve_real(on_branch_solve, self.n_dummy, H, b)),
             max_step=lambda y, p, a: self.contact_max_step(y, p, a[0], a[1]),
             refresh=lambda y, a: tc.needs_refresh(bn, y, a[0], a[1], self.skin, frac),
         )
+
+
+def _solve_real(solve, n_dummy, H, rhs):
+    """H⁻¹ rhs on the real unknowns with ``solve`` (the dummies' zero rows appended)."""
+    full = jnp.concatenate([rhs, jnp.zeros((n_dummy,) + rhs.shape[1:], rhs.dtype)])
+    return solve(H, full)[: rhs.shape[0]]
 
 
 def _inertia_solve(tube, H, rhs, delta, a):

@@ -270,3 +270,35 @@ def test_solve_with_inertia_matches_dense_solve_and_eigenvalue_count(name):
                                atol=1e-12)
     expected = int(np.sum(np.linalg.eigvalsh(A) < 0)) if solver.provides_inertia else -1
     assert int(n_neg) == expected
+
+
+@needs_mkl
+@pytest.mark.parametrize("model", ["ConfinedTube", "ContactTube"])
+def test_continuation_off_a_bifurcation_solves_with_klu(model, monkeypatch):
+    """A switched branch is continued with the backend's ``near_bifurcation`` solver (KLU for
+    PARDISO, whose solves corrupted the heap there), for the wall-only and the self-contact
+    tube alike; either way the solve leaves an H-residual at round-off."""
+    from jaxgrow.solvers.klu import KLU
+
+    calls = []
+    klu_solve = KLU.solve
+    monkeypatch.setattr(KLU, "solve", lambda self, H, b: calls.append(1) or klu_solve(self, H, b))
+    mesh = jaxgrow.annulus_mesh(0.6, n_theta=24, n_r=3).with_imperfection(0.01, seed=0)
+    tube = getattr(jaxgrow, model)(mesh, linear_solver="pardiso")
+    y = jnp.asarray(jaxgrow.ConfinedTube(mesh).grow(1.05, dg=0.05).u[-1]).ravel()
+    g = 1.05
+    args = (tube.params,) if model == "ConfinedTube" else (tube.params, tube.build_contact(y))
+    solved = {}
+    for on_branch in (False, True):
+        problem = tube.continuation_problem(on_branch=on_branch)
+        H = problem.jacobian(y, g, args)
+        n = max(int(H.rows.max()), int(H.cols.max())) + 1
+        A = np.zeros((n, n))
+        np.add.at(A, (np.asarray(H.rows), np.asarray(H.cols)), np.asarray(H.values))
+        A = A[: y.shape[0], : y.shape[0]]  # the real unknowns (no dummies)
+        rhs = A @ np.random.default_rng(1).standard_normal(y.shape[0])
+        n_before = len(calls)
+        solved[on_branch] = np.asarray(problem.linear_solve(H, jnp.asarray(rhs)))
+        assert (len(calls) > n_before) is on_branch
+        # the H-residual, which the tube's near-free rotation does not make ill-conditioned
+        assert np.linalg.norm(A @ solved[on_branch] - rhs) < 1e-9 * np.linalg.norm(rhs)
