@@ -191,3 +191,23 @@ def test_growth_in_time_tends_to_the_quasi_static_path_linearly_in_the_rate():
                                    rtol=1e-12, atol=1e-12)
     assert 0 < dev[1e-3] < dev[1e-2] < 1e-2
     assert 7.0 < dev[1e-2] / dev[1e-3] < 13.0
+
+
+def test_a_path_resumes_from_a_saved_state_of_either_shape():
+    """grow(y_start=...) takes a path's (N, 2) ``u`` as well as the (2N,) vector: both resume
+    at the same state, and the resumed path ends on the closed-form inner radius; any other
+    shape, or a non-finite state, is refused before anything is solved."""
+    mesh = jg.annulus_mesh(0.6, n_theta=24, n_r=3)
+    tube = jg.ConfinedTube(mesh)
+    first = tube.grow(1.04, dg=0.02)
+    u = np.asarray(first.u[-1])
+    assert u.shape == (mesh.n_nodes, 2)
+    ends = [tube.grow(1.08, dg=0.02, g_start=1.04, y_start=y) for y in (u, u.ravel())]
+    for path in ends:
+        assert path.status == "converged" and path.newton_iterations[0] <= 1
+        assert path.inner_radius[-1] == pytest.approx(path.inner_radius_theory[-1], rel=3e-3)
+    np.testing.assert_array_equal(np.asarray(ends[0].u[-1]), np.asarray(ends[1].u[-1]))
+    with pytest.raises(ValueError, match=r"y_start must have shape \(\d+,\) or \(\d+, 2\)"):
+        tube.grow(1.08, g_start=1.04, y_start=u[:-1])
+    with pytest.raises(ValueError, match="non-finite"):
+        tube.grow(1.08, g_start=1.04, y_start=np.full_like(u, np.nan))

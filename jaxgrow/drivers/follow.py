@@ -19,7 +19,7 @@ import numpy as np
 from ..solvers.continuation import ContinuationOptions, continue_path, initial_point, switch_branch
 from ..solvers.continuation import step as continuation_step
 from ..solvers.newton import NewtonStatus, status_message
-from .grow import record_state
+from .grow import record_state, start_displacement
 from .path import GrowthPath, PathStatus, SolveFailed, StartRecord
 from .strategy import StepMemory
 
@@ -38,8 +38,8 @@ def _start(tube, steps, problem, step_fn, params, opts, g_start, y_start, direct
         args = steps.continuation_args(start.y, params)
         return start, StartRecord(iteration=0, residual=float("nan")), args, None
     if branch is None:
-        y0 = tube.initial_displacement(params) if y_start is None else jnp.asarray(y_start)
-        state, _, _ = steps.solve(StepMemory(), jnp.asarray(y0, jnp.float64), params, g_start)
+        y0 = start_displacement(tube, params, y_start)
+        state, _, _ = steps.solve(StepMemory(), y0, params, g_start)
         if int(state.status) != NewtonStatus.CONVERGED:
             return f"initial solve at g={g_start}: {status_message(state.status)}"
         args = steps.continuation_args(state.y, params)

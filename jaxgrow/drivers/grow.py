@@ -119,6 +119,21 @@ def predict_step(tube, steps, y_cur, g, g_try, params, extra, y_prev=None, g_pre
         max_step=lambda y, dy: steps.predictor_max_step(y, dy, params))
 
 
+def start_displacement(tube, params, y_start):
+    """The first solve's start, (2N,) float64: the tube's stress-free state when ``y_start``
+    is None, else ``y_start`` given as (2N,) or as a path's (N, 2) nodal displacements."""
+    if y_start is None:
+        return tube.initial_displacement(params)
+    y = np.asarray(y_start, dtype=np.float64)
+    n = tube.mesh.n_dofs
+    if y.shape not in ((n,), (n // 2, 2)):
+        raise ValueError(f"y_start must have shape ({n},) or ({n // 2}, 2) (this tube's "
+                         f"{n // 2} nodes); got {y.shape}")
+    if not np.all(np.isfinite(y)):
+        raise ValueError("y_start has non-finite entries")
+    return jnp.asarray(y.ravel())
+
+
 def grow(tube, steps, g_max: float, dg: float = 0.01, g_start: float = 1.0, params=None,
          min_dg: float = 1e-5, progress: Callable[[str], None] | None = None,
          throw: bool = False, keep_states: bool = True, g_stops=(), y_start=None,
@@ -136,8 +151,9 @@ def grow(tube, steps, g_max: float, dg: float = 0.01, g_start: float = 1.0, para
 
     ``progress`` receives one line per accepted step (the CLI passes a stderr printer).
     ``g_stops``: growth ratios the path must land on exactly (e.g. snapshots).
-    ``y_start``: the first Newton solve (at g_start) starts from this (2N,) state instead
-    of the stress-free one (e.g. a state computed elsewhere at g_start).
+    ``y_start``: the first Newton solve (at g_start) starts from this state, (2N,) or a
+    path's (N, 2) ``u``, instead of the stress-free one (e.g. a state computed elsewhere
+    at g_start).
     ``stop(path)``: called after each accepted step; a returned string ends the path
     with ``status`` "stopped" and that string as the message.
     """
@@ -162,8 +178,7 @@ def grow(tube, steps, g_max: float, dg: float = 0.01, g_start: float = 1.0, para
             raise SolveFailed(msg, path)
         return path
 
-    y0 = tube.initial_displacement(params) if y_start is None else jnp.asarray(
-        y_start, jnp.float64)
+    y0 = start_displacement(tube, params, y_start)
     state, extra, memory = steps.solve(memory, y0, params, g_start)
     if int(state.status) != NewtonStatus.CONVERGED:
         return fail(f"initial solve at g={g_start}: {status_message(state.status)}")
