@@ -32,7 +32,7 @@ from .tube import feasibility as tf
 from .tube.contact import ContactData, ContactOptions
 from .tube.events import (DETACH_THRESHOLD, contact_record, lumen_angles_deg, lumen_area,
                           path_events, phase_of)
-from .tube.params import DEFAULT_KAPPA, Growth, TubeParams
+from .tube.params import DEFAULT_KAPPA, Growth, PairParams, TubeParams
 
 __all__ = ["ContactData", "ContactSystem", "ContactTube", "SNAP_OPTIONS", "path_events", "phase_of",
            "lumen_angles_deg", "lumen_area"]
@@ -110,6 +110,9 @@ class ContactTube(ConfinedTube):
         self.contact_dhat, self.contact_stiffness = sc.pair_barrier_parameters(
             mu, self.edge_length, contact_dhat_rel, contact_stiffness_rel)
         self.skin = skin_rel * self.edge_length
+        self.pair_params = PairParams(*(jnp.asarray(v, jnp.float64) for v in (
+            self.boundary.node_weight, self.contact_dhat, self.contact_stiffness, self.skin)))
+        self.params = dataclasses.replace(self.params, pairs=self.pair_params)
         self._predictor_bounds = jax.jit(self._predictor_bounds_impl)
         self._set_capacity(capacity or contact_options.capacity_per_node * self.boundary.nodes.size)
 
@@ -129,6 +132,11 @@ class ContactTube(ConfinedTube):
         self._solve_prox = jax.jit(lambda y0, p, gr, contact, prox, rate, options: newton_solve(
             self.prox_problem, y0, (p, gr, contact, prox, rate), options))
 
+    def make_params(self, mesh: AnnulusMesh | None = None, gap: float | None = None):
+        """:meth:`ConfinedTube.make_params` with this tube's pair barrier (:class:`PairParams`)."""
+        return dataclasses.replace(super().make_params(mesh, gap),
+                                   pairs=getattr(self, "pair_params", None))
+
     def build_contact(self, y, params: TubeParams | None = None) -> ContactData:
         """Candidate pairs around the state y and their sparse pattern (NumPy, outside jit);
         the capacity doubles (a recompile) when the list overflows."""
@@ -144,15 +152,15 @@ class ContactTube(ConfinedTube):
     def contact_energy(self, y, params: TubeParams, growth: Growth, contact: ContactData):
         """E(y) of the tube plus Σ_pairs w_p κ b(d²; d̂²) (:func:`jaxgrow.tube.contact.pair_energy`)."""
         x = params.X + y.reshape(-1, 2)
-        e = tc.pair_energy(x, contact, self.boundary.node_weight, self.contact_dhat,
-                           self.contact_stiffness)
+        pp = _pairs(self, params)
+        e = tc.pair_energy(x, contact, pp.node_weight, pp.dhat, pp.stiffness)
         return self.energy(y, params, growth) + e
 
     def _blocks(self, y, params, growth, contact):
         x = params.X + y.reshape(-1, 2)
         h_el, h_wall = self.hessian_blocks(y, params, growth)
-        h_pair = tc.pair_hessian_blocks(x, contact, self.boundary.node_weight,
-                                        self.contact_dhat, self.contact_stiffness)
+        pp = _pairs(self, params)
+        h_pair = tc.pair_hessian_blocks(x, contact, pp.node_weight, pp.dhat, pp.stiffness)
         return h_el, h_wall, h_pair
 
     def contact_hessian(self, y, params, growth, contact) -> SparseMatrix:
@@ -172,15 +180,15 @@ class ContactTube(ConfinedTube):
         """Step bound along p: wall and inversion (along :meth:`retract` if ``polar``), CCD, skin."""
         a_pairs = tc.pair_max_step(y, p, params, contact)
         a_tube = self.newton_max_step(y, p, params) if polar else self.max_step(y, p, params)
-        return jnp.minimum(jnp.minimum(a_tube, a_pairs),
-                           tc.skin_max_step(self.boundary.bn, y, p, params, contact, self.skin))
+        return jnp.minimum(jnp.minimum(a_tube, a_pairs), tc.skin_max_step(
+            self.boundary.bn, y, p, params, contact, _pairs(self, params).skin))
 
     def segment_ok(self, y, y_new, params, contact):
         """True when the straight motion y → y_new crosses no candidate pair and stays within
         the skin (the check a curved line-search path needs)."""
         a_pairs = tc.pair_max_step(y, y_new - y, params, contact)
         return (a_pairs >= 1.0) & (tc.skin_max_step(self.boundary.bn, y, y_new - y, params,
-                                                    contact, self.skin) >= 1.0)
+                                                    contact, _pairs(self, params).skin) >= 1.0)
 
     def _contact_problem(self):
         bn, frac = self.boundary.bn, self.contact_options.refresh_fraction
@@ -193,7 +201,8 @@ class ContactTube(ConfinedTube):
             hessian_psd=lambda y, a: self.contact_hessian_psd(y, *a),
             linear_solve=self._linear_solve,
             max_step=lambda y, p, a: self.contact_max_step(y, p, a[0], a[2], polar=True),
-            refresh=lambda y, a: tc.needs_refresh(bn, y, a[0], a[2], self.skin, frac),
+            refresh=lambda y, a: tc.needs_refresh(bn, y, a[0], a[2], _pairs(self, a[0]).skin,
+                                                  frac),
             retract=lambda y, p, alpha, a: self.retract(y, p, alpha, a[0]),
             clipped=False,
             segment_ok=lambda y, y_new, a: self.segment_ok(y, y_new, a[0], a[2]),
@@ -252,29 +261,15 @@ class ContactTube(ConfinedTube):
     def _predictor_bounds_impl(self, y, dy, params, contact):
         a_pairs = tc.pair_max_step(y, dy, params, contact)
         return (jnp.minimum(self.max_step(y, dy, params), a_pairs),
-                tc.skin_max_step(self.boundary.bn, y, dy, params, contact, self.skin))
+                tc.skin_max_step(self.boundary.bn, y, dy, params, contact,
+                                 _pairs(self, params).skin))
 
     def predictor_max_step(self, y, dy, params=None) -> float:
-        """Bound A on the predictor y + a·dy: the straight path a ∈ [0, A) crosses nothing.
-
-        Walked in chunks, a candidate list built at each chunk's start; a chunk ends where a
-        boundary node leaves the skin/2 neighbourhood of its build, and within it the CCD, wall
-        and inversion bounds apply. +inf once a = 1 is covered; at most
-        ``contact_options.predictor_chunks`` lists."""
-        params = self.params if params is None else params
-        y = jnp.asarray(y, jnp.float64)
-        dy = jnp.asarray(dy, jnp.float64)
-        done = 0.0
-        for _ in range(self.contact_options.predictor_chunks):
-            y_a = y + done * dy
-            contact = self.build_contact(y_a, params)
-            a_other, a_skin = (float(v) for v in self._predictor_bounds(y_a, dy, params, contact))
-            if a_other <= a_skin:
-                return done + a_other
-            done += a_skin
-            if done >= 1.0:
-                return math.inf
-        return done
+        """Bound A on the predictor y + a·dy: the straight path a ∈ [0, A) crosses nothing
+        (:func:`_predictor_max_step`)."""
+        return _predictor_max_step(self, jnp.asarray(y, jnp.float64),
+                                   jnp.asarray(dy, jnp.float64),
+                                   self.params if params is None else params)
 
     def contact_record(self, y, contact: ContactData, params=None) -> dict:
         """Per-state self-contact records (:func:`jaxgrow.tube.events.contact_record`)."""
@@ -318,8 +313,33 @@ class ContactTube(ConfinedTube):
             jacobian=lambda y, g, a: self.contact_hessian(y, *growth_args(g, a)),
             linear_solve=(lambda H, b: _solve_real(on_branch_solve, self.n_dummy, H, b)),
             max_step=lambda y, p, a: self.contact_max_step(y, p, a[0], a[1]),
-            refresh=lambda y, a: tc.needs_refresh(bn, y, a[0], a[1], self.skin, frac),
+            refresh=lambda y, a: tc.needs_refresh(bn, y, a[0], a[1], _pairs(self, a[0]).skin,
+                                                  frac),
         )
+
+
+def _predictor_max_step(tube, y, dy, params) -> float:
+    """Walked in chunks, a candidate list built at each chunk's start; a chunk ends where a
+    boundary node leaves the skin/2 neighbourhood of its build, and within it the CCD, wall
+    and inversion bounds apply. +inf once a = 1 is covered; at most
+    ``contact_options.predictor_chunks`` lists."""
+    done = 0.0
+    for _ in range(tube.contact_options.predictor_chunks):
+        y_a = y + done * dy
+        contact = tube.build_contact(y_a, params)
+        a_other, a_skin = (float(v) for v in tube._predictor_bounds(y_a, dy, params, contact))
+        if a_other <= a_skin:
+            return done + a_other
+        done += a_skin
+        if done >= 1.0:
+            return math.inf
+    return done
+
+
+def _pairs(tube, params: TubeParams) -> PairParams:
+    """The pair barrier's parameters: those ``params`` carry (as traced data), else the tube's
+    own (compiled in as constants, for parameters made without them)."""
+    return tube.pair_params if params.pairs is None else params.pairs
 
 
 def _solve_real(solve, n_dummy, H, rhs):

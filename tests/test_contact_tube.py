@@ -1,6 +1,8 @@
 """The self-contact tube: padded sparse pattern, agreement with the wall-only tube when no
 contact is active, and that its Hessian is the Hessian of its energy."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -367,3 +369,45 @@ def test_a_step_that_runs_out_of_budget_is_relaxed_at_once(monkeypatch):
         else:
             assert path.cutbacks == 1 and starts == []
             assert path.g[1] == pytest.approx(1.01)
+
+
+def test_tubes_of_one_topology_share_their_compiled_solve():
+    """The pair barrier's parameters travel in ``params``: two tubes with the same topology but
+    other geometry (A/B, imperfection) lower the contact Newton solve to the same program, so a
+    sweep compiles it once; and the energy a tube computes with another tube's parameters is
+    that tube's, term by term against the point–edge barrier written out here."""
+    from jaxgrow import self_contact as sc
+
+    tubes = [ContactTube(jg.annulus_mesh(ab, 24, 3).with_imperfection(0.01, seed=s))
+             for ab, s in ((0.6, 0), (0.8, 3))]
+    g = 1.1
+    texts = []
+    for tube in tubes:
+        y = jnp.asarray(tube.initial_displacement(tube.params))
+        contact = tube.build_contact(y)
+        prox = (jnp.zeros(()), jnp.zeros_like(y))
+        rate = (jnp.zeros(()), jnp.zeros_like(y), jnp.zeros_like(y))
+        texts.append(tube._solve_prox.lower(y, tube.params, tube.growth(g), contact, prox, rate,
+                                            tube.options).as_text())
+    assert texts[0] == texts[1]
+    a, b = tubes
+    jiggle = np.zeros((b.mesh.n_nodes, 2))  # the inner surface jiggled, clear of the wall
+    jiggle[b.mesh.inner_nodes] = np.random.default_rng(0).normal(0.0, 0.005, (b.mesh.n_theta, 2))
+    y = jnp.asarray(b.initial_displacement(b.params)) + jnp.asarray(jiggle.ravel())
+    x = np.asarray(b.params.X) + np.asarray(y).reshape(-1, 2)
+    contact = b.build_contact(y)
+    # b's parameters with a barrier reaching past the nearest listed pair, so that pairs are
+    # active; both tubes must take the barrier from these parameters (the sum is over the
+    # listed pairs, here and in the tube)
+    dhat = 1.2 * float(np.nanmin(np.asarray(b.pair_distances(y, contact))))
+    params = dataclasses.replace(b.params, pairs=dataclasses.replace(
+        b.params.pairs, dhat=jnp.asarray(dhat)))
+    by_hand = sum(float(b.boundary.node_weight[p]) * float(sc.pair_barrier(
+        x[p], x[e0], x[e1], dhat, b.contact_stiffness))
+        for (p, e0, e1), m in zip(np.asarray(contact.pairs), np.asarray(contact.mask)) if m)
+    assert by_hand > 0
+    growth = b.growth(g)
+    energies = [float(tube.contact_energy(y, params, growth, contact)
+                      - tube.energy(y, params, growth)) for tube in (a, b)]
+    assert energies[0] == energies[1]
+    assert energies[0] == pytest.approx(by_hand, rel=1e-9)

@@ -220,9 +220,24 @@ def _client(args):
     from dask.distributed import Client, LocalCluster
     if args.scheduler:
         return Client(args.scheduler), None
+    _share_xla_cache()
     cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
                            dashboard_address=None)
     return Client(cluster), cluster
+
+
+def _share_xla_cache():
+    """Let a LocalCluster's worker processes read and fill this process's compiled-program
+    cache (:func:`jaxgrow.cli.common.enable_xla_cache`): they inherit the environment, and a
+    case's contact-stage programs are then compiled once per mesh topology, not once per case
+    in every worker."""
+    import jax  # noqa: PLC0415
+
+    folder = jax.config.jax_compilation_cache_dir
+    if folder and not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        os.environ.update(JAX_COMPILATION_CACHE_DIR=folder,
+                          JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+                          JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
 
 
 def run_sweep_command(args, cases, kind) -> int:

@@ -20,7 +20,7 @@ from ..contact import wall_barrier_parameters
 from ..energy import ElementGeometry, block_pattern, element_geometry, pair_triangles
 from ..mesh import AnnulusMesh
 
-__all__ = ["DEFAULT_KAPPA", "DIAGONAL_SHIFT", "VOLUMETRIC", "TubeParams", "Growth",
+__all__ = ["DEFAULT_KAPPA", "DIAGONAL_SHIFT", "VOLUMETRIC", "PairParams", "TubeParams", "Growth",
            "TubeTopology", "make_params", "uniform_growth"]
 
 #: κ/μ of the nearly incompressible model: the error from compressibility is ≲ 1e-3.
@@ -31,6 +31,25 @@ DIAGONAL_SHIFT = 1e-10
 #: Where the volumetric term κ/2 (ln J)² is evaluated: "element" (each triangle's J) or
 #: "quad" (the mean J of the two triangles of each quad, :func:`jaxgrow.energy.quad_energy_u`).
 VOLUMETRIC = ("element", "quad")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class PairParams:
+    """The self-contact barrier's parameters (:mod:`jaxgrow.self_contact`), carried as data so
+    that tubes of one topology share their compiled programs whatever their geometry.
+
+    Attributes:
+        node_weight: (N,) reference boundary length per node (units of B; 0 off the boundary).
+        dhat: () activation distance d̂ (units of B).
+        stiffness: () barrier stiffness κ (units of μ/B³).
+        skin: () reach of the candidate lists beyond d̂ (units of B).
+    """
+
+    node_weight: jax.Array
+    dhat: jax.Array
+    stiffness: jax.Array
+    skin: jax.Array
 
 
 @jax.tree_util.register_dataclass
@@ -52,6 +71,7 @@ class TubeParams:
         force_scale: () μ·sqrt(|Ω₀|), the scale of the relative residual.
         bulk_stiffness: (E,) or None: each element's κ relative to ``kappa`` where it differs
             from ``stiffness`` (a stiff confinement's capped κ, :mod:`jaxgrow.confinement`).
+        pairs: :class:`PairParams` of a tube with self-contact, or None.
     """
 
     X: jax.Array
@@ -65,6 +85,7 @@ class TubeParams:
     stiffness: jax.Array
     force_scale: jax.Array
     bulk_stiffness: jax.Array | None = None
+    pairs: PairParams | None = None
 
     @property
     def element_mu(self):
