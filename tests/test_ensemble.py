@@ -124,3 +124,44 @@ def test_cli_seeds_options_are_checked_in_one_line(tmp_path, capsys, argv, needl
     err = capsys.readouterr().err
     assert code == 2 and needle in err and err.count("\n") == 1, err
     assert not (tmp_path / "o").exists()
+
+
+def _fraction_text(fractions):
+    return ", ".join(f"{phase} {value:.1f}" for phase, value in fractions.items())
+
+
+def _span(lo, hi):
+    if lo is None:
+        return "–"
+    a, b = f"{lo:.4f}", f"{hi:.4f}"
+    return a if a == b else f"{a}–{b}"
+
+
+@pytest.mark.parametrize("doc, folder, cells", [
+    ("docs/guide/sweeps.md", "phase_ensemble_64x8", False),
+    ("benchmarks/README.md", "phase_ensemble_64x8_ab10", True)])
+def test_the_ensemble_tables_are_the_committed_results(doc, folder, cells):
+    """Each published ensemble table row is its committed ensemble.json case: the phase
+    fractions and the crease/detach spreads; in the full table also the cells per wavelength
+    that 64 cells around give the 1D calculation's largest flat-minimum mode."""
+    import json
+    import pathlib
+
+    from jaxgrow.resolution import cells_per_wavelength, critical_modes
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    data = json.loads((root / "benchmarks" / "results" / folder / "ensemble.json").read_text())
+    text = (root / doc).read_text()
+    for case in data["cases"]:
+        row = next(ln for ln in text.splitlines() if ln.startswith(f"| {case['ab']:g} | "))
+        cols = [c.strip() for c in row.strip("|").split("|")]
+        assert cols[1] == _fraction_text(case["phase_fractions"]), row
+        if cells:
+            assert cols[2] == _span(case["g_crease_min"], case["g_crease_max"]), row
+            assert cols[3] == _span(case["g_detach_min"], case["g_detach_max"]), row
+            modes = critical_modes(case["ab"])
+            assert cols[4] == f"{cells_per_wavelength(64, modes.n_max):.1f}", row
+        else:
+            crease = " / ".join(f"{case[f'g_crease_{k}']:.4f}" for k in ("min", "median", "max")
+                                ) if case["g_crease_n"] else "–"
+            assert cols[2] == crease, row
