@@ -144,7 +144,6 @@ def test_the_ensemble_tables_are_the_committed_results(doc, folder, cells):
     """Each published ensemble table row is its committed ensemble.json case: the phase
     fractions and the crease/detach spreads; in the full table also the cells per wavelength
     that 64 cells around give the 1D calculation's largest flat-minimum mode."""
-    import json
     import pathlib
 
     from jaxgrow.resolution import cells_per_wavelength, critical_modes
