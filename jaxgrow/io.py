@@ -18,7 +18,8 @@ import tempfile
 
 import numpy as np
 
-__all__ = ["atomic_write", "write_json", "write_vtu", "read_vtu", "read_vtu_field_data", "provenance"]
+__all__ = ["atomic_write", "remove_unfinished_writes", "write_json", "write_vtu", "read_vtu",
+           "read_vtu_field_data", "provenance"]
 
 
 def _new_file_mode() -> int:
@@ -49,6 +50,19 @@ def atomic_write(path, mode="w", suffix=""):
         with contextlib.suppress(FileNotFoundError):
             os.remove(tmp)
         raise
+
+
+def remove_unfinished_writes(folder) -> int:
+    """Delete the temporary files that :func:`atomic_write` leaves in ``folder`` when its
+    process is killed before the rename (``.tmp-*``); return how many. Call it only where no
+    other writer is at work in that folder (a sweep's start, before its workers)."""
+    n = 0
+    for name in os.listdir(folder):
+        if name.startswith(".tmp-"):
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(os.path.join(folder, name))
+                n += 1
+    return n
 
 
 def _jsonable(obj):

@@ -45,7 +45,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from . import folds, resolution, theory, wrinkling
-from .io import provenance, write_csv, write_json
+from .io import provenance, remove_unfinished_writes, write_csv, write_json
 from .layers import Layers
 from .model import DEFAULT_KAPPA
 from .tube.params import VOLUMETRIC
@@ -411,6 +411,7 @@ def run_parameter_diagram(settings: ParameterSettings, cases: Sequence[Parameter
         raise ValueError(f"out_dir {os.fspath(out_dir)!r} holds a diagram with other settings "
                          f"({'; '.join(conflicts)}): use another folder, or remove that one")
     os.makedirs(os.path.join(out_dir, "cases"), exist_ok=True)
+    remove_unfinished_writes(os.path.join(out_dir, "cases"))  # a killed run's leftovers
     t0, rows = time.perf_counter(), []
     for i, case in enumerate(cases):
         path = os.path.join(out_dir, "cases", case.key + ".json")

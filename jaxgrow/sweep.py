@@ -46,7 +46,7 @@ import numpy as np
 
 from . import theory
 from .drivers.strategy import StepMemory
-from .io import provenance, write_json
+from .io import provenance, remove_unfinished_writes, write_json
 from .mesh import annulus_mesh
 from .model import DEFAULT_KAPPA
 from .tube.events import DETACH_THRESHOLD
@@ -378,6 +378,7 @@ def run_sweep(cases: Iterable[Case], settings: SweepSettings, out_dir, method: s
     if method not in ("auto", "vmap", "sequential"):
         raise ValueError(f"method must be 'auto', 'vmap' or 'sequential'; got {method!r}")
     os.makedirs(os.path.join(out_dir, "cases"), exist_ok=True)
+    remove_unfinished_writes(os.path.join(out_dir, "cases"))  # a killed run's leftovers
     t0 = time.perf_counter()
     done, todo = {}, []
     for c in cases:

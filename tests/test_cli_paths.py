@@ -308,3 +308,24 @@ def test_atomic_writer_leaves_the_old_file_and_no_temporary_on_error(tmp_path):
               field_data={"g": 1.0})
     assert meshio.read(tmp_path / "state.vtu").points.shape == (mesh.n_nodes, 3)
     assert _files(tmp_path) == ["old.json", "state.vtu"]
+
+
+def test_a_killed_writers_temporary_files_are_removed_and_nothing_else(tmp_path):
+    """A process killed inside ``atomic_write`` leaves its ``.tmp-*`` file (no ``finally``
+    runs on SIGKILL); ``remove_unfinished_writes`` deletes exactly those, counting them."""
+    import subprocess
+    import sys
+
+    from jaxgrow.io import remove_unfinished_writes
+
+    (tmp_path / "a.json").write_text("{}")
+    (tmp_path / ".hidden").write_text("kept")
+    code = ("import os, signal; from jaxgrow.io import atomic_write\n"
+            f"with atomic_write({str(tmp_path / 'b.json')!r}) as fh:\n"
+            "    fh.write('{'); fh.flush(); os.kill(os.getpid(), signal.SIGKILL)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True)
+    assert r.returncode == -9
+    left = [p.name for p in tmp_path.iterdir() if p.name.startswith(".tmp-")]
+    assert len(left) == 1 and left[0].endswith(".json")
+    assert remove_unfinished_writes(tmp_path) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".hidden", "a.json"]

@@ -167,12 +167,17 @@ def test_killed_sweep_resumes_to_the_same_results(tmp_path):
     p = subprocess.Popen([sys.executable, "-m", "jaxgrow", *args], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE)
     t0 = time.time()
-    while not list((out / "cases").glob("*.json")) and time.time() - t0 < 300:
+    # a case file is written as ".tmp-*.json" and then renamed: only a renamed one counts
+    def finished():
+        return [f for f in (out / "cases").glob("*.json") if not f.name.startswith(".")]
+
+    while not finished() and time.time() - t0 < 300:
         time.sleep(0.2)
     p.kill()
     p.wait()
-    first = sorted(os.listdir(out / "cases"))
-    assert len([f for f in first if f.endswith(".json")]) == 1
+    assert len(finished()) == 1
+    # a write cut off before its rename, as a kill at another moment leaves it
+    (out / "cases" / ".tmp-cut.json").write_text('{"settings": ')
     r = _run_cli(args)
     assert r.returncode == 0, r.stderr
     meta = json.loads((out / "sweep.json").read_text())
