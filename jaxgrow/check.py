@@ -299,10 +299,17 @@ def check_state(nodes_ref, displacement, triangles, boundary_edges,
 
 
 def check_mesh_state(mesh, u, wall_radius: float | None) -> CheckResult:
-    """:func:`check_state` for an :class:`~jaxgrow.mesh.AnnulusMesh`: boundary segments are
-    ``mesh.inner_edges`` ∪ ``mesh.outer_edges``; ``u`` is (N, 2) or flat (2N,), any array type
-    NumPy can convert (e.g. a JAX array)."""
+    """:func:`check_state` for an :class:`~jaxgrow.mesh.AnnulusMesh`: the boundary segments
+    are ``mesh.inner_edges``, ``mesh.outer_edges`` and then every other edge of one triangle
+    only (:func:`boundary_edges_from_triangles`): on a mesh of two bodies (a tube and its
+    sliding confinement), the two surfaces between them. ``crossing_pairs`` index that list.
+    ``u`` is (N, 2) or flat (2N,), any array type NumPy can convert (e.g. a JAX array)."""
     edges = np.concatenate([np.asarray(mesh.inner_edges), np.asarray(mesh.outer_edges)])
+    every = boundary_edges_from_triangles(np.asarray(mesh.triangles))
+    known = {tuple(e) for e in np.sort(edges, axis=1).tolist()}
+    more = [e for e, k in zip(every, np.sort(every, axis=1).tolist()) if tuple(k) not in known]
+    if more:
+        edges = np.concatenate([edges, np.asarray(more, edges.dtype)])
     return check_state(mesh.nodes, np.asarray(u), mesh.triangles, edges, wall_radius)
 
 

@@ -48,6 +48,7 @@ from .contact_tube import ContactTube
 from .layers import Layers, fitted_radial_positions
 from .mesh import AnnulusMesh, annulus_mesh
 from .model import ConfinedTube
+from .tube.contact import ring_nodes
 from .tube.events import DETACH_THRESHOLD, path_events
 
 __all__ = ["Confinement", "CONFINEMENT_CHOICES", "confined_radial_positions",
@@ -148,10 +149,20 @@ def confined_mesh(ab: float, confinement: Confinement, n_theta: int = 128, n_r: 
 
 def sliding_mesh(ab: float, confinement: Confinement, n_theta: int = 128, n_r: int = 16,
                  grading: float = 1.5, pattern: str = "alternating",
-                 layers: Layers | None = None, gap: float = 0.0) -> AnnulusMesh:
+                 layers: Layers | None = None, gap: float = 0.0,
+                 confinement_n_theta: int | None = None) -> AnnulusMesh:
     """The tube A ≤ R ≤ 1 and its confinement Rc ≤ R ≤ D as two bodies of one mesh (units
     of B; the module doc): node rings as :func:`confined_mesh`'s, the confinement's from Rc,
-    and no elements between R = 1 and R = Rc = 1 + max(gap·(1 − A/B), SEPARATION)."""
+    and no elements between R = 1 and R = Rc = 1 + max(gap·(1 − A/B), SEPARATION).
+
+    ``confinement_n_theta`` (even, ≥ 16; None: ``n_theta``) gives the confinement its own
+    count of cells around. Two surfaces of equal count interlock like gears: turning one
+    against the other by half a cell moves the polygons' facets by their sagitta,
+    R(1 − cos(π/n_θ)), which is larger than the barrier's reach, so the discrete contact
+    resists sliding. With counts n_θ and n_θ + 2 only the harmonics of order lcm of the facet
+    pattern survive the sum over nodes, and the resistance all but vanishes. The mesh then
+    has ``ring_counts`` (the tube's n_θ on its rings, the confinement's count on its own) and
+    ``n_theta`` is the tube's count."""
     if pattern == "crossed":
         raise ValueError("a sliding confinement's mesh needs pattern 'alternating' or "
                          "'one-way' (a crossed quad's centre node would be left without "
@@ -162,14 +173,47 @@ def sliding_mesh(ab: float, confinement: Confinement, n_theta: int = 128, n_r: i
                          f"exceed its inner radius Rc = {rc:g}")
     tube_interfaces = () if layers is None else layers.radii
     tube, _ = fitted_radial_positions(ab, n_r, grading, tube_interfaces)
-    n_c = confinement.radial_cells(n_theta)
-    k = np.arange(n_c + 1)
-    R = np.concatenate([tube, rc * (confinement.outer / rc) ** (k / n_c)])
-    full = annulus_mesh(ab, n_theta, len(R) - 1, pattern=pattern, grading=grading,
-                        interfaces=(*tube_interfaces, 1.0, rc), radii=R)
-    keep = full.element_layer != n_r  # the cell layer 1 ≤ R ≤ Rc
-    return dataclasses.replace(full, triangles=full.triangles[keep],
-                               element_layer=full.element_layer[keep])
+    if confinement_n_theta is None or int(confinement_n_theta) == n_theta:
+        n_c = confinement.radial_cells(n_theta)
+        k = np.arange(n_c + 1)
+        R = np.concatenate([tube, rc * (confinement.outer / rc) ** (k / n_c)])
+        full = annulus_mesh(ab, n_theta, len(R) - 1, pattern=pattern, grading=grading,
+                            interfaces=(*tube_interfaces, 1.0, rc), radii=R)
+        keep = full.element_layer != n_r  # the cell layer 1 ≤ R ≤ Rc
+        return dataclasses.replace(full, triangles=full.triangles[keep],
+                                   element_layer=full.element_layer[keep])
+    return _two_count_mesh(ab, confinement, n_theta, int(confinement_n_theta), tube,
+                           tube_interfaces, rc, grading, pattern)
+
+
+def _two_count_mesh(ab, confinement, n_theta, n_conf, tube_radii, tube_interfaces, rc,
+                    grading, pattern) -> AnnulusMesh:
+    """:func:`sliding_mesh` with n_conf cells around the confinement: the tube's mesh and the
+    confinement's, each an :func:`annulus_mesh`, side by side; the triangles ordered as one
+    annulus_mesh orders them (every quad's first triangle, then every second one: the
+    layout the per-quad volumetric term pairs)."""
+    if n_conf < 16 or n_conf % 2:
+        raise ValueError(f"the confinement's cells around must be an even integer ≥ 16; "
+                         f"got {n_conf}")
+    body = annulus_mesh(ab, n_theta, len(tube_radii) - 1, pattern=pattern, grading=grading,
+                        interfaces=tube_interfaces, radii=tube_radii)
+    n_c, D = confinement.radial_cells(n_conf), confinement.outer
+    R = rc * (D / rc) ** (np.arange(n_c + 1) / n_c)
+    conf = annulus_mesh(rc / D, n_conf, n_c, pattern=pattern, radii=R / D)
+    n_r, n_t = len(tube_radii) - 1, body.n_nodes
+    halves = [np.split(m.triangles + o, 2) for m, o in ((body, 0), (conf, n_t))]
+    layers = [np.split(m.element_layer + o, 2) for m, o in ((body, 0), (conf, n_r + 1))]
+    counts = (n_theta,) * (n_r + 1) + (n_conf,) * (n_c + 1)
+    return AnnulusMesh(
+        nodes=np.concatenate([body.nodes, D * conf.nodes]),
+        triangles=np.concatenate([halves[0][0], halves[1][0], halves[0][1], halves[1][1]]),
+        inner_edges=body.inner_edges, outer_edges=conf.outer_edges + n_t,
+        inner_nodes=body.inner_nodes, outer_nodes=conf.outer_nodes + n_t,
+        element_layer=np.concatenate([layers[0][0], layers[1][0], layers[0][1], layers[1][1]]),
+        ab=float(ab), n_theta=n_theta, n_r=len(counts) - 1, pattern=pattern,
+        grading=float(grading), ring_counts=counts,
+        ring_radii=np.concatenate([tube_radii, R]),
+        interface_rings=(*body.interface_rings, n_r, n_r + 1))
 
 
 class _Bonded:
@@ -260,7 +304,7 @@ class ElasticContactTube(_Bonded, ContactTube):
                              "rings: build it with sliding_mesh")
         self.tube_ring, self.confinement_ring = int(rings[-2]), int(rings[-1])
         #: the tube's nodes are the mesh's first n_tube_nodes (its rings 0 … tube_ring)
-        self.n_tube_nodes = (self.tube_ring + 1) * mesh.n_theta
+        self.n_tube_nodes = int(ring_nodes(mesh, self.tube_ring)[-1]) + 1
         # in contact: the tube's inner and outer surface, the confinement's inner surface
         self.contact_rings = (self.tube_ring, self.confinement_ring)
         #: Rc (units of B): the confinement's reference inner radius
@@ -281,15 +325,36 @@ class ElasticContactTube(_Bonded, ContactTube):
     def state_of_tube(self, y_tube) -> np.ndarray:
         """(2N,) a state of the assembly from y_tube (2N_t,), a state of the tube alone on its
         own mesh (:func:`jaxgrow.mesh.annulus_mesh` of the same rings, whose N_t nodes are
-        this mesh's first ones, e.g. a rigid-wall state): the confinement at rest."""
+        this mesh's first ones, e.g. a rigid-wall state), with the confinement at rest.
+
+        A tube that touches a circle of radius Rc pokes out of the confinement's polygon
+        between its vertices (by up to its sagitta Rc(1 − cos(π/n))), and a node started
+        outside would be held there by the barrier, inside the confinement. So the tube's
+        positions are scaled about the centre by λ = min(1, min_p (a − 2d̂_s)/max_k p·n_k),
+        a the polygon's apothem and n_k its edges' outward normals: every tube node then lies
+        at least 2d̂_s inside every edge's line (as in :meth:`initial_displacement`)."""
         y_tube = np.asarray(y_tube, float).ravel()
         n_tube = self.n_tube_nodes
         if y_tube.size != 2 * n_tube:
             raise ValueError(f"a state of the tube alone has {2 * n_tube} entries (its "
                              f"{n_tube} nodes); got {y_tube.size}")
+        X = np.asarray(self.params.X)
+        x = X[:n_tube] + y_tube.reshape(-1, 2)
+        a = X[ring_nodes(self.mesh, self.confinement_ring)]
+        e = np.roll(a, -1, axis=0) - a
+        normal = np.stack([e[:, 1], -e[:, 0]], 1) / np.linalg.norm(e, axis=1)[:, None]
+        apothem = float(np.min(np.sum(a * normal, axis=1)))
+        reach = float(np.max(x @ normal.T))
+        scale = min(1.0, (apothem - 2.0 * self.contact_dhat) / reach)
         y = np.zeros(self.mesh.n_dofs)
-        y[:y_tube.size] = y_tube
+        y[:2 * n_tube] = (scale * x - X[:n_tube]).ravel()
         return y
+
+    def turning_bodies(self) -> tuple:
+        """The tube's nodes and the confinement's: frictionless on a circle, the tube turns
+        against its confinement at no cost (:func:`jaxgrow.onset.branch_distance`)."""
+        n = self.n_tube_nodes
+        return (np.arange(n), np.arange(n, self.mesh.n_nodes))
 
     @property
     def initial_gap(self) -> float:
@@ -304,9 +369,8 @@ class ElasticContactTube(_Bonded, ContactTube):
         confinement's deformed inner surface (the polygon of its nodes)."""
         params = self.params if params is None else params
         x = np.asarray(params.X) + np.asarray(y).reshape(-1, 2)
-        i = np.arange(self.mesh.n_theta)
-        p = x[self.tube_ring * self.mesh.n_theta + i]
-        a = x[self.confinement_ring * self.mesh.n_theta + i]
+        p = x[ring_nodes(self.mesh, self.tube_ring)]
+        a = x[ring_nodes(self.mesh, self.confinement_ring)]
         e = np.roll(a, -1, axis=0) - a
         t = np.clip(np.einsum("mnk,nk->mn", p[:, None] - a[None], e) / np.sum(e * e, 1), 0, 1)
         d = p[:, None] - (a[None] + t[..., None] * e[None])

@@ -75,7 +75,8 @@ class ContactTube(ConfinedTube):
 
     Args:
         contact_dhat_rel, contact_stiffness_rel: point–edge barrier scaling relative to the
-            boundary edge length ℓ_b and μ (see :func:`jaxgrow.self_contact.pair_barrier_parameters`).
+            inner surface's shortest edge ℓ_b and μ
+            (see :func:`jaxgrow.self_contact.pair_barrier_parameters`).
         skin_rel: candidate-list skin as a multiple of ℓ_b.
         capacity: initial number of candidate slots (grows automatically).
         snap_dg, relax_on_budget: when a load step is handed to :meth:`relax`

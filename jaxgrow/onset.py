@@ -110,19 +110,30 @@ def total_energy(tube, y, g, params=None) -> float:
     return float(tube.contact_energy(y, params, tube.growth(g), contact))
 
 
-def branch_distance(y_a, y_b, X=None) -> float:
+def branch_distance(y_a, y_b, X=None, bodies=None) -> float:
     """Largest nodal distance between two states (units of B).
 
     With the reference nodes X (N, 2), both states are first turned rigidly about the origin
     into the frame of X (:func:`jaxgrow.equilibrium.gauge_fix`, equal nodal weights): rotation
     about the wall's centre is an exact symmetry, so a rotated copy of the axisymmetric state
-    is the same state, not a new branch."""
+    is the same state, not a new branch. With ``bodies`` (node-index arrays), each body is
+    turned on its own: a tube turned inside a frictionless confinement is the same state."""
     if X is not None:
         from .equilibrium import gauge_fix
 
         X = jnp.asarray(X, jnp.float64).reshape(-1, 2)
-        w = jnp.ones(X.shape[0])
-        y_a, y_b = (gauge_fix(jnp.asarray(y, jnp.float64).ravel(), X, w) for y in (y_a, y_b))
+        if bodies is None:
+            w = jnp.ones(X.shape[0])
+            y_a, y_b = (gauge_fix(jnp.asarray(y, jnp.float64).ravel(), X, w)
+                        for y in (y_a, y_b))
+        else:
+            def turned(y):
+                y = np.asarray(y, float).reshape(-1, 2).copy()
+                for b in bodies:
+                    y[b] = np.asarray(gauge_fix(jnp.asarray(y[b]).ravel(), X[b],
+                                                jnp.ones(len(b)))).reshape(-1, 2)
+                return y
+            y_a, y_b = turned(y_a), turned(y_b)
     d = np.asarray(y_a).reshape(-1, 2) - np.asarray(y_b).reshape(-1, 2)
     return float(np.max(np.linalg.norm(d, axis=1)))
 
@@ -232,6 +243,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
 
     rough = params_at(imperfection)
     X_ref = np.asarray(tube.params.X)  # the perfect mesh, on which the branches are compared
+    bodies = tube.turning_bodies()
     lift_min = DETACH_THRESHOLD * (1.0 - ab) * float(theory.g_contact(ab, gap))
 
     def wall_lift(y):
@@ -335,7 +347,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
 
     start_state = MeshState.from_mesh(perfect_mesh, np.asarray(y_b), g_b)
     g_list, e_new, e_old, dist = [g_b], [total_energy(tube, y_b, g_b)], \
-        [total_energy(tube, y_o, g_b)], [branch_distance(y_b, y_o, X_ref)]
+        [total_energy(tube, y_o, g_b)], [branch_distance(y_b, y_o, X_ref, bodies)]
     lifts = [wall_lift(y_b)]
     angles = [tube.groove_angles(y_b)]
     if dist[0] < separation:
@@ -366,7 +378,7 @@ def energy_onset(ab: float, kind: str, g_max: float, gap: float = 0.0, n_theta: 
         tries.append((g_try, int(st.iteration), int(st.status)))
         ok = int(st.status) == NewtonStatus.CONVERGED
         y_o = old_branch(g_try) if ok else None
-        d = branch_distance(st.y, y_o, X_ref) if y_o is not None else math.nan
+        d = branch_distance(st.y, y_o, X_ref, bodies) if y_o is not None else math.nan
         if ok and y_o is not None and d >= separation:
             y_prev, g_prev = y_b, g_list[-1]
             y_b, y_b_old = st.y, y_o

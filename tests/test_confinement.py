@@ -245,6 +245,98 @@ def test_sliding_mesh_has_two_bodies_apart_by_the_gap(gap):
         sliding_mesh(AB, c, 32, 4, pattern="crossed")
 
 
+def test_a_confinement_of_its_own_cell_count_is_a_second_body_of_the_mesh():
+    """confinement_n_theta: the tube's rings as before (the same nodes, the same random
+    imperfection), the confinement's rings with n + 2 nodes on the same radii as the
+    one-count mesh's, the triangles laid out in quads (the per-quad volumetric term pairs
+    them), and the same count gives the one-count mesh bit for bit."""
+    from jaxgrow.energy import pair_triangles
+    from jaxgrow.tube.contact import ring_nodes
+
+    c = Confinement(1e4, 4.0)
+    same = sliding_mesh(AB, c, 32, 4)
+    assert np.array_equal(sliding_mesh(AB, c, 32, 4, confinement_n_theta=32).triangles,
+                          same.triangles)
+    mesh = sliding_mesh(AB, c, 32, 4, confinement_n_theta=34)
+    n_c = c.radial_cells(34)
+    assert mesh.ring_counts == (32,) * 5 + (34,) * (n_c + 1)
+    assert mesh.n_theta == 32 and mesh.interface_rings == (4, 5)
+    np.testing.assert_array_equal(mesh.nodes[:160], same.nodes[:160])
+    np.testing.assert_array_equal(mesh.with_imperfection(0.01, seed=3).nodes[:160],
+                                  same.with_imperfection(0.01, seed=3).nodes[:160])
+    for j, R in enumerate(mesh.layer_radii()):
+        r = np.linalg.norm(mesh.nodes[ring_nodes(mesh, j)], axis=1)
+        np.testing.assert_allclose(r, R, rtol=1e-14)
+    assert mesh.layer_radii()[5] == same.layer_radii()[5]
+    assert np.all(mesh.element_areas() > 0)
+    assert np.sum(mesh.element_areas()) == pytest.approx(
+        np.pi * (1 - AB ** 2 + 16 - mesh.layer_radii()[5] ** 2), rel=2e-2)
+    quads, _, _ = pair_triangles(mesh.triangles)
+    assert len(quads) == 32 * 4 + 34 * n_c
+    assert [b.size for b in _bodies(mesh)] == [160, mesh.n_nodes - 160]
+    assert np.bincount(mesh.material_layer()).tolist() == [2 * 32 * 4, 0, 2 * 34 * n_c]
+    with pytest.raises(ValueError, match="even integer"):
+        sliding_mesh(AB, c, 32, 4, confinement_n_theta=33)
+
+
+def test_a_tube_turned_in_its_confinement_is_the_same_state_to_an_onset(x64):
+    """branch_distance with the model's turning_bodies: the tube turned by any angle inside
+    its unmoved confinement (and the whole assembly turned too) is at distance 0 (round-off)
+    from the unturned state, as a rigid-wall state turned about the centre is; as one body
+    it is a distinct state, its outer nodes moved by the turn's chord."""
+    from jaxgrow.confinement import ElasticContactTube
+    from jaxgrow.onset import branch_distance
+
+    c = Confinement(1e4, 4.0)
+    tube = ElasticContactTube(sliding_mesh(0.9, c, 32, 4, confinement_n_theta=34), c)
+    X = np.asarray(tube.params.X)
+    y = np.array(tube.initial_displacement()).reshape(-1, 2)
+    y[:tube.n_tube_nodes] *= 1.7  # any state of the tube
+    x = X + y
+
+    def turn(p, q):
+        return p @ np.array([[np.cos(q), np.sin(q)], [-np.sin(q), np.cos(q)]])
+
+    xt = x.copy()
+    xt[:tube.n_tube_nodes] = turn(x[:tube.n_tube_nodes], 0.3)
+    xt = turn(xt, -1.1)
+    bodies = tube.turning_bodies()
+    assert [len(b) for b in bodies] == [160, tube.mesh.n_nodes - 160]
+    assert branch_distance(y, xt - X, X, bodies) < 1e-12
+    chord = 2 * np.sin(0.15)  # the outer surface (R = 1) turned by 0.3 against the confinement
+    assert branch_distance(y, xt - X, X) > 0.3 * chord
+
+
+@pytest.mark.slow
+def test_a_tube_turned_in_its_confinement_keeps_its_energy_when_the_counts_differ(x64):
+    """Frictionless contact on a circle: turning the confinement's reference against the
+    tube's by half a tube cell must leave the equilibrium energy unchanged (A/B = 0.9, 32×4,
+    μ_c/μ = 10⁴, g = 1.1). With one count the polygons interlock (the sliding_mesh doc): the
+    energy changes by more than 1 %. With the counts n and n + 2 it changes by < 10⁻⁴."""
+    import dataclasses
+
+    from jaxgrow.confinement import ElasticContactTube
+    from jaxgrow.onset import total_energy
+
+    c = Confinement(1e4, 4.0)
+
+    def energy(n_conf, turn):
+        mesh = sliding_mesh(0.9, c, 32, 4, confinement_n_theta=n_conf)
+        nodes = mesh.nodes.copy()
+        q = 0.5 * turn * 2 * np.pi / 32
+        rot = np.array([[np.cos(q), np.sin(q)], [-np.sin(q), np.cos(q)]])
+        nodes[160:] = nodes[160:] @ rot
+        tube = ElasticContactTube(dataclasses.replace(mesh, nodes=nodes), c)
+        path = tube.grow(1.1, dg=0.05)
+        assert path.status == "converged", path.message
+        return total_energy(tube, path.u[-1], 1.1)
+
+    e0, e1 = energy(32, 0), energy(32, 1)
+    assert abs(e1 - e0) > 1e-2 * e0, (e0, e1)
+    e0, e1 = energy(34, 0), energy(34, 1)
+    assert abs(e1 - e0) < 1e-4 * e0, (e0, e1)
+
+
 def test_sliding_start_is_out_of_the_barriers_reach(x64):
     """With no gap the start state puts the tube's outer surface 2d̂_s inside the
     confinement (confinement_gaps: the distance to the confinement's polygon), so no contact
@@ -370,23 +462,48 @@ def test_cli_grow_elastic_summary(tmp_path):
     assert s["events"]["detach"] is None and "confinement's deformed" in s["definitions"]["events"]
 
 
-def test_a_state_of_the_tube_alone_carried_into_its_confinement(x64):
+@pytest.mark.parametrize("n_conf", [32, 34])
+def test_a_state_of_the_tube_alone_carried_into_its_confinement(x64, n_conf):
     """state_of_tube: a rigid-wall state (the tube's own mesh, whose nodes are the sliding
-    mesh's first ones) with the confinement at rest. A tube shrunk by s about the centre then
-    lies (s + SEPARATION)·cos(π/n_θ) from every edge of the confinement's polygon (a node that
-    far inside a vertex), and a state of the wrong size is refused."""
+    mesh's first ones) with the confinement at rest. A tube already 2d̂_s inside the
+    confinement's polygon is carried as it is: shrunk by s about the centre it lies
+    (s + SEPARATION)·cos(π/n_θ) from every edge (a node that far inside a vertex). A tube
+    on the circle R = 1 but turned by half a cell, its outer nodes between the polygon's
+    vertices and so outside it (the checker reports the two surfaces crossing), is scaled
+    back inside: every node then lies at least 2d̂_s inside every edge's line, the nearest
+    exactly 2d̂_s. A state of the wrong size is refused."""
+    from jaxgrow.check import check_mesh_state
     from jaxgrow.confinement import ElasticContactTube
     from jaxgrow.mesh import annulus_mesh
+    from jaxgrow.tube.contact import ring_nodes
 
     c = Confinement(1e4, 4.0)
-    tube = ElasticContactTube(sliding_mesh(0.9, c, 32, 4), c)
+    tube = ElasticContactTube(sliding_mesh(0.9, c, 32, 4, confinement_n_theta=n_conf), c)
     own = annulus_mesh(0.9, 32, 4)
     np.testing.assert_array_equal(tube.mesh.nodes[:own.n_nodes], own.nodes)
-    s = 3e-4
-    y = tube.state_of_tube((-s * own.nodes).ravel())
-    assert not np.any(y[own.n_dofs:])
-    np.testing.assert_allclose(tube.confinement_gaps(y), (s + SEPARATION) * np.cos(np.pi / 32),
-                               rtol=1e-9)
+    if n_conf == 32:
+        s = 5e-3
+        assert (s + SEPARATION) * np.cos(np.pi / 32) > 2 * tube.contact_dhat
+        y = tube.state_of_tube((-s * own.nodes).ravel())
+        assert not np.any(y[own.n_dofs:])
+        np.testing.assert_allclose(tube.confinement_gaps(y),
+                                   (s + SEPARATION) * np.cos(np.pi / 32), rtol=1e-9)
+    q = np.pi / 32
+    turned = own.nodes @ np.array([[np.cos(q), np.sin(q)], [-np.sin(q), np.cos(q)]])
+    X = np.asarray(tube.params.X)
+    a = X[ring_nodes(tube.mesh, tube.confinement_ring)]
+    e = np.roll(a, -1, axis=0) - a
+    normal = np.stack([e[:, 1], -e[:, 0]], 1) / np.linalg.norm(e, axis=1)[:, None]
+    inside = lambda x: np.min(np.sum(a * normal, 1)[None] - x @ normal.T)  # noqa: E731
+    assert inside(turned) < -1e-4  # the turned tube pokes out between the vertices
+    poking = np.zeros_like(X)
+    poking[:own.n_nodes] = turned - own.nodes
+    assert check_mesh_state(tube.mesh, poking, None).n_crossings > 0  # the checker sees it
+    y = tube.state_of_tube((turned - own.nodes).ravel())
+    assert check_mesh_state(tube.mesh, y, None).valid
+    x = X + y.reshape(-1, 2)
+    assert inside(x[:own.n_nodes]) == pytest.approx(2 * tube.contact_dhat, rel=1e-9)
+    assert np.min(tube.confinement_gaps(y)) >= 2 * tube.contact_dhat * (1 - 1e-9)
     with pytest.raises(ValueError, match="320 entries"):
         tube.state_of_tube(np.zeros(tube.mesh.n_dofs))
 

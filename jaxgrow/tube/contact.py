@@ -34,9 +34,9 @@ from ..mesh import AnnulusMesh
 from ..solvers.linear import SparseMatrix
 from .params import DIAGONAL_SHIFT, TubeParams
 
-__all__ = ["ContactOptions", "ContactData", "ContactLayout", "Boundary", "build_contact",
-           "pair_energy", "pair_hessian_blocks", "assemble_contact", "skin_max_step",
-           "pair_max_step", "needs_refresh", "pair_distances"]
+__all__ = ["ContactOptions", "ContactData", "ContactLayout", "Boundary", "ring_nodes",
+           "build_contact", "pair_energy", "pair_hessian_blocks", "assemble_contact",
+           "skin_max_step", "pair_max_step", "needs_refresh", "pair_distances"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,13 +110,23 @@ class ContactLayout:
                    nnz_cap=pattern_nnz + 36 * int(capacity) + n_dummy, dummy_off=dummy_off)
 
 
+def ring_nodes(mesh: AnnulusMesh, j: int) -> np.ndarray:
+    """(n_j,) int64: node ring j of ``mesh`` (0 = inner surface) in angular order: nodes
+    j·n_theta … (j + 1)·n_theta − 1, or, where the rings differ in count (``ring_counts``),
+    the j-th run of ``ring_counts[j]`` nodes."""
+    if mesh.ring_counts is None:
+        return j * mesh.n_theta + np.arange(mesh.n_theta, dtype=np.int64)
+    start = int(sum(mesh.ring_counts[:j]))
+    return np.arange(start, start + mesh.ring_counts[j], dtype=np.int64)
+
+
 @dataclasses.dataclass(frozen=True)
 class Boundary:
     """The boundary of the reference mesh, as the pair barrier sees it.
 
     Attributes:
         nodes: (n_b,) int64 inner then outer surface nodes; edges: (n_e, 2) int64.
-        edge_length: shortest reference boundary edge ℓ_b (units of B).
+        edge_length: shortest reference edge ℓ_b of the inner surface (units of B).
         is_inner: (N,) bool, true on the inner surface.
         node_weight: (N,) reference boundary length per node (half its two edges).
         inner_loop: (n, 3) inner-surface nodes with their neighbours, counter-clockwise.
@@ -140,13 +150,13 @@ class Boundary:
             nodes = np.concatenate([mesh.inner_nodes, mesh.outer_nodes]).astype(np.int64)
             edges = np.concatenate([mesh.inner_edges, mesh.outer_edges]).astype(np.int64)
         else:
-            i = np.arange(mesh.n_theta)
-            loops = [j * mesh.n_theta + i for j in rings]
+            loops = [ring_nodes(mesh, j) for j in rings]
             nodes = np.concatenate([mesh.inner_nodes, *loops]).astype(np.int64)
             edges = np.concatenate([mesh.inner_edges] + [
                 np.stack([lp, np.roll(lp, -1)], 1) for lp in loops]).astype(np.int64)
         xb = mesh.nodes[edges]
         lengths = np.linalg.norm(xb[:, 1] - xb[:, 0], axis=1)
+        n_inner = len(mesh.inner_edges)  # ℓ_b is the lumen's: the other loops may be finer
         is_inner = np.zeros(mesh.n_nodes, bool)
         is_inner[mesh.inner_nodes] = True
         # each pair is weighted by its point's reference boundary length (a traction-like
@@ -154,7 +164,7 @@ class Boundary:
         w = np.zeros(mesh.n_nodes)
         np.add.at(w, edges[:, 0], 0.5 * lengths)
         np.add.at(w, edges[:, 1], 0.5 * lengths)
-        return cls(nodes=nodes, edges=edges, edge_length=float(np.min(lengths)),
+        return cls(nodes=nodes, edges=edges, edge_length=float(np.min(lengths[:n_inner])),
                    is_inner=is_inner, node_weight=jnp.asarray(w), inner_loop=mesh.inner_loop(),
                    bn=jnp.asarray(nodes, jnp.int32))
 

@@ -34,6 +34,12 @@ class TubePhysics:
     #: element energies through the displacement gradient (``TubeTopology.near_identity``)
     near_identity: bool = False
 
+    def turning_bodies(self) -> tuple | None:
+        """Node-index arrays of bodies that turn freely against one another about the centre
+        (each is turned on its own when two states are compared,
+        :func:`jaxgrow.onset.branch_distance`); None: the mesh is one body."""
+        return None
+
     def __init__(self, mesh: AnnulusMesh, growth_share=None, volumetric: str = "element"):
         check_memory(mesh.n_dofs, what="mesh")  # ValueError before anything is compiled
         self.mesh = mesh
