@@ -15,7 +15,8 @@ import os
 
 from .io import atomic_write, write_json
 
-__all__ = ["RESULT_COLUMNS", "result_row", "phase_boundaries", "write_tables", "load_finished",
+__all__ = ["RESULT_COLUMNS", "result_row", "phase_boundaries", "bisection_points",
+           "MIN_BISECTION_STEP", "write_tables", "load_finished",
            "settings_conflicts"]
 
 #: columns of ``results.csv`` (and keys of each row of ``results.json``)
@@ -48,6 +49,20 @@ def phase_boundaries(rows) -> list[dict]:
             out.append({"axis": axis, "between": [a[axis], b[axis]], "from": a["phase"],
                         "to": b["phase"]})
     return out
+
+
+#: the narrowest boundary interval :func:`bisection_points` still halves (case keys carry A/B
+#: and δ/h to 4 decimals)
+MIN_BISECTION_STEP = 2e-4
+
+
+def bisection_points(boundaries, axis: str = "ab") -> list[float]:
+    """The midpoints, rounded to 4 decimals, of the ``axis`` ("ab" or "gap") boundary
+    intervals of :func:`phase_boundaries` wider than :data:`MIN_BISECTION_STEP`: the values
+    one round of bisection adds to a sweep. Sorted, without repeats."""
+    mids = {round(0.5 * (b["between"][0] + b["between"][1]), 4) for b in boundaries
+            if b["axis"] == axis and b["between"][1] - b["between"][0] > MIN_BISECTION_STEP}
+    return sorted(mids)
 
 
 def write_tables(out_dir, settings, rows):

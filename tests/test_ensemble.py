@@ -164,3 +164,60 @@ def test_the_ensemble_tables_are_the_committed_results(doc, folder, cells):
             crease = " / ".join(f"{case[f'g_crease_{k}']:.4f}" for k in ("min", "median", "max")
                                 ) if case["g_crease_n"] else "–"
             assert cols[2] == crease, row
+
+
+def _fake_threshold(monkeypatch, threshold):
+    """run_batch replaced by a stand-in that creases below A/B = threshold(seed) and detaches
+    at and above it."""
+    from jaxgrow import sweep
+
+    def run_batch(cases, settings, method="vmap", progress=None):
+        out = []
+        for c in cases:
+            r = sweep._failed_case(c, settings, "")
+            below = c.ab < threshold(settings.seed)
+            r.update(status="complete", complete=True, phase="crease" if below else "detach",
+                     g_end=1.2, events=dict(r["events"], crease=1.2 if below else None,
+                                            detach=None if below else 1.8))
+            r["timing"] = {}
+            out.append(r)
+        return out
+    monkeypatch.setattr(sweep, "run_batch", run_batch)
+
+
+@pytest.mark.parametrize("seeds", [None, 3])
+def test_phase_refine_bisects_toward_the_boundary(tmp_path, capsys, monkeypatch, seeds):
+    """--refine 3 on A/B 0.5, 0.9 with a stand-in whose phase changes at A/B = 0.72 (for an
+    ensemble: at 0.70, 0.72, 0.74 for seeds 0, 1, 2, so the majority changes at 0.72): three
+    rounds add 0.7, 0.8, 0.75, and the boundary interval [0.7, 0.75], 0.4/2³ wide, holds the
+    threshold."""
+    _fake_threshold(monkeypatch, lambda s: 0.72 if seeds is None else 0.70 + 0.02 * s)
+    out = tmp_path / "bis"
+    extra = [] if seeds is None else ["--seeds", str(seeds)]
+    code = main(["phase", "--ab", "0.5,0.9", "--refine", "3", "--n-theta", "32", "--n-r", "4",
+                 "--quiet", "--out", str(out), *extra])
+    capsys.readouterr()
+    assert code == 0
+    member = out if seeds is None else out / "seed1"
+    res = json.loads((member / "results.json").read_text())
+    assert [r["ab"] for r in res["cases"]] == [0.5, 0.7, 0.75, 0.8, 0.9]
+    if seeds is None:
+        bounds = res["phase_boundaries"]
+    else:
+        cases = json.loads((out / "ensemble.json").read_text())["cases"]
+        assert [r["majority_phase"] for r in cases] == ["crease", "crease", "detach",
+                                                         "detach", "detach"]
+        assert cases[1]["phase_fractions"] == pytest.approx({"crease": 2 / 3, "detach": 1 / 3})
+        return
+    assert [(b["between"], b["from"], b["to"]) for b in bounds] == [([0.7, 0.75], "crease",
+                                                                      "detach")]
+
+
+def test_phase_refine_refuses_out_of_range_and_a_parameter_diagram(tmp_path, capsys):
+    for extra in (["--refine", "7"], ["--refine", "1", "--inner-layer", "0.2",
+                                      "--mu-ratio", "10"]):
+        code = main(["phase", "--ab", "0.6,0.9", "--quiet", "--out", str(tmp_path / "x"),
+                     *extra])
+        assert code == 2
+        assert "--refine" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()

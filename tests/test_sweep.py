@@ -294,3 +294,17 @@ def test_smooth_stage_is_the_same_with_klu_and_pardiso(monkeypatch, smooth_pair)
     for c, a, b in zip(cases, sq, again):
         assert a["g"] == b["g"], c
         np.testing.assert_allclose(a["y"], b["y"], rtol=0, atol=1e-6)  # see the vmap test
+
+
+def test_bisection_points_halve_each_boundary_interval_down_to_the_key_resolution():
+    from jaxgrow.sweep_files import MIN_BISECTION_STEP, bisection_points, phase_boundaries
+
+    rows = [{"ab": a, "gap": 0.0, "phase": p, "complete": c} for a, p, c in (
+        (0.5, "crease", True), (0.6, "crease", True), (0.7, "crease-then-detach", True),
+        (0.8, "detach", True), (0.8003, "detach", False), (0.8004, "crease", True))]
+    b = phase_boundaries(rows)
+    assert [x["between"] for x in b] == [[0.6, 0.7], [0.7, 0.8], [0.8, 0.8004]]
+    # 0.8–0.8004 is above the limit (halved to 0.8002); an interval at the limit is not
+    assert bisection_points(b) == [0.65, 0.75, 0.8002]
+    narrow = [{"axis": "ab", "between": [0.8, 0.8 + MIN_BISECTION_STEP]}]
+    assert bisection_points(narrow) == [] and bisection_points(b, "gap") == []

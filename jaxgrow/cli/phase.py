@@ -36,6 +36,9 @@ def run(args) -> int:
         raise UsageError("--energy needs --gap 0: the ring model behind it has no gap to the wall")
     abs_ = sweep_values(args.ab, "--ab", 0.0, 1.0, lo_open=True, hi_open=True)
     if is_parameter_diagram(args):
+        if args.refine:
+            raise UsageError("--refine bisects the swept A/B of a sweep; a diagram over the "
+                             "inner layer or the confinement chooses its own values")
         return run_parameter_command(args, abs_)
     if args.past_event != 0.05 or args.levels != 1:
         raise UsageError("--past-event and --levels belong to a diagram over the inner layer "

@@ -49,6 +49,10 @@ def add_sweep_options(p):
                    "0.2), at most 16): one member per amplitude and seed (with --seeds N, "
                    "N seeds each; else seed 0), each in --out/ampA/seedK; instead of "
                    "--imperfection")
+    p.add_argument("--refine", type=number(int), default=0,
+                   help="rounds of bisection, 0 … 6 (default 0): each round adds the midpoint "
+                   "of every interval where the phase (an ensemble's majority phase) changes "
+                   "between neighbouring swept values, and runs it")
     p.add_argument("--dg", type=number(), default=0.01,
                    help="growth step in g/g₀, g₀ = 1 + δ/B the growth ratio at contact (default 0.01)")
     p.add_argument("--g-max-fraction", type=number(), default=0.98,
@@ -81,6 +85,8 @@ def _settings(args):
         args.imperfection = 0.01
     if not 1.0 <= args.grading <= 4.0:
         raise UsageError(f"--grading must lie in [1, 4]; got {args.grading}")
+    if not 0 <= args.refine <= 6:
+        raise UsageError(f"--refine must lie in [0, 6]; got {args.refine}")
     if not KAPPA_RANGE[0] <= args.kappa <= KAPPA_RANGE[1]:
         raise UsageError(f"--kappa must lie in [{KAPPA_RANGE[0]:g}, {KAPPA_RANGE[1]:g}]; got {args.kappa}")
     if not 0.0 <= args.imperfection < 0.2:
@@ -245,6 +251,7 @@ def run_sweep_command(args, cases, kind) -> int:
     did not finish."""
     from ..figures import gap_figure, phase_figure
     from ..sweep import run_sweep
+    from ..sweep_files import bisection_points
 
     settings = _settings(args)
     _prepare_folder(args, settings)
@@ -256,19 +263,30 @@ def run_sweep_command(args, cases, kind) -> int:
         progress(f"jaxgrow {kind}: {len(cases)} cases on a {settings.n_theta}×{settings.n_r} mesh "
                  f"({where}); results in {args.out}")
     ensemble = members(args, settings)
-    by_seed = {}
+    by_seed, axis = {}, "ab" if kind == "phase" else "gap"
     try:
-        for i, (label, folder, member) in enumerate(ensemble):
-            if progress and label is not None:
-                progress(f"jaxgrow {kind}: ensemble member {i + 1} of {len(ensemble)} (seed "
-                         f"{member.seed}, imperfection {member.imperfection:g} h)")
-            by_seed[label] = run_sweep(cases, member, folder,
-                                       method=args.method, batch_size=args.batch_size or 0,
-                                       client=client, progress=progress,
-                                       case_progress=progress if args.verbose else None,
-                                       argv=sys.argv)
-            fig = (phase_figure if kind == "phase" else gap_figure)(
-                os.path.join(folder, "results.json"), os.path.join(folder, f"{kind}.png"))
+        for round_ in range(args.refine + 1):
+            if round_:
+                new = [dataclasses.replace(cases[0], **{axis: v})
+                       for v in bisection_points(_boundaries(by_seed), axis)]
+                new = [c for c in new if c not in cases]
+                if not new:
+                    break
+                cases = sorted(cases + new, key=lambda c: (c.ab, c.gap))
+                if progress:
+                    progress(f"jaxgrow {kind}: bisection round {round_} of {args.refine}: "
+                             f"{axis} = " + ", ".join(f"{getattr(c, axis):g}" for c in new))
+            for i, (label, folder, member) in enumerate(ensemble):
+                if progress and label is not None:
+                    progress(f"jaxgrow {kind}: ensemble member {i + 1} of {len(ensemble)} "
+                             f"(seed {member.seed}, imperfection {member.imperfection:g} h)")
+                by_seed[label] = run_sweep(cases, member, folder,
+                                           method=args.method, batch_size=args.batch_size or 0,
+                                           client=client, progress=progress,
+                                           case_progress=progress if args.verbose else None,
+                                           argv=sys.argv)
+                fig = (phase_figure if kind == "phase" else gap_figure)(
+                    os.path.join(folder, "results.json"), os.path.join(folder, f"{kind}.png"))
     finally:
         if client is not None:
             client.close()
@@ -293,6 +311,20 @@ def run_sweep_command(args, cases, kind) -> int:
                                                             for r in bad), file=sys.stderr)
         return 1
     return 0
+
+
+def _boundaries(by_seed):
+    """:func:`jaxgrow.sweep_files.phase_boundaries` of a sweep's phases, or of an
+    ensemble's majority phases (``by_seed``: {member label: run_sweep's results})."""
+    from ..ensemble import summarize
+    from ..sweep_files import phase_boundaries, result_row
+
+    rows = {k: [result_row(r) for r in res] for k, res in by_seed.items()}
+    if list(rows) == [None]:
+        return phase_boundaries(sorted(rows[None], key=lambda r: (r["ab"], r["gap"])))
+    return phase_boundaries([{"ab": r["ab"], "gap": r["gap"], "phase": r["majority_phase"],
+                              "complete": r["majority_phase"] is not None}
+                             for r in summarize(rows)])
 
 
 def _write_ensemble(args, settings, by_seed, energy=False, progress=None):
