@@ -46,6 +46,7 @@ CASES = [
     ("upper bound", "gap --gap 0:1:300 --out {new}"),
     ("upper bound", "phase --ab 0.6 --n-theta 8192 --out {new}"),
     ("upper bound", "phase --ab 0.6 --seeds 100 --out {new}"),
+    ("upper bound", "phase --ab 0.6,0.9 --refine 7 --out {new}"),
     ("upper bound", "phase --ab 0.6 --amplitudes 0.01,0.5 --out {new}"),
     ("option without effect", "phase --ab 0.6 --amplitudes 0.01 --out {new}"),
     ("option without effect", "phase --ab 0.6 --amplitudes 0.01,0.02 --imperfection 0.01 "
@@ -104,6 +105,8 @@ CASES = [
                               "--out {new}"),
     ("option without effect", "phase --ab 0.7 --inner-layer 0.1 --mu-ratio 3 --out {new}"),
     ("option without effect", "phase --ab 0.6 --levels 2 --out {new}"),
+    ("option without effect", "phase --ab 0.7 --inner-layer 0.1 --mu-ratio 3,30 --refine 1 "
+     "--out {new}"),
     ("option without effect", "phase --ab 0.7 --inner-layer 0.1,0.2 --mu-ratio 3 "
                               "--confinement elastic --mu-confinement 1,10 --out {new}"),
     ("input not trusted", "phase --ab 0.6,0.7 --inner-layer 0.1 --mu-ratio 3,30 --out {new}"),
