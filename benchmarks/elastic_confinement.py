@@ -27,11 +27,15 @@ Parts (``--only NAME`` runs one):
   from that state solved down to g = 1 (each g from the last state), their energies, active
   contacts and how the contact pushes the outer surface (across the confinement's radius as
   well as along it?), and the figure ``elastic_confinement_detached_branch.png``.
+- ``gear``: A/B = 0.9, μ_c/μ = 10⁴ at g = 1.1 with the confinement turned by a fraction of a
+  cell against the tube, its count the tube's or two more: whether the discrete contact
+  lets the tube turn at no cost, as frictionless contact on a circle does.
 - ``detach_seeds``: A/B = 0.9 on 64×4 to g = 2.0, the rigid wall and μ_c/μ = 10⁴, with
   imperfection seeds 0–4 and seed 0 at an amplitude one part in 10¹² larger: the spread of a
   forward run's detach g over imperfections and round-off, beside the confinements' offset.
 
-Results: ``benchmarks/results/elastic_confinement.json`` (machine, versions, command).
+Results: ``benchmarks/results/elastic_confinement.json`` (machine, versions, command); with
+``--confinement-extra-cells K`` a part's rows go under ``NAME_extraK``.
 Run from the repository root: ``.venv/bin/python benchmarks/elastic_confinement.py``.
 """
 
@@ -50,9 +54,21 @@ import jaxgrow as jg  # noqa: E402
 from jaxgrow import theory  # noqa: E402
 from jaxgrow.confinement import Confinement, ElasticContactTube, sliding_mesh  # noqa: E402
 from jaxgrow.contact_tube import ContactTube  # noqa: E402
+import numpy as np  # noqa: E402
+
+from jaxgrow.check import check_mesh_state  # noqa: E402
 from jaxgrow.io import provenance, write_json  # noqa: E402
+from jaxgrow.tube.contact import ring_nodes  # noqa: E402
 
 D = 4.0
+#: cells around the confinement beyond the tube's (``--confinement-extra-cells``): 0 gives
+#: the two surfaces one count; 2 makes them incommensurate (``sliding_mesh``'s doc)
+EXTRA_CELLS = 0
+COARSE_ONLY = False
+
+
+def _sliding(ab, c, n, **kw):
+    return sliding_mesh(ab, c, *n, confinement_n_theta=n[0] + EXTRA_CELLS, **kw)
 
 
 def axisymmetric():
@@ -64,7 +80,7 @@ def axisymmetric():
             for mu in (1.0, 10.0, 100.0, 1e4):
                 t0 = time.perf_counter()
                 c = Confinement(mu, D)
-                tube = ElasticContactTube(sliding_mesh(0.6, c, *n, layers=layers), c,
+                tube = ElasticContactTube(_sliding(0.6, c, n, layers=layers), c,
                                           layers=layers)
                 path = tube.grow(1.15, dg=0.05)
                 exact = theory.layered_state(1.15, 0.6, layers, tube.initial_gap, mu, D).a
@@ -101,11 +117,14 @@ def _run(kind, ab, n, g_max, mu=None, dg=0.01, seed=0, amplitude=0.01):
         tube = ContactTube(mesh)
     else:
         c = Confinement(mu, D)
-        mesh = sliding_mesh(ab, c, *n).with_imperfection(amplitude, seed=seed)
+        mesh = _sliding(ab, c, n).with_imperfection(amplitude, seed=seed)
         tube = ElasticContactTube(mesh, c)
     t0 = time.perf_counter()
     path = tube.grow(g_max, dg=dg)
     events, phase = tube.events(path)
+    wall = float(tube.params.wall_radius) if kind == "rigid" else None
+    invalid = [g for g, u in zip(path.g, path.u)
+               if not check_mesh_state(mesh, np.asarray(u), wall).valid]
     row = {"kind": kind, "ab": ab, "mesh": list(n), "mu_confinement": mu, "outer": D,
            "g_max": g_max, "status": str(path.status), "message": path.message,
            "g_last": path.g[-1], "events": events, "phase": phase,
@@ -115,9 +134,11 @@ def _run(kind, ab, n, g_max, mu=None, dg=0.01, seed=0, amplitude=0.01):
            "min_groove_angle_deg": path.extra.get("min_groove_angle_deg"),
            "max_wall_gap": path.extra.get("max_wall_gap"),
            "hessian_negative_changes": _inertia_changes(path),
+           "invalid_states": invalid,
+           "confinement_extra_cells": EXTRA_CELLS if kind == "elastic" else None,
            "wall_time_s": time.perf_counter() - t0}
     print(json.dumps({k: row[k] for k in ("kind", "ab", "mu_confinement", "seed", "amplitude",
-                                          "status", "g_last",
+                                          "status", "g_last", "invalid_states",
                                           "events", "phase", "wall_time_s")}), flush=True)
     return row
 
@@ -165,23 +186,36 @@ def detach_onset(save):
 
     ab, g_seed, kw, rows = 0.9, 1.2, {"volumetric": "quad", "kappa": 1e3}, []
 
-    def row(kind, n, mu, res, dhat_rel=None):
+    def valid(mesh, y):
+        return None if y is None else bool(check_mesh_state(mesh, np.asarray(y), None).valid)
+
+    def row(kind, n, mu, res, dhat_rel=None, mesh=None):
         s = res.summary()
+        mesh = jg.annulus_mesh(ab, *n) if mesh is None else mesh
+        start = None if res.start_state is None else res.start_state.y
         rows.append({"kind": kind, "ab": ab, "mesh": list(n), "mu_confinement": mu,
                      "outer": D, "contact_dhat_rel": dhat_rel, "g_seed": g_seed, **kw,
                      "status": s["status"],
                      "message": s["message"], "g_fold": s["g_fold"],
                      "g_maxwell": s["g_maxwell"], "continuation_points":
                      res.continuation_points, "wall_lift_last_point": (res.branch.get(
-                         "wall_lift") or [None])[-1], "wall_time_s": s["wall_time_s"]})
+                         "wall_lift") or [None])[-1], "wall_time_s": s["wall_time_s"],
+                     "branch": {k: res.branch.get(k) for k in ("g", "delta", "max_distance",
+                                                               "wall_lift")},
+                     "start_state_valid": valid(mesh, start),
+                     "fold_state_valid": valid(mesh, res.fold_state),
+                     "confinement_extra_cells": EXTRA_CELLS if kind == "elastic" else None})
         print(json.dumps({k: rows[-1][k] for k in ("kind", "mesh", "mu_confinement",
                                                      "status", "g_fold", "g_maxwell",
+                                                     "start_state_valid", "fold_state_valid",
                                                      "wall_time_s")}), flush=True)
         save(rows)
 
     # (μ_c/μ, contact_dhat_rel): the stiff and a soft gel, and the stiff one with a contact
     # barrier of a quarter of the reach
     plan = (((64, 4), ((1e4, 1e-2), (1e2, 1e-2), (1e4, 2.5e-3))), ((128, 8), ((1e4, 1e-2),)))
+    if COARSE_ONLY:
+        plan = (((64, 4), ((1e4, 1e-2),)),)
     for n, cases in plan:
         start, why = ring_start(ab, g_seed, jg.annulus_mesh(ab, *n))
         if start is None:
@@ -192,12 +226,12 @@ def detach_onset(save):
             continue
         for mu, dhat_rel in cases:
             c = Confinement(mu, D)
-            tube = ElasticContactTube(sliding_mesh(ab, c, *n), c, contact_dhat_rel=dhat_rel,
+            tube = ElasticContactTube(_sliding(ab, c, n), c, contact_dhat_rel=dhat_rel,
                                       **kw)
             y = tube.state_of_tube(rigid.start_state.y)
             res = energy_onset(ab, "detach", 2.0, tube=tube,
                                start=MeshState.from_mesh(tube.mesh, y, rigid.start_state.g))
-            row("elastic", n, mu, res, dhat_rel)
+            row("elastic", n, mu, res, dhat_rel, tube.mesh)
     return rows
 
 
@@ -216,7 +250,7 @@ def _contact_traction(tube, y, g, x, nt, nr):
     f = np.asarray(jax.grad(lambda q: tube.energy(q, elastic, growth))(y)).reshape(-1, 2)
     outer = slice(nr * nt, (nr + 1) * nt)
     sliding = isinstance(tube, ElasticContactTube)
-    centre = x[(nr + 1) * nt:(nr + 2) * nt].mean(0) if sliding else 0.0
+    centre = x[ring_nodes(tube.mesh, tube.confinement_ring)].mean(0) if sliding else 0.0
     r = x[outer] - centre
     e_r = r / np.linalg.norm(r, axis=1)[:, None]
     f_n = np.sum(f[outer] * e_r, 1)
@@ -244,7 +278,7 @@ def detach_shapes(save, figure):
     start, why = ring_start(ab, 1.2, mesh)
     c = Confinement(1e4, D)
     rigid = ContactTube(mesh, **kw)
-    gel = ElasticContactTube(sliding_mesh(ab, c, *n), c, **kw)
+    gel = ElasticContactTube(_sliding(ab, c, n), c, **kw)
     st, _, _ = rigid.solve_contact(jnp.asarray(start.y), g=1.2)
     ys = {"rigid": st.y, "elastic": jnp.asarray(gel.state_of_tube(st.y))}
     tubes = {"rigid": rigid, "elastic": gel}
@@ -284,13 +318,51 @@ def detach_shapes(save, figure):
     return rows
 
 
+def gear(save):
+    """A/B = 0.9, μ_c/μ = 10⁴, grown to g = 1.1 (steps of 0.05, no imperfection) with the
+    confinement's reference turned by 0, ¼ and ½ of a tube cell against the tube's, for a
+    confinement of the tube's count and of two cells more, on 64×4 and 128×4: on a circle a
+    frictionless contact makes the equilibrium energy independent of the turn."""
+    import dataclasses
+
+    from jaxgrow.onset import total_energy
+
+    rows, c = [], Confinement(1e4, D)
+    for n in ((64, 4), (128, 4)):
+        for extra in (0, 2):
+            base = sliding_mesh(0.9, c, *n, confinement_n_theta=n[0] + extra)
+            n_tube = (n[1] + 1) * n[0]
+            for turn in (0.0, 0.25, 0.5):
+                q = turn * 2 * np.pi / n[0]
+                nodes = base.nodes.copy()
+                nodes[n_tube:] = nodes[n_tube:] @ np.array([[np.cos(q), np.sin(q)],
+                                                            [-np.sin(q), np.cos(q)]])
+                tube = ElasticContactTube(dataclasses.replace(base, nodes=nodes), c)
+                t0 = time.perf_counter()
+                path = tube.grow(1.1, dg=0.05)
+                y = np.asarray(path.u[-1])
+                gaps = tube.confinement_gaps(y)
+                rows.append({"mesh": list(n), "confinement_n_theta": n[0] + extra,
+                             "turn_cells": turn, "g": 1.1, "status": str(path.status),
+                             "energy": total_energy(tube, y, 1.1),
+                             "inner_radius": path.inner_radius[-1],
+                             "inner_radius_theory": path.inner_radius_theory[-1],
+                             "confinement_gap_min": float(gaps.min()),
+                             "confinement_gap_max": float(gaps.max()),
+                             "valid": bool(check_mesh_state(tube.mesh, y, None).valid),
+                             "wall_time_s": time.perf_counter() - t0})
+                print(json.dumps(rows[-1]), flush=True)
+                save(rows)
+    return rows
+
+
 def detach_seeds(save):
     """A/B = 0.9 on 64×4 to g = 2.0, the rigid wall and μ_c/μ = 10⁴, imperfection seeds 0–4
     and seed 0 with the amplitude changed by one part in 10¹²: how far a forward run's detach
     g is set by the imperfection and by round-off, against the two confinements' difference."""
     rows = []
     plan = [(s, 0.01) for s in range(5)] + [(0, 0.01 * (1 + 1e-12))]
-    for mu in (None, 1e4):
+    for mu in ((1e4,) if COARSE_ONLY else (None, 1e4)):
         for seed, amplitude in plan:
             rows.append(_run("rigid" if mu is None else "elastic", 0.9, (64, 4), 2.0, mu,
                              seed=seed, amplitude=amplitude))
@@ -301,11 +373,21 @@ def detach_seeds(save):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", choices=("axisymmetric", "events", "crease_fine", "detach_fine",
-                                       "detach_onset", "detach_shapes", "detach_seeds"))
+                                       "detach_onset", "detach_shapes", "detach_seeds",
+                                       "gear"))
     ap.add_argument("--out", default="benchmarks/results/elastic_confinement.json")
+    ap.add_argument("--confinement-extra-cells", type=int, default=0,
+                    help="cells around the confinement beyond the tube's (even; default 0)")
+    ap.add_argument("--coarse-only", action="store_true",
+                    help="detach_onset: the stiff confinement on 64x4 only; detach_seeds: "
+                         "the confinement only, not the rigid wall")
     args = ap.parse_args()
+    global EXTRA_CELLS, COARSE_ONLY
+    EXTRA_CELLS, COARSE_ONLY = args.confinement_extra_cells, args.coarse_only
     data = json.load(open(args.out)) if os.path.exists(args.out) and args.only else {}
     def save(name, rows):
+        if EXTRA_CELLS and name != "gear":
+            name += f"_extra{EXTRA_CELLS}"
         data[name], data["provenance_" + name] = rows, provenance()
         write_json(args.out, data)
 
@@ -324,6 +406,8 @@ def main():
             os.path.dirname(args.out), "elastic_confinement_detached_branch.png"))
     if args.only == "detach_seeds":
         detach_seeds(lambda rows: save("detach_seeds", rows))
+    if args.only == "gear":
+        gear(lambda rows: save("gear", rows))
 
 
 if __name__ == "__main__":
