@@ -234,6 +234,11 @@ def xla_cache_dir(environ=None) -> str | None:
     return os.path.join(base, "jaxgrow", "xla")
 
 
+#: JAX's thresholds for keeping a compiled program in the cache: every program is kept
+XLA_CACHE_THRESHOLDS = {"jax_persistent_cache_min_compile_time_secs": 0.0,
+                        "jax_persistent_cache_min_entry_size_bytes": 0}
+
+
 def enable_xla_cache(jax, environ=None) -> str | None:
     """Compile each program once per machine, not once per run. The cache holds compiled
     executables keyed by the program, the compiler and its options, so results are the same
@@ -252,8 +257,8 @@ def enable_xla_cache(jax, environ=None) -> str | None:
               "JAXGROW_XLA_CACHE to a writable folder, or to off", file=sys.stderr)
         return None
     jax.config.update("jax_compilation_cache_dir", folder)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    for name, value in XLA_CACHE_THRESHOLDS.items():
+        jax.config.update(name, value)
     try:
         import filelock  # noqa: F401, PLC0415  (JAX's size cap needs it; optional here)
     except ImportError:

@@ -9,7 +9,7 @@ import math
 import os
 import sys
 
-from .common import (KAPPA_RANGE, UsageError, add_overwrite, add_volumetric, check_memory, check_mesh, number,
+from .common import (KAPPA_RANGE, XLA_CACHE_THRESHOLDS, UsageError, add_overwrite, add_volumetric, check_memory, check_mesh, number,
                      progress_printer)
 from .outputs import prepare_out
 
@@ -242,8 +242,7 @@ def _share_xla_cache():
     folder = jax.config.jax_compilation_cache_dir
     if folder and not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
         os.environ.update(JAX_COMPILATION_CACHE_DIR=folder,
-                          JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
-                          JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
+                          **{k.upper(): str(v) for k, v in XLA_CACHE_THRESHOLDS.items()})
 
 
 def run_sweep_command(args, cases, kind) -> int:
