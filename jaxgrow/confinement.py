@@ -24,10 +24,11 @@ pair's distance. The assembly is free (its rigid translations and rotation are p
 of the Newton steps); the tube's rotation inside the confinement costs nothing either, which
 the Hessian's diagonal shift keeps solvable. Detachment is measured from the confinement's
 deformed inner surface (:meth:`ElasticContactTube.contact_record`). Frictionless holds for
-the barrier's law, not for its discretisation: where one faceted surface slides along the
-other, the point–edge barriers also push along it (on a detached thin tube, most of
-their push across it), which holds back a tube that must slide to detach or reattach (the
-layers guide, "Elastic confinement").
+the barrier's law; the faceted surfaces add a resistance of their own where their cell
+counts are equal: the two polygons interlock like gears, and turning the tube by half a
+cell against its confinement costs energy, which a confinement of another count
+(:func:`sliding_mesh`'s ``confinement_n_theta``) all but removes (the layers guide, "The tube
+sliding in its confinement").
 
 Mesh: the tube's rings are those of :func:`jaxgrow.mesh.annulus_mesh` (graded toward A,
 an interface ring per layer); the confinement's rings are spaced geometrically,

@@ -310,9 +310,10 @@ def test_a_tube_turned_in_its_confinement_is_the_same_state_to_an_onset(x64):
 @pytest.mark.slow
 def test_a_tube_turned_in_its_confinement_keeps_its_energy_when_the_counts_differ(x64):
     """Frictionless contact on a circle: turning the confinement's reference against the
-    tube's by half a tube cell must leave the equilibrium energy unchanged (A/B = 0.9, 32×4,
-    μ_c/μ = 10⁴, g = 1.1). With one count the polygons interlock (the sliding_mesh doc): the
-    energy changes by more than 1 %. With the counts n and n + 2 it changes by < 10⁻⁴."""
+    tube's by half a tube cell must leave the equilibrium energy unchanged (A/B = 0.9, 64×4,
+    μ_c/μ = 10⁴, g = 1.1). With one count the polygons interlock (the sliding_mesh doc; on 64
+    cells the facets' sagitta exceeds the barrier's reach): the energy changes by more than
+    1 %. With the counts n and n + 2 it changes by < 10⁻⁴."""
     import dataclasses
 
     from jaxgrow.confinement import ElasticContactTube
@@ -321,19 +322,19 @@ def test_a_tube_turned_in_its_confinement_keeps_its_energy_when_the_counts_diffe
     c = Confinement(1e4, 4.0)
 
     def energy(n_conf, turn):
-        mesh = sliding_mesh(0.9, c, 32, 4, confinement_n_theta=n_conf)
+        mesh = sliding_mesh(0.9, c, 64, 4, confinement_n_theta=n_conf)
         nodes = mesh.nodes.copy()
-        q = 0.5 * turn * 2 * np.pi / 32
+        q = 0.5 * turn * 2 * np.pi / 64
         rot = np.array([[np.cos(q), np.sin(q)], [-np.sin(q), np.cos(q)]])
-        nodes[160:] = nodes[160:] @ rot
+        nodes[320:] = nodes[320:] @ rot
         tube = ElasticContactTube(dataclasses.replace(mesh, nodes=nodes), c)
         path = tube.grow(1.1, dg=0.05)
         assert path.status == "converged", path.message
         return total_energy(tube, path.u[-1], 1.1)
 
-    e0, e1 = energy(32, 0), energy(32, 1)
+    e0, e1 = energy(64, 0), energy(64, 1)
     assert abs(e1 - e0) > 1e-2 * e0, (e0, e1)
-    e0, e1 = energy(34, 0), energy(34, 1)
+    e0, e1 = energy(66, 0), energy(66, 1)
     assert abs(e1 - e0) < 1e-4 * e0, (e0, e1)
 
 

@@ -9,6 +9,7 @@ import os
 import pathlib
 import re
 import shlex
+import statistics
 import subprocess
 import sys
 
@@ -343,26 +344,123 @@ def test_readme_has_two_setup_commands_matching_ci():
     assert text.count("```sh\npython3 -m venv") == 2
 
 
+def _sliding_results():
+    return json.loads((ROOT / "benchmarks" / "results" / "elastic_confinement.json")
+                      .read_text())
+
+
 def test_the_layers_guide_detach_seeds_are_the_committed_results():
     """Each row of the layers guide's table of the thin tube's detach over imperfection seeds
-    is the committed runs' (benchmarks/results/elastic_confinement.json, detach_seeds), the
-    rigid wall's and the stiff gel's run of one imperfection side by side."""
-    text = (DOCS / "guide" / "layers.md").read_text()
-    runs = json.loads((ROOT / "benchmarks" / "results" / "elastic_confinement.json")
-                      .read_text())["detach_seeds"]
+    is the committed runs' (benchmarks/results/elastic_confinement.json, detach_seeds and
+    detach_seeds_extra2): the rigid wall's, the stiff gel's of the tube's cell count and the
+    one of two cells more, for one imperfection side by side; and so are the stated medians."""
+    text = " ".join((DOCS / "guide" / "layers.md").read_text().split())
+    data = _sliding_results()
+    runs, extra = data["detach_seeds"], data["detach_seeds_extra2"]
     f = lambda v: "none" if v is None else f"{v:.2f}"  # noqa: E731
     cell = lambda r: f"{f(r['events']['detach'])}, {f(r['events']['crease'])}, {r['phase']}"  # noqa: E731
     rigid = [r for r in runs if r["kind"] == "rigid"]
     gel = [r for r in runs if r["kind"] == "elastic"]
-    assert len(rigid) == len(gel) == 6
+    assert len(rigid) == len(gel) == len(extra) == 6
     rows = []
-    for a, b in zip(rigid, gel):
-        assert (a["seed"], a["amplitude"]) == (b["seed"], b["amplitude"])
+    for a, b, c in zip(rigid, gel, extra):
+        assert (a["seed"], a["amplitude"]) == (b["seed"], b["amplitude"]) == \
+            (c["seed"], c["amplitude"])
+        assert c["confinement_extra_cells"] == 2
+        assert not (a["invalid_states"] or b["invalid_states"] or c["invalid_states"])
         label = f"{a['seed']}" if a["amplitude"] == 0.01 else \
             f"{a['seed']}, amplitude × (1 + 10⁻¹²)"
-        rows.append(f"| {label} | {cell(a)} | {cell(b)} |")
+        rows.append(f"| {label} | {cell(a)} | {cell(b)} | {cell(c)} |")
     missing = [row for row in rows if row not in text]
     assert not missing, missing
+    median = [statistics.median(r["events"]["detach"] for r in rs if r["amplitude"] == 0.01)
+              for rs in (rigid, gel, extra)]
+    pct = lambda m: f"{100 * (m / median[0] - 1):+.1f} %".replace("-", "−")  # noqa: E731
+    assert (f"the median detach g is {median[0]:.2f} in the rigid wall, {median[1]:.2f} "
+            f"({pct(median[1])})") in text
+    assert f"{median[2]:.2f} ({pct(median[2])}) in the one of two cells more" in text
+
+
+def test_the_layers_guide_gear_table_is_the_committed_results():
+    """The layers guide's table of the tube turned inside its confinement (elastic_confinement
+    .json, gear): per mesh and count the energies at the three turns, their largest relative
+    change and the lumen against the closed form; and each stated change."""
+    text = " ".join((DOCS / "guide" / "layers.md").read_text().split())
+    groups = {}
+    for r in _sliding_results()["gear"]:
+        assert r["status"] == "converged" and r["valid"]
+        groups.setdefault((tuple(r["mesh"]), r["confinement_n_theta"]), []).append(r)
+    assert len(groups) == 4
+    for (mesh, count), rs in groups.items():
+        rs = sorted(rs, key=lambda r: r["turn_cells"])
+        e = [r["energy"] for r in rs]
+        change = 100 * (max(e) - min(e)) / min(e)
+        m, x = f"{rs[0]['inner_radius'] / rs[0]['inner_radius_theory'] - 1:+.1e}".split("e")
+        row = (f"| {mesh[0]}×{mesh[1]} | {count} | {', '.join(f'{v:.6f}' for v in e)} | "
+               f"{change:.2g} % | {m.replace('-', '−')}e{int(x)} |")
+        assert row in text, row
+        assert f"{change:.2g} %" in text
+
+
+def test_the_layers_guide_detached_branch_onsets_are_the_committed_results():
+    """Each row of the layers guide's table of the detached branch's fold and Maxwell g, in
+    the rigid wall and in the sliding confinement (elastic_confinement.json, detach_onset and
+    detach_onset_extra2), with the gel's Maxwell g against the rigid wall's on the same mesh;
+    every start state passes the checker, and the stated bound holds."""
+    text = " ".join((DOCS / "guide" / "layers.md").read_text().split())
+    data = _sliding_results()
+    rigid, rows, offsets = {}, [], []
+    for more, runs in (("", data["detach_onset"]), (", two cells more",
+                                                    data["detach_onset_extra2"])):
+        for r in runs:
+            mesh = "×".join(str(v) for v in r["mesh"])
+            assert r["start_state_valid"], (mesh, r["kind"])
+            if r["kind"] == "rigid":
+                rigid.setdefault(mesh, r["g_maxwell"])
+                assert rigid[mesh] == r["g_maxwell"]
+                if not more:
+                    rows.append(f"| {mesh} | rigid wall | {r['g_fold']:.4f} | "
+                                f"{r['g_maxwell']:.4f} | |")
+                continue
+            mu = "10⁴" if r["mu_confinement"] == 1e4 else "10²"
+            label = f"sliding, μ_c/μ = {mu}{more}"
+            label += ", barrier reach d̂_s / 4" if r["contact_dhat_rel"] == 2.5e-3 else ""
+            if r["g_fold"] is None:
+                fold = "none reported"
+                assert r["wall_lift_last_point"] < 1e-3  # back on the confinement at g = 1
+            else:
+                fold = f"branch lost below {r['g_fold']:.4f}"
+            if r["g_maxwell"] is None:
+                rows.append(f"| {mesh} | {label} | {fold} | – | no Maxwell point |")
+                de = float(r["message"].split(" to ")[-1].rstrip(")"))
+                assert de < 0 and f"ΔE is still {de:.3f}".replace("-", "−") in text
+                continue
+            off = 100 * (r["g_maxwell"] / rigid[mesh] - 1)
+            offsets.append(abs(off))
+            rows.append(f"| {mesh} | {label} | {fold} | {r['g_maxwell']:.4f} | "
+                        + f"{off:+.2f} % |".replace("-", "−"))
+    missing = [row for row in rows if row not in text]
+    assert not missing, missing
+    stated = float(text.split("Maxwell g lies within ")[1].split(" %")[0])
+    assert max(offsets) <= stated < 0.5
+
+    def sup10(v):
+        m, e = f"{v:.1e}".split("e")
+        return f"{m}·10" + str(int(e)).translate(str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹"))
+
+    lifts = [r["wall_lift_last_point"] for rows in (data["detach_onset"],
+                                                    data["detach_onset_extra2"])
+             for r in rows if r["kind"] == "elastic" and r["g_fold"] is None]
+    assert max(lifts) < 1e-3 and f"{sup10(min(lifts))}–{sup10(max(lifts))} B" in text
+    shapes = data["detach_shapes"]
+    back = {k: max(r["g"] for r in shapes if r["kind"] == k and r["max_wall_gap"] < 1e-3)
+            for k in ("elastic", "rigid")}
+    assert (f"lobe is back on the confinement at g = {back['elastic']:g} and the rigid "
+            f"wall's at {back['rigid']:g}") in text
+    ratio = [r["tangential_ratio"] for r in shapes
+             if r["kind"] == "elastic" and r["max_wall_gap"] >= 1e-3]
+    assert max(ratio) < np.tan(np.pi / 64)
+    assert f"{100 * min(ratio):.1f}–{100 * max(ratio):.1f} % of its push along it" in text
 
 
 def test_the_layers_guide_diagrams_are_the_committed_results():
@@ -403,35 +501,6 @@ def test_the_layers_guide_diagrams_are_the_committed_results():
     assert not missing, missing
 
 
-def test_the_layers_guide_detached_branch_onsets_are_the_committed_results():
-    """Each row of the layers guide's table of the detached branch's fold and Maxwell g, in
-    the rigid wall and in the sliding confinement, is the committed results'
-    (benchmarks/results/elastic_confinement.json, detach_onset), and so are the stated
-    offsets of the stiff gel's Maxwell g and the range of the contact's tangential ratio."""
-    text = " ".join((DOCS / "guide" / "layers.md").read_text().split())
-    data = json.loads((ROOT / "benchmarks" / "results" / "elastic_confinement.json").read_text())
-    rows, rigid = [], {}
-    for r in data["detach_onset"]:
-        mesh = "×".join(str(v) for v in r["mesh"])
-        fold = "none down to g = 1" if r["g_fold"] is None else f"{r['g_fold']:.4f}"
-        if r["kind"] == "rigid":
-            label, rigid[mesh] = "rigid wall", r["g_maxwell"]
-        else:
-            label = f"sliding, μ_c/μ = {'10⁴' if r['mu_confinement'] == 1e4 else '10²'}"
-            label += ", barrier reach d̂_s / 4" if r["contact_dhat_rel"] == 2.5e-3 else ""
-            if r["mu_confinement"] == 1e4 and r["contact_dhat_rel"] == 1e-2:
-                offset = f"{100 * (r['g_maxwell'] / rigid[mesh] - 1):.1f} % ({mesh})"
-                assert offset in text, offset
-        rows.append(f"| {mesh} | {label} | {fold} | {r['g_maxwell']:.4f} |")
-    missing = [row for row in rows if row not in text]
-    assert not missing, missing
-    ratios = [r["tangential_ratio"] for r in data["detach_shapes"]
-              if r["kind"] == "elastic" and r["g"] <= 1.15]
-    assert f"{min(ratios):.2f}–{max(ratios):.2f} times" in text
-    assert max(r["tangential_ratio"] for r in data["detach_shapes"] if r["kind"] == "rigid") < 1e-6
-    assert "where the rigid wall's is below 10⁻⁶" in text
-
-
 def _bonded_wrinkling_rows(rows):
     """The layers guide's table rows of benchmarks/results/bonded_wrinkling.json: one per
     case, its 1D onset and both meshes' FE onsets."""
@@ -466,3 +535,30 @@ def test_the_layers_guide_bonded_wrinkling_table_is_the_committed_results():
     assert len(rows) == 7
     missing = [row for row in rows if row not in text]
     assert not missing, missing
+
+
+def test_the_stability_guide_first_events_are_the_committed_results():
+    """The stability guide's table of first events on the mesh chosen from the modes and on
+    its refinement (benchmarks/results/first_event.json): each run's mesh, its cells per
+    wavelength of the flat minimum's largest mode, its first event and g, and whether the two
+    levels agree; every state of every run passes the checker."""
+    text = (DOCS / "guide" / "stability.md").read_text()
+    runs = json.loads((ROOT / "benchmarks" / "results" / "first_event.json").read_text())["rows"]
+    by_ab = {}
+    for r in runs:
+        assert not r["invalid_states"], (r["ab"], r["mesh"])
+        assert r["level"] == 1 or r["mesh"] == [2 * v for v in by_ab[r["ab"]][1]["mesh"]]
+        by_ab.setdefault(r["ab"], {})[r["level"]] = r
+
+    def cell(r):
+        event = " and ".join(r["first_event"]) if r["first_event"] else "none"
+        g = "" if r["g_first_event"] is None else f" {r['g_first_event']:.2f}"
+        return f"{r['mesh'][0]}×{r['mesh'][1]} ({r['cells_per_wavelength']:.1f}): {event}{g}"
+
+    for ab, lv in by_ab.items():
+        if 2 in lv:
+            same = "yes" if lv[1]["first_event"] == lv[2]["first_event"] else "no"
+            row = f"| {ab:g} | {cell(lv[1])} | {cell(lv[2])} | {same} |"
+        else:
+            row = f"| {ab:g} | {cell(lv[1])} | not run | – |"
+        assert row in text, row
