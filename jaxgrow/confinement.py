@@ -159,9 +159,11 @@ def sliding_mesh(ab: float, confinement: Confinement, n_theta: int = 128, n_r: i
     ``confinement_n_theta`` (even, ≥ 16; None: ``n_theta``) gives the confinement its own
     count of cells around. Two surfaces of equal count interlock like gears: turning one
     against the other by half a cell moves the polygons' facets by their sagitta,
-    R(1 − cos(π/n_θ)), which is larger than the barrier's reach, so the discrete contact
-    resists sliding. With counts n_θ and n_θ + 2 only the harmonics of order lcm of the facet
-    pattern survive the sum over nodes, and the resistance all but vanishes. The mesh then
+    R(1 − cos(π/n_θ)), and where that exceeds the barrier's reach d̂_s (on 64 cells around,
+    not on 128) the discrete contact resists sliding. With counts n_θ and n_θ + 2 the facets
+    are out of step everywhere but at gcd(n_θ, n_θ + 2) = 2 places, the resistance all but
+    vanishes, and what is left is a beat of that mode in the contact gap and a lumen a little
+    smaller (the layers guide measures both). The mesh then
     has ``ring_counts`` (the tube's n_θ on its rings, the confinement's count on its own) and
     ``n_theta`` is the tube's count."""
     if pattern == "crossed":
