@@ -122,18 +122,15 @@ def branch_distance(y_a, y_b, X=None, bodies=None) -> float:
         from .equilibrium import gauge_fix
 
         X = jnp.asarray(X, jnp.float64).reshape(-1, 2)
-        if bodies is None:
-            w = jnp.ones(X.shape[0])
-            y_a, y_b = (gauge_fix(jnp.asarray(y, jnp.float64).ravel(), X, w)
-                        for y in (y_a, y_b))
-        else:
-            def turned(y):
-                y = np.asarray(y, float).reshape(-1, 2).copy()
-                for b in bodies:
-                    y[b] = np.asarray(gauge_fix(jnp.asarray(y[b]).ravel(), X[b],
-                                                jnp.ones(len(b)))).reshape(-1, 2)
-                return y
-            y_a, y_b = turned(y_a), turned(y_b)
+        bodies = (np.arange(X.shape[0]),) if bodies is None else bodies
+
+        def turned(y):
+            y = np.asarray(y, float).reshape(-1, 2).copy()
+            for b in bodies:
+                y[b] = np.asarray(gauge_fix(jnp.asarray(y[b]).ravel(), X[b],
+                                            jnp.ones(len(b)))).reshape(-1, 2)
+            return y
+        y_a, y_b = turned(y_a), turned(y_b)
     d = np.asarray(y_a).reshape(-1, 2) - np.asarray(y_b).reshape(-1, 2)
     return float(np.max(np.linalg.norm(d, axis=1)))
 
