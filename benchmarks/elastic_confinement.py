@@ -28,14 +28,18 @@ Parts (``--only NAME`` runs one):
   contacts and how the contact pushes the outer surface (across the confinement's radius as
   well as along it?), and the figure ``elastic_confinement_detached_branch.png``.
 - ``gear``: A/B = 0.9, μ_c/μ = 10⁴ at g = 1.1 with the confinement turned by a fraction of a
-  cell against the tube, its count the tube's or two more: whether the discrete contact
-  lets the tube turn at no cost, as frictionless contact on a circle does.
+  cell against the tube, its count the tube's, two more or twice the tube's: whether the
+  discrete contact lets the tube turn at no cost, as frictionless contact on a circle does.
 - ``detach_seeds``: A/B = 0.9 on 64×4 to g = 2.0, the rigid wall and μ_c/μ = 10⁴, with
   imperfection seeds 0–4 and seed 0 at an amplitude one part in 10¹² larger: the spread of a
   forward run's detach g over imperfections and round-off, beside the confinements' offset.
 
-Results: ``benchmarks/results/elastic_confinement.json`` (machine, versions, command); with
-``--confinement-extra-cells K`` a part's rows go under ``NAME_extraK``.
+The sliding confinement has the package's default count of cells around,
+``CONFINEMENT_REFINEMENT`` times the tube's n_θ (``sliding_mesh``); with ``--confinement-count
+same`` (the tube's n_θ) or ``plus2`` (n_θ + 2) a part's rows go under ``NAME_same`` or
+``NAME_plus2``. Each row of the sliding confinement gives its ``confinement_n_theta``.
+
+Results: ``benchmarks/results/elastic_confinement.json`` (machine, versions, command).
 Run from the repository root: ``.venv/bin/python benchmarks/elastic_confinement.py``.
 """
 
@@ -52,7 +56,8 @@ import time  # noqa: E402
 
 import jaxgrow as jg  # noqa: E402
 from jaxgrow import theory  # noqa: E402
-from jaxgrow.confinement import Confinement, ElasticContactTube, sliding_mesh  # noqa: E402
+from jaxgrow.confinement import (CONFINEMENT_REFINEMENT, Confinement,  # noqa: E402
+                                 ElasticContactTube, sliding_mesh)
 from jaxgrow.contact_tube import ContactTube  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -61,14 +66,17 @@ from jaxgrow.io import provenance, write_json  # noqa: E402
 from jaxgrow.tube.contact import ring_nodes  # noqa: E402
 
 D = 4.0
-#: cells around the confinement beyond the tube's (``--confinement-extra-cells``): 0 gives
-#: the two surfaces one count; 2 makes them incommensurate (``sliding_mesh``'s doc)
-EXTRA_CELLS = 0
+#: the confinement's cells around for a tube of n cells (``--confinement-count``; ``double``
+#: is the package's default, ``sliding_mesh``'s doc says what each does)
+COUNTS = {"double": lambda n: CONFINEMENT_REFINEMENT * n, "same": lambda n: n,
+          "plus2": lambda n: n + 2}
+COUNT = "double"
 COARSE_ONLY = False
+CONFINEMENT_ONLY = False
 
 
 def _sliding(ab, c, n, **kw):
-    return sliding_mesh(ab, c, *n, confinement_n_theta=n[0] + EXTRA_CELLS, **kw)
+    return sliding_mesh(ab, c, *n, confinement_n_theta=COUNTS[COUNT](n[0]), **kw)
 
 
 def axisymmetric():
@@ -135,7 +143,7 @@ def _run(kind, ab, n, g_max, mu=None, dg=0.01, seed=0, amplitude=0.01):
            "max_wall_gap": path.extra.get("max_wall_gap"),
            "hessian_negative_changes": _inertia_changes(path),
            "invalid_states": invalid,
-           "confinement_extra_cells": EXTRA_CELLS if kind == "elastic" else None,
+           "confinement_n_theta": COUNTS[COUNT](n[0]) if kind == "elastic" else None,
            "wall_time_s": time.perf_counter() - t0}
     print(json.dumps({k: row[k] for k in ("kind", "ab", "mu_confinement", "seed", "amplitude",
                                           "status", "g_last", "invalid_states",
@@ -168,10 +176,13 @@ def crease_fine(save):
 
 
 def detach_fine(save):
-    """A/B = 0.9, the rigid wall and μ_c/μ = 10⁴ on 128×4 and 256×4 to g = 2.0."""
+    """A/B = 0.9, the rigid wall on 128×4 and 256×4 and μ_c/μ = 10⁴ on 128×4, to g = 2.0 (the
+    sliding tube's first load steps on 256×4 take over a thousand Newton iterations each)."""
     rows = []
-    for n in ((128, 4), (256, 4)):
-        for mu in (None, 1e4):
+    for n, mus in (((128, 4), (None, 1e4)), ((256, 4), (None,))):
+        for mu in mus:
+            if mu is None and CONFINEMENT_ONLY:
+                continue
             rows.append(_run("rigid" if mu is None else "elastic", 0.9, n, 2.0, mu))
             save(rows)
     return rows
@@ -204,7 +215,8 @@ def detach_onset(save):
                                                                "wall_lift")},
                      "start_state_valid": valid(mesh, start),
                      "fold_state_valid": valid(mesh, res.fold_state),
-                     "confinement_extra_cells": EXTRA_CELLS if kind == "elastic" else None})
+                     "confinement_n_theta": COUNTS[COUNT](n[0]) if kind == "elastic"
+                     else None})
         print(json.dumps({k: rows[-1][k] for k in ("kind", "mesh", "mu_confinement",
                                                      "status", "g_fold", "g_maxwell",
                                                      "start_state_valid", "fold_state_valid",
@@ -329,8 +341,8 @@ def gear(save):
 
     rows, c = [], Confinement(1e4, D)
     for n in ((64, 4), (128, 4)):
-        for extra in (0, 2):
-            base = sliding_mesh(0.9, c, *n, confinement_n_theta=n[0] + extra)
+        for count in (n[0], n[0] + 2, 2 * n[0]):
+            base = sliding_mesh(0.9, c, *n, confinement_n_theta=count)
             n_tube = (n[1] + 1) * n[0]
             for turn in (0.0, 0.25, 0.5):
                 q = turn * 2 * np.pi / n[0]
@@ -342,7 +354,7 @@ def gear(save):
                 path = tube.grow(1.1, dg=0.05)
                 y = np.asarray(path.u[-1])
                 gaps = tube.confinement_gaps(y)
-                rows.append({"mesh": list(n), "confinement_n_theta": n[0] + extra,
+                rows.append({"mesh": list(n), "confinement_n_theta": count,
                              "turn_cells": turn, "g": 1.1, "status": str(path.status),
                              "energy": total_energy(tube, y, 1.1),
                              "inner_radius": path.inner_radius[-1],
@@ -362,7 +374,7 @@ def detach_seeds(save):
     g is set by the imperfection and by round-off, against the two confinements' difference."""
     rows = []
     plan = [(s, 0.01) for s in range(5)] + [(0, 0.01 * (1 + 1e-12))]
-    for mu in ((1e4,) if COARSE_ONLY else (None, 1e4)):
+    for mu in ((1e4,) if CONFINEMENT_ONLY else (None, 1e4)):
         for seed, amplitude in plan:
             rows.append(_run("rigid" if mu is None else "elastic", 0.9, (64, 4), 2.0, mu,
                              seed=seed, amplitude=amplitude))
@@ -376,19 +388,38 @@ def main():
                                        "detach_onset", "detach_shapes", "detach_seeds",
                                        "gear"))
     ap.add_argument("--out", default="benchmarks/results/elastic_confinement.json")
-    ap.add_argument("--confinement-extra-cells", type=int, default=0,
-                    help="cells around the confinement beyond the tube's (even; default 0)")
+    ap.add_argument("--confinement-count", choices=tuple(COUNTS), default="double",
+                    help="the confinement's cells around: twice the tube's (the package's "
+                         "default), the tube's, or two more")
     ap.add_argument("--coarse-only", action="store_true",
-                    help="detach_onset: the stiff confinement on 64x4 only; detach_seeds: "
-                         "the confinement only, not the rigid wall")
+                    help="detach_onset: the stiff confinement on 64x4 only")
+    ap.add_argument("--confinement-only", action="store_true",
+                    help="detach_seeds, detach_fine: run the confinement only, and keep the "
+                         "rigid wall's rows of the results file (they do not depend on the "
+                         "confinement's count)")
     args = ap.parse_args()
-    global EXTRA_CELLS, COARSE_ONLY
-    EXTRA_CELLS, COARSE_ONLY = args.confinement_extra_cells, args.coarse_only
+    global COUNT, COARSE_ONLY, CONFINEMENT_ONLY
+    COUNT, COARSE_ONLY = args.confinement_count, args.coarse_only
+    CONFINEMENT_ONLY = args.confinement_only
     data = json.load(open(args.out)) if os.path.exists(args.out) and args.only else {}
+    rigid_rows = {}  # part name -> (rows, provenance) of the rigid wall kept from the file
+
     def save(name, rows):
-        if EXTRA_CELLS and name != "gear":
-            name += f"_extra{EXTRA_CELLS}"
-        data[name], data["provenance_" + name] = rows, provenance()
+        base, prov = name, provenance()
+        if COUNT != "double" and name != "gear":
+            name += f"_{COUNT}"
+        if CONFINEMENT_ONLY:
+            if name not in rigid_rows:
+                kept = next((k for k in (name, base, base + "_same", base + "_plus2")
+                             if any(r["kind"] == "rigid" for r in data.get(k, ()))), None)
+                rigid_rows[name] = ([], None) if kept is None else (
+                    [r for r in data[kept] if r["kind"] == "rigid"],
+                    {"from": kept, **data["provenance_" + kept]})
+            kept_rows, kept_prov = rigid_rows[name]
+            rows = kept_rows + [r for r in rows if r["kind"] != "rigid"]
+            if kept_prov is not None:
+                prov = {**prov, "rigid_wall_rows": kept_prov}
+        data[name], data["provenance_" + name] = rows, prov
         write_json(args.out, data)
 
     if args.only in (None, "axisymmetric"):

@@ -14,9 +14,10 @@ that of a frictionless elastic confinement too (no shear acts on a circle), whic
 confinement are two bodies, the tube free to slide on, and to leave, the confinement's inner
 surface Rc ≤ R. Their mesh is one ring-structured mesh whose cell layer between R = 1 and
 R = Rc holds no elements; Rc = 1 + δh for an initial gap δ > 0, and with none the two
-surfaces are 10⁻⁹ B apart (:data:`SEPARATION`) and the solve starts from the tube shrunk
-by 2d̂_s (d̂_s the contact barrier's range), so that the barrier is not active in the
-start state; the tube then touches its confinement as soon as it grows. Contact is the IPC
+surfaces are 10⁻⁹ B apart (:data:`SEPARATION`) and the solve starts from the tube scaled
+about the centre until each of its nodes lies 2d̂_s (d̂_s the contact barrier's range) inside
+the confinement's polygon, so that the barrier is not active in the start state; the tube
+then touches its confinement as soon as it grows. Contact is the IPC
 point–edge barrier and CCD of self-contact (:mod:`jaxgrow.self_contact`) between the tube's
 outer surface and the confinement's inner one (nodes of each against edges of the other),
 beside the tube's inner surface on itself: frictionless, as the barrier acts along each
@@ -26,14 +27,18 @@ the Hessian's diagonal shift keeps solvable. Detachment is measured from the con
 deformed inner surface (:meth:`ElasticContactTube.contact_record`). Frictionless holds for
 the barrier's law; the faceted surfaces add a resistance of their own where their cell
 counts are equal: the two polygons interlock like gears, and turning the tube by half a
-cell against its confinement costs energy, which a confinement of another count
-(:func:`sliding_mesh`'s ``confinement_n_theta``) all but removes (the layers guide, "The tube
+cell against its confinement costs energy. So the confinement has, by default,
+:data:`CONFINEMENT_REFINEMENT` times the tube's cells around (:func:`sliding_mesh`'s
+``confinement_n_theta``): facets of a quarter of the sagitta, which cut that resistance
+fivefold on 64 cells and keep the tube's n_θ-fold symmetry (the layers guide, "The tube
 sliding in its confinement").
 
 Mesh: the tube's rings are those of :func:`jaxgrow.mesh.annulus_mesh` (graded toward A,
 an interface ring per layer); the confinement's rings are spaced geometrically,
 R_k = Rc (D/Rc)^{k/n_c}, so its cells keep the aspect ratio of the tube's outermost ones as they
-widen with R. The default n_c makes them square: n_c = ⌈ln D / (2π/n_θ)⌉.
+widen with R. The default n_c makes them square for n_θ cells around: n_c = ⌈ln D / (2π/n_θ)⌉
+(a sliding confinement of 2 n_θ cells around has the same rings, its cells twice as long
+radially as around).
 """
 
 from __future__ import annotations
@@ -54,7 +59,8 @@ from .tube.events import DETACH_THRESHOLD, path_events
 
 __all__ = ["Confinement", "CONFINEMENT_CHOICES", "confined_radial_positions",
            "confined_mesh", "sliding_mesh", "BondedTube", "BondedContactTube",
-           "ElasticContactTube", "FREE_WALL_RADIUS", "KAPPA_CAP", "SEPARATION"]
+           "ElasticContactTube", "CONFINEMENT_REFINEMENT", "FREE_WALL_RADIUS", "KAPPA_CAP",
+           "SEPARATION"]
 
 #: ``--confinement`` choices: a rigid wall, a frictionless elastic annulus, a bonded one.
 CONFINEMENT_CHOICES = ("rigid", "elastic", "bonded")
@@ -70,6 +76,13 @@ KAPPA_CAP = 1e3
 #: every element of both bodies keeps its area; the solve starts from the tube shrunk out of
 #: the contact barrier's reach (:meth:`ElasticContactTube.initial_displacement`).
 SEPARATION = 1e-9
+
+#: Cells around a sliding confinement per cell of the tube (:func:`sliding_mesh`'s default):
+#: 2 n_θ facets, each with a quarter of the tube's sagitta, every other vertex facing one of
+#: the tube's, so the mesh keeps the tube's n_θ-fold symmetry. (Counts with no common factor
+#: but 2, such as n_θ + 2, do not interlock at all, but their beat is a mode-2 imperfection of
+#: the contact, which a tube past an instability follows off the axisymmetric branch.)
+CONFINEMENT_REFINEMENT = 2
 
 #: Radius (units of D) of the model's rigid wall, far enough that its barrier (range d̂ ≪ D)
 #: never acts: the outer surface R = D is then traction free.
@@ -122,9 +135,13 @@ class Confinement:
                       mu=(*tube.mu, 1.0, self.mu), share=(*tube.share, 0.0, 0.0))
 
     def describe(self, n_theta: int, kind: str = "bonded") -> dict:
-        """JSON-ready description (for results files)."""
-        return {"kind": kind, "mu_relative": self.mu, "outer": self.outer,
-                "cells": self.radial_cells(n_theta)}
+        """JSON-ready description (for results files): ``cells`` radial, and for a sliding
+        (``kind`` "elastic") confinement its default ``cells_around`` (:func:`sliding_mesh`)."""
+        out = {"kind": kind, "mu_relative": self.mu, "outer": self.outer,
+               "cells": self.radial_cells(n_theta)}
+        if kind == "elastic":
+            out["cells_around"] = CONFINEMENT_REFINEMENT * n_theta
+        return out
 
 
 def confined_radial_positions(ab: float, n_r: int, grading: float, confinement: Confinement,
@@ -156,16 +173,21 @@ def sliding_mesh(ab: float, confinement: Confinement, n_theta: int = 128, n_r: i
     of B; the module doc): node rings as :func:`confined_mesh`'s, the confinement's from Rc,
     and no elements between R = 1 and R = Rc = 1 + max(gap·(1 − A/B), SEPARATION).
 
-    ``confinement_n_theta`` (even, ≥ 16; None: ``n_theta``) gives the confinement its own
-    count of cells around. Two surfaces of equal count interlock like gears: turning one
-    against the other by half a cell moves the polygons' facets by their sagitta,
-    R(1 − cos(π/n_θ)), and where that exceeds the barrier's reach d̂_s (on 64 cells around,
-    not on 128) the discrete contact resists sliding. With counts n_θ and n_θ + 2 the facets
-    are out of step everywhere but at gcd(n_θ, n_θ + 2) = 2 places, the resistance all but
-    vanishes, and what is left is a beat of that mode in the contact gap and a lumen a little
-    smaller (the layers guide measures both). The mesh then
-    has ``ring_counts`` (the tube's n_θ on its rings, the confinement's count on its own) and
-    ``n_theta`` is the tube's count."""
+    ``confinement_n_theta`` (even, ≥ 16; None: :data:`CONFINEMENT_REFINEMENT`·n_θ) is the
+    confinement's count of cells around; its rings are those of n_θ (``confinement.cells``,
+    else :meth:`Confinement.radial_cells` of n_θ), whatever its count. Two surfaces of equal
+    count interlock like gears: turning one against the other by half a cell moves the
+    polygons' facets by their sagitta, R(1 − cos(π/n_θ)), and where that exceeds the
+    barrier's reach d̂_s (on 64 cells around, not on 128) the discrete contact resists
+    sliding. A confinement of 2 n_θ cells has facets of a quarter of that sagitta and resists
+    about a fifth as much, and every other one of its vertices faces one of the tube's, so
+    the assembly keeps the tube's n_θ-fold symmetry. Counts n_θ and n_θ + 2 are out of step
+    everywhere but at gcd = 2 places: the resistance all but vanishes, but the beat is a
+    mode-2 imperfection of the contact and the tube's vertices sit on the confinement's
+    facets, lowering the lumen by up to their sagitta (the layers guide measures all three).
+    With two counts the mesh has ``ring_counts`` (the tube's n_θ on its rings, the
+    confinement's count on its own) and ``n_theta`` is the tube's count;
+    ``confinement_n_theta=n_theta`` gives one ring-structured mesh of one count."""
     if pattern == "crossed":
         raise ValueError("a sliding confinement's mesh needs pattern 'alternating' or "
                          "'one-way' (a crossed quad's centre node would be left without "
@@ -176,7 +198,9 @@ def sliding_mesh(ab: float, confinement: Confinement, n_theta: int = 128, n_r: i
                          f"exceed its inner radius Rc = {rc:g}")
     tube_interfaces = () if layers is None else layers.radii
     tube, _ = fitted_radial_positions(ab, n_r, grading, tube_interfaces)
-    if confinement_n_theta is None or int(confinement_n_theta) == n_theta:
+    if confinement_n_theta is None:
+        confinement_n_theta = CONFINEMENT_REFINEMENT * n_theta
+    if int(confinement_n_theta) == n_theta:
         n_c = confinement.radial_cells(n_theta)
         k = np.arange(n_c + 1)
         R = np.concatenate([tube, rc * (confinement.outer / rc) ** (k / n_c)])
@@ -200,7 +224,7 @@ def _two_count_mesh(ab, confinement, n_theta, n_conf, tube_radii, tube_interface
                          f"got {n_conf}")
     body = annulus_mesh(ab, n_theta, len(tube_radii) - 1, pattern=pattern, grading=grading,
                         interfaces=tube_interfaces, radii=tube_radii)
-    n_c, D = confinement.radial_cells(n_conf), confinement.outer
+    n_c, D = confinement.radial_cells(n_theta), confinement.outer
     R = rc * (D / rc) ** (np.arange(n_c + 1) / n_c)
     conf = annulus_mesh(rc / D, n_conf, n_c, pattern=pattern, radii=R / D)
     n_r, n_t = len(tube_radii) - 1, body.n_nodes
@@ -315,15 +339,27 @@ class ElasticContactTube(_Bonded, ContactTube):
         super().__init__(mesh, confinement, layers, **kwargs)
 
     def initial_displacement(self, params=None):
-        """Start point at g = 1: zero, or, where the surfaces are closer than 2d̂_s, the tube
-        shrunk about the centre so that its outer surface lies 2d̂_s inside Rc."""
+        """Start point at g = 1: zero where every node of the tube lies at least 2d̂_s inside
+        every edge line of the confinement's polygon, else the tube scaled about the centre
+        until it does (:meth:`state_of_tube`'s λ): no contact pair is active at the start."""
         params = self.params if params is None else params
-        X = jnp.asarray(params.X)
-        shrink = 2.0 * self.contact_dhat - (self.confinement_radius - 1.0)
-        if shrink <= 0:
-            return jnp.zeros(X.size)
-        tube = jnp.arange(self.mesh.n_nodes) < self.n_tube_nodes
-        return jnp.where(tube[:, None], -shrink * X, 0.0).ravel()
+        X = np.asarray(params.X)
+        n_tube = self.n_tube_nodes
+        scale = self._inside_scale(X[:n_tube], X)
+        y = np.zeros_like(X)
+        y[:n_tube] = (scale - 1.0) * X[:n_tube]
+        return jnp.asarray(y.ravel())
+
+    def _inside_scale(self, x_tube, X) -> float:
+        """λ = min(1, (a − 2d̂_s)/max_{p,k} p·n_k) for tube positions x_tube (N_t, 2), a the
+        apothem of the confinement's reference polygon (nodes X of its inner ring) and n_k
+        its edges' outward normals."""
+        a = X[ring_nodes(self.mesh, self.confinement_ring)]
+        e = np.roll(a, -1, axis=0) - a
+        normal = np.stack([e[:, 1], -e[:, 0]], 1) / np.linalg.norm(e, axis=1)[:, None]
+        apothem = float(np.min(np.sum(a * normal, axis=1)))
+        reach = float(np.max(x_tube @ normal.T))
+        return min(1.0, (apothem - 2.0 * self.contact_dhat) / reach)
 
     def state_of_tube(self, y_tube) -> np.ndarray:
         """(2N,) a state of the assembly from y_tube (2N_t,), a state of the tube alone on its
@@ -343,14 +379,8 @@ class ElasticContactTube(_Bonded, ContactTube):
                              f"{n_tube} nodes); got {y_tube.size}")
         X = np.asarray(self.params.X)
         x = X[:n_tube] + y_tube.reshape(-1, 2)
-        a = X[ring_nodes(self.mesh, self.confinement_ring)]
-        e = np.roll(a, -1, axis=0) - a
-        normal = np.stack([e[:, 1], -e[:, 0]], 1) / np.linalg.norm(e, axis=1)[:, None]
-        apothem = float(np.min(np.sum(a * normal, axis=1)))
-        reach = float(np.max(x @ normal.T))
-        scale = min(1.0, (apothem - 2.0 * self.contact_dhat) / reach)
         y = np.zeros(self.mesh.n_dofs)
-        y[:2 * n_tube] = (scale * x - X[:n_tube]).ravel()
+        y[:2 * n_tube] = (self._inside_scale(x, X) * x - X[:n_tube]).ravel()
         return y
 
     def turning_bodies(self) -> tuple:

@@ -246,19 +246,32 @@ def test_sliding_mesh_has_two_bodies_apart_by_the_gap(gap):
 
 
 def test_a_confinement_of_its_own_cell_count_is_a_second_body_of_the_mesh():
-    """confinement_n_theta: the tube's rings as before (the same nodes, the same random
-    imperfection), the confinement's rings with n + 2 nodes on the same radii as the
-    one-count mesh's, the triangles laid out in quads (the per-quad volumetric term pairs
-    them), and the same count gives the one-count mesh bit for bit."""
+    """confinement_n_theta: the tube's rings as those of the one-count mesh (the same nodes,
+    the same random imperfection), the confinement's rings with n + 2 nodes on the same
+    radii as the one-count mesh's, the triangles laid out in quads (the per-quad volumetric
+    term pairs them). The default count is twice the tube's (CONFINEMENT_REFINEMENT), on the
+    same rings, every other node of the confinement's inner ring at a node angle of the
+    tube's: the assembly has the tube's 32-fold symmetry."""
+    from jaxgrow.confinement import CONFINEMENT_REFINEMENT
     from jaxgrow.energy import pair_triangles
     from jaxgrow.tube.contact import ring_nodes
 
     c = Confinement(1e4, 4.0)
-    same = sliding_mesh(AB, c, 32, 4)
-    assert np.array_equal(sliding_mesh(AB, c, 32, 4, confinement_n_theta=32).triangles,
-                          same.triangles)
+    same = sliding_mesh(AB, c, 32, 4, confinement_n_theta=32)
+    assert same.ring_counts is None  # one tensor-product mesh
     mesh = sliding_mesh(AB, c, 32, 4, confinement_n_theta=34)
-    n_c = c.radial_cells(34)
+    assert CONFINEMENT_REFINEMENT == 2
+    default = sliding_mesh(AB, c, 32, 4)
+    assert default.ring_counts == (32,) * 5 + (64,) * (c.radial_cells(32) + 1)
+    np.testing.assert_array_equal(default.layer_radii(), same.layer_radii())
+    t = np.angle(default.nodes[ring_nodes(default, 5)] @ np.array([1, 1j]))
+    t0 = np.angle(default.nodes[ring_nodes(default, 4)] @ np.array([1, 1j]))
+    np.testing.assert_allclose(np.exp(1j * t[::2]), np.exp(1j * t0), atol=1e-13)
+    q = 2 * np.pi / 32
+    turned = default.nodes @ np.array([[np.cos(q), -np.sin(q)], [np.sin(q), np.cos(q)]]).T
+    nearest = np.min(np.linalg.norm(turned[:, None] - default.nodes[None], axis=2), axis=1)
+    assert np.max(nearest) < 1e-12  # a turn by one tube cell maps nodes to nodes
+    n_c = c.radial_cells(32)  # the rings of the tube's count
     assert mesh.ring_counts == (32,) * 5 + (34,) * (n_c + 1)
     assert mesh.n_theta == 32 and mesh.interface_rings == (4, 5)
     np.testing.assert_array_equal(mesh.nodes[:160], same.nodes[:160])
@@ -338,19 +351,32 @@ def test_a_tube_turned_in_its_confinement_keeps_its_energy_when_the_counts_diffe
     assert abs(e1 - e0) < 1e-4 * e0, (e0, e1)
 
 
-def test_sliding_start_is_out_of_the_barriers_reach(x64):
-    """With no gap the start state puts the tube's outer surface 2d̂_s inside the
-    confinement (confinement_gaps: the distance to the confinement's polygon), so no contact
-    pair is active in it; with a gap the start is the reference state."""
+@pytest.mark.parametrize("n_conf", [32, 34])
+def test_sliding_start_is_out_of_the_barriers_reach(x64, n_conf):
+    """With no gap the start state puts every node of the tube's outer surface at least
+    2d̂_s inside every edge line of the confinement's polygon, the nearest exactly 2d̂_s
+    (for one count, a node Δ inside a vertex is Δ·cos(π/n_θ) from its edges, so the tube is
+    shrunk by Δ = 2d̂_s/cos(π/n_θ)), and no contact pair is active in it; with a gap the start
+    is the reference state."""
     from jaxgrow.confinement import ElasticContactTube
+    from jaxgrow.tube.contact import ring_nodes
 
     c = Confinement(1.0, 4.0)
-    tube = ElasticContactTube(sliding_mesh(AB, c, 32, 4), c)
+    tube = ElasticContactTube(sliding_mesh(AB, c, 32, 4, confinement_n_theta=n_conf), c)
     y0 = np.asarray(tube.initial_displacement())
-    # a node Δ inside a vertex of the confinement's polygon is Δ·cos(π/n_θ) from its edges
-    np.testing.assert_allclose(tube.confinement_gaps(y0),
-                               2 * tube.contact_dhat * np.cos(np.pi / 32),
-                               rtol=1e-9)
+    X = np.asarray(tube.params.X)
+    x = X + y0.reshape(-1, 2)
+    a = X[ring_nodes(tube.mesh, tube.confinement_ring)]
+    e = np.roll(a, -1, axis=0) - a
+    normal = np.stack([e[:, 1], -e[:, 0]], 1) / np.linalg.norm(e, axis=1)[:, None]
+    depth = np.sum(a * normal, 1)[None] - x[:tube.n_tube_nodes] @ normal.T
+    assert np.min(depth) == pytest.approx(2 * tube.contact_dhat, rel=1e-9)
+    if n_conf == 32:
+        shrink = 1 - np.linalg.norm(x[:tube.n_tube_nodes], axis=1) / np.linalg.norm(
+            X[:tube.n_tube_nodes], axis=1)
+        np.testing.assert_allclose(shrink, 2 * tube.contact_dhat / np.cos(np.pi / 32)
+                                   - (tube.confinement_radius - 1), rtol=1e-6)
+    assert np.min(tube.confinement_gaps(y0)) >= 2 * tube.contact_dhat * (1 - 1e-9)
     assert tube.contact_record(y0, tube.build_contact(y0))["active_outer_contacts"] == 0
     gapped = ElasticContactTube(sliding_mesh(AB, c, 32, 4, gap=0.5), c)
     assert not np.any(np.asarray(gapped.initial_displacement()))
@@ -367,7 +393,7 @@ def test_the_tube_slides_in_its_confinement_at_no_cost(x64):
     from jaxgrow.confinement import ElasticContactTube
 
     c = Confinement(1.0, 4.0)
-    tube = ElasticContactTube(sliding_mesh(AB, c, 32, 4), c)
+    tube = ElasticContactTube(sliding_mesh(AB, c, 32, 4, confinement_n_theta=32), c)
     path = tube.grow(1.05, dg=0.025)
     assert path.status == "converged", path.message
     y = np.asarray(path.u[-1]).reshape(-1, 2)
@@ -434,7 +460,7 @@ def test_fe_inner_radius_in_a_frictionless_confinement_against_the_closed_form(x
 @pytest.mark.slow
 def test_stiff_frictionless_confinement_recovers_the_rigid_wall(x64):
     """μ_c/μ = 10⁴: the sliding FE inner radius within 0.5 % of the rigid-wall FE on the same
-    tube mesh (measured 8e-4 relative at g = 1.15)."""
+    tube mesh (measured 5.6e-4 relative at g = 1.15)."""
     from jaxgrow.mesh import annulus_mesh
     from jaxgrow.model import ConfinedTube
 
@@ -446,17 +472,18 @@ def test_stiff_frictionless_confinement_recovers_the_rigid_wall(x64):
 def test_cli_grow_elastic_summary(tmp_path):
     """`jaxgrow grow --confinement elastic` with a gap: the summary's closed form is that of
     the compliant confinement with the gap, the FE inner radius within 3e-3 of it, the
-    confinement described as elastic, self-contact on (the bodies' contact)."""
+    confinement described as elastic (⌈ln 3/(2π/64)⌉ = 12 cells across, twice the tube's
+    cells around), self-contact on (the bodies' contact)."""
     import json
 
     out = tmp_path / "run"
     res = _cli("grow", "--ab", "0.6", "--gap", "0.25", "--g-max", "1.2", "--steps", "4",
-               "--n-theta", "32", "--n-r", "4", "--confinement", "elastic",
+               "--n-theta", "64", "--n-r", "4", "--confinement", "elastic",
                "--mu-confinement", "2", "--confinement-outer", "3", "--out", str(out), "--quiet")
     assert res.returncode == 0, res.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["parameters"]["confinement"] == {"kind": "elastic", "mu_relative": 2.0,
-                                              "outer": 3.0, "cells": 6}
+                                              "outer": 3.0, "cells": 12, "cells_around": 128}
     exact = theory.layered_state(1.2, AB, None, 0.25, 2.0, 3.0).a
     assert s["inner_radius_theory"][-1] == pytest.approx(exact, rel=1e-12)
     assert abs(s["inner_radius"][-1] / exact - 1) < 3e-3
