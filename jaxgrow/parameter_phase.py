@@ -98,7 +98,8 @@ class ParameterSettings:
     Attributes:
         ab: A/B; gap: δ/h (rigid or elastic confinement).
         grow: "both" or "inner" (which layers grow with g).
-        confinement: "rigid", "elastic" (frictionless contact) or "bonded"; outer: its D/B.
+        confinement: "rigid", "elastic" (frictionless contact, with twice the tube's cells
+            around: :func:`jaxgrow.confinement.sliding_mesh`) or "bonded"; outer: its D/B.
         n_theta, n_r: the mesh (None: :func:`jaxgrow.resolution.resolved_mesh` per case, with
             ``cells`` cells per wavelength); grading, kappa, volumetric: as ``jaxgrow grow``.
         imperfection, mode, seed: the inner surface's imperfection (relative to h).

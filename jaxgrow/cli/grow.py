@@ -170,6 +170,9 @@ ELASTIC_DEFINITIONS = {
                     "max_wall_gap in the self-contact records",
     "events": "as for a rigid wall, with detach measured from the confinement's deformed "
               "inner surface",
+    "confinement": "kind, mu_relative (mu_c/mu), outer (D/B), cells (radial) and cells_around "
+                   "(twice the tube's, so that the two faceted surfaces do not interlock: "
+                   "jaxgrow.confinement.sliding_mesh)",
 }
 
 
