@@ -349,36 +349,106 @@ def _sliding_results():
                       .read_text())
 
 
-def test_the_layers_guide_detach_seeds_are_the_committed_results():
-    """Each row of the layers guide's table of the thin tube's detach over imperfection seeds
-    is the committed runs' (benchmarks/results/elastic_confinement.json, detach_seeds and
-    detach_seeds_extra2): the rigid wall's, the stiff gel's of the tube's cell count and the
-    one of two cells more, for one imperfection side by side; and so are the stated medians."""
+def _signed(v, digits=1, percent=False):
+    """v with its sign as the docs write it: +1.2 %, −3.4e-4."""
+    if percent:
+        return f"{100 * v:+.{digits}f} %".replace("-", "−")
+    m, x = f"{v:+.{digits}e}".split("e")
+    return f"{m.replace('-', '−')}e{int(x)}"
+
+
+def test_the_layers_guide_sliding_tables_are_the_committed_results():
+    """The layers guide's tables of the sliding confinement's axisymmetric lumen against the
+    closed form and the rigid wall's FE (elastic_confinement.json, axisymmetric), and of the
+    forward runs' events (events) are the committed runs', every state of which passed the
+    checker; so are the crease g in fine steps (crease_fine) and the rigid wall's forward
+    detach on three meshes (events, detach_fine)."""
     text = " ".join((DOCS / "guide" / "layers.md").read_text().split())
     data = _sliding_results()
-    runs, extra = data["detach_seeds"], data["detach_seeds_extra2"]
+    by = {}
+    for r in data["axisymmetric"]:
+        assert r["status"] == "converged"
+        by.setdefault((r["mu_confinement"], r["layers"] is not None), {})[tuple(r["mesh"])] = r
+    rows = []
+    for (mu, layered), m in sorted(by.items()):
+        coarse, fine = m[(64, 8)], m[(128, 16)]
+        rigid = (f"{_signed(coarse['relative_to_rigid_fe'], 2, True)}, "
+                 f"{_signed(fine['relative_to_rigid_fe'], 2, True)}") if mu == 1e4 else ""
+        rows.append(f"| {'10⁴' if mu == 1e4 else f'{mu:g}'} | "
+                    f"{'T = 0.2, M = 10' if layered else 'one material'} | "
+                    f"{_signed(coarse['relative_error'])} | {_signed(fine['relative_error'])} | "
+                    f"{rigid} |")
+    f = lambda v: "none" if v is None else f"{v:.2f}"  # noqa: E731
+    for mu in (None, 1e4, 10.0, 1.0):
+        runs = {r["ab"]: r for r in data["events"] if r["mu_confinement"] == mu}
+        assert all(r["status"] == "converged" and not r["invalid_states"] for r in runs.values())
+        a, b = runs[0.6]["events"], runs[0.9]["events"]
+        thick = f"{f(a['crease'])}, {f(a['crease_contact'])}" if a["crease"] else "none to 1.25"
+        thin = f"{f(b['detach'])}, {f(b['crease'])}" if b["detach"] else "none to 2.0"
+        name = "rigid wall" if mu is None else \
+            f"sliding, μ_c/μ = {'10⁴' if mu == 1e4 else f'{mu:g}'}"
+        rows.append(f"| {name} | {thick} | {thin} | {runs[0.6]['phase']}; {runs[0.9]['phase']} |")
+    missing = [row for row in rows if " ".join(row.split()) not in text]
+    assert not missing, missing
+    crease = {r["kind"]: r["events"]["crease"] for r in data["crease_fine"]}
+    assert not any(r["invalid_states"] for r in data["crease_fine"])
+    g = lambda v: f"{round(v, 4):g}"  # noqa: E731
+    assert (f"the crease comes at g = {g(crease['elastic'])} against the rigid wall's "
+            f"{g(crease['rigid'])} ({_signed(crease['elastic'] / crease['rigid'] - 1, 2, True)}")\
+        in text
+    beat = [r for r in data["axisymmetric_plus2"]
+            if r["mesh"] == [64, 8] and r["layers"] and r["mu_confinement"] == 1e4][0]
+    assert (f"inner radius {_signed(beat['relative_error'], 1, True)} from the closed form; "
+            "`axisymmetric_plus2`") in text
+    fine = {r["mesh"][0]: r["events"]["detach"] for r in data["detach_fine"]}
+    assert all(r["kind"] == "rigid" for r in data["detach_fine"])
+    coarse = [r for r in data["events"] if r["mu_confinement"] is None and r["ab"] == 0.9][0]
+    assert (f"{coarse['events']['detach']:.2f} on 64×4, {fine[128]:.2f} on 128×4, "
+            f"{fine[256]:.2f} on 256×4") in text
+
+
+def test_the_layers_guide_detach_seeds_are_the_committed_results():
+    """Each row of the layers guide's table of the thin tube's detach over imperfection seeds
+    is the committed runs' (benchmarks/results/elastic_confinement.json, detach_seeds,
+    detach_seeds_same and detach_seeds_plus2): the rigid wall's, and the stiff gel's of twice
+    the tube's cells around (the default), of the tube's count and of two cells more, for one
+    imperfection side by side; and so are the stated medians."""
+    text = " ".join((DOCS / "guide" / "layers.md").read_text().split())
+    data = _sliding_results()
     f = lambda v: "none" if v is None else f"{v:.2f}"  # noqa: E731
     cell = lambda r: f"{f(r['events']['detach'])}, {f(r['events']['crease'])}, {r['phase']}"  # noqa: E731
-    rigid = [r for r in runs if r["kind"] == "rigid"]
-    gel = [r for r in runs if r["kind"] == "elastic"]
-    assert len(rigid) == len(gel) == len(extra) == 6
+    count = lambda r: r.get("confinement_n_theta") or 64 + r["confinement_extra_cells"]  # noqa: E731
+    rigid = [r for r in data["detach_seeds"] if r["kind"] == "rigid"]
+    cols = [rigid] + [[r for r in data[k] if r["kind"] == "elastic"]
+                      for k in ("detach_seeds", "detach_seeds_same", "detach_seeds_plus2")]
+    assert [len(c) for c in cols] == [6] * 4
+    assert [{count(r) for r in c} for c in cols[1:]] == [{128}, {64}, {66}]
     rows = []
-    for a, b, c in zip(rigid, gel, extra):
-        assert (a["seed"], a["amplitude"]) == (b["seed"], b["amplitude"]) == \
-            (c["seed"], c["amplitude"])
-        assert c["confinement_extra_cells"] == 2
-        assert not (a["invalid_states"] or b["invalid_states"] or c["invalid_states"])
+    for rs in zip(*cols):
+        assert len({(r["seed"], r["amplitude"]) for r in rs}) == 1
+        assert not any(r["invalid_states"] for r in rs)
+        a = rs[0]
         label = f"{a['seed']}" if a["amplitude"] == 0.01 else \
             f"{a['seed']}, amplitude × (1 + 10⁻¹²)"
-        rows.append(f"| {label} | {cell(a)} | {cell(b)} | {cell(c)} |")
+        rows.append(f"| {label} | " + " | ".join(cell(r) for r in rs) + " |")
     missing = [row for row in rows if row not in text]
     assert not missing, missing
     median = [statistics.median(r["events"]["detach"] for r in rs if r["amplitude"] == 0.01)
-              for rs in (rigid, gel, extra)]
+              for rs in cols]
     pct = lambda m: f"{100 * (m / median[0] - 1):+.1f} %".replace("-", "−")  # noqa: E731
     assert (f"the median detach g is {median[0]:.2f} in the rigid wall, {median[1]:.2f} "
-            f"({pct(median[1])})") in text
-    assert f"{median[2]:.2f} ({pct(median[2])}) in the one of two cells more" in text
+            f"({pct(median[1])}) in the stiff gel of twice the tube's cells around, "
+            f"{median[2]:.2f} ({pct(median[2])}) in the one of the tube's count and "
+            f"{median[3]:.2f} ({pct(median[3])}) in the one of two cells more") in text
+    paired = []  # seed by seed against the rigid wall: mean and standard error, in %
+    for rs in cols[1:]:
+        x = [100 * (b["events"]["detach"] / a["events"]["detach"] - 1)
+             for a, b in zip(cols[0], rs) if a["amplitude"] == 0.01]
+        paired.append(f"{statistics.mean(x):+.1f} ± {statistics.stdev(x) / 5 ** 0.5:.1f} %"
+                      .replace("-", "−"))
+    assert (f"the gel of the tube's count detaches {paired[1]} later" in text
+            and f"the gel of two cells more {paired[2]}, and the default {paired[0]}:" in text)
+    assert f"a forward run's detach, seed by seed, to {paired[0].replace(' ±', ' % ±')}" in text
 
 
 def test_the_layers_guide_gear_table_is_the_committed_results():
@@ -390,7 +460,7 @@ def test_the_layers_guide_gear_table_is_the_committed_results():
     for r in _sliding_results()["gear"]:
         assert r["status"] == "converged" and r["valid"]
         groups.setdefault((tuple(r["mesh"]), r["confinement_n_theta"]), []).append(r)
-    assert len(groups) == 4
+    assert len(groups) == 6  # 64×4 and 128×4; the tube's count, two more, twice
     for (mesh, count), rs in groups.items():
         rs = sorted(rs, key=lambda r: r["turn_cells"])
         e = [r["energy"] for r in rs]
@@ -404,14 +474,16 @@ def test_the_layers_guide_gear_table_is_the_committed_results():
 
 def test_the_layers_guide_detached_branch_onsets_are_the_committed_results():
     """Each row of the layers guide's table of the detached branch's fold and Maxwell g, in
-    the rigid wall and in the sliding confinement (elastic_confinement.json, detach_onset and
-    detach_onset_extra2), with the gel's Maxwell g against the rigid wall's on the same mesh;
+    the rigid wall and in the sliding confinement (elastic_confinement.json, detach_onset,
+    detach_onset_same and detach_onset_plus2: twice the tube's cells around, the default, the
+    tube's count and two more), with the gel's Maxwell g against the rigid wall's on the same mesh;
     every start state passes the checker, and the stated bound holds."""
     text = " ".join((DOCS / "guide" / "layers.md").read_text().split())
     data = _sliding_results()
     rigid, rows, offsets = {}, [], []
-    for more, runs in (("", data["detach_onset"]), (", two cells more",
-                                                    data["detach_onset_extra2"])):
+    for more, runs in (("", data["detach_onset"]), (", the tube's count",
+                                                    data["detach_onset_same"]),
+                       (", two cells more", data["detach_onset_plus2"])):
         for r in runs:
             mesh = "×".join(str(v) for v in r["mesh"])
             assert r["start_state_valid"], (mesh, r["kind"])
@@ -449,10 +521,11 @@ def test_the_layers_guide_detached_branch_onsets_are_the_committed_results():
         return f"{m}·10" + str(int(e)).translate(str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹"))
 
     lifts = [r["wall_lift_last_point"] for rows in (data["detach_onset"],
-                                                    data["detach_onset_extra2"])
+                                                    data["detach_onset_same"],
+                                                    data["detach_onset_plus2"])
              for r in rows if r["kind"] == "elastic" and r["g_fold"] is None]
     assert max(lifts) < 1e-3 and f"{sup10(min(lifts))}–{sup10(max(lifts))} B" in text
-    shapes = data["detach_shapes"]
+    shapes = data["detach_shapes_same"]
     back = {k: max(r["g"] for r in shapes if r["kind"] == k and r["max_wall_gap"] < 1e-3)
             for k in ("elastic", "rigid")}
     assert (f"lobe is back on the confinement at g = {back['elastic']:g} and the rigid "
