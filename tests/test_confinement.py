@@ -417,14 +417,16 @@ def test_stiff_sliding_confinement_first_solve_converges_on_a_fine_mesh(x64):
     """μ_c/μ = 10⁴, A/B = 0.9 on 256×4: the gel's bulk modulus (10³ times the tube's) lifts
     the residual's round-off floor above the tube's, and the solve at g = 1 must still end
     there. Its state: the tube stress-free inside the gel, so the inner surface's mean
-    radius lies within the start's shrink of 2d̂_s below A (d̂_s ≈ 2.2e-4 B here)."""
+    radius lies within the start's shrink of 2d̂_s below A (d̂_s ≈ 2.2e-4 B here). The
+    confinement has the tube's count (the round-off floor does not depend on it; twice the
+    count would give it 512 cells around and 29 000 nodes)."""
     import jax.numpy as jnp
 
     from jaxgrow.confinement import ElasticContactTube
     from jaxgrow.solvers.newton import NewtonStatus
 
     c = Confinement(1e4, 4.0)
-    tube = ElasticContactTube(sliding_mesh(0.9, c, 256, 4), c)
+    tube = ElasticContactTube(sliding_mesh(0.9, c, 256, 4, confinement_n_theta=256), c)
     state, _, _ = tube.solve_contact(tube.initial_displacement(), g=1.0)
     assert int(state.status) == NewtonStatus.CONVERGED, int(state.status)
     x = np.asarray(tube.params.X) + np.asarray(state.y).reshape(-1, 2)
