@@ -341,7 +341,7 @@ def gear(save):
 
     rows, c = [], Confinement(1e4, D)
     for n in ((64, 4), (128, 4)):
-        for count in (n[0], n[0] + 2, 2 * n[0]):
+        for count in (COUNTS[k](n[0]) for k in ("same", "plus2", "double")):
             base = sliding_mesh(0.9, c, *n, confinement_n_theta=count)
             n_tube = (n[1] + 1) * n[0]
             for turn in (0.0, 0.25, 0.5):
